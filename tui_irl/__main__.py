@@ -1,0 +1,5 @@
+"""``python -m tui_irl`` runs the same command as ``tui-irl``."""
+
+from tui_irl.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,214 @@
+"""Tabular agents, named and updated as in Sutton & Barto (2018), chapter 6.
+
+Both agents work on any environment with Discrete observation and action spaces::
+
+    agent = QLearning(n_states=16, n_actions=4, alpha=0.1, gamma=0.9, epsilon=0.1,
+                      rng=np.random.default_rng(0))
+    action, explored = agent.act(state)
+    agent.update(state, action, reward, next_state, terminated)
+    agent.end_episode()          # decays epsilon
+
+The Q-table :attr:`TabularAgent.q` is a ``(n_states, n_actions)`` float64 numpy array. The hot
+path reads and writes it through a flat ``memoryview`` of the same memory: a scalar access that
+way costs a fraction of numpy's per-element indexing, and the results are the same IEEE doubles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tui_irl.errors import UserError
+
+
+class AgentConfigError(UserError):
+    """A hyperparameter outside its range."""
+
+
+def _check(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise AgentConfigError(f"{name} must be a number, not {value!r}") from None
+    ok = (low < x if low_open else low <= x) and x <= high
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise AgentConfigError(f"{name} must be in {bracket}{low:g}, {high:g}], not {value!r}")
+    return x
+
+
+class TabularAgent:
+    """ε-greedy action selection over a Q-table; subclasses define the learning target.
+
+    Args:
+        n_states: number of states (``observation_space.n``).
+        n_actions: number of actions (``action_space.n``).
+        alpha: learning rate α in (0, 1].
+        gamma: discount factor γ in [0, 1].
+        epsilon: initial exploration rate ε in [0, 1].
+        epsilon_decay: factor applied to ε by :meth:`end_episode`, in (0, 1].
+        epsilon_min: the floor ε never decays below, in [0, 1].
+        rng: the ``numpy.random.Generator`` all of the agent's random choices come from.
+
+    Attributes:
+        uniform: the function the agent draws its uniform numbers from, ``rng.random`` unless a
+            session replaces it with a :class:`~tui_irl.core.rng.UniformStream` of the same
+            generator (the same numbers, drawn in blocks).
+
+    Raises:
+        AgentConfigError: if a hyperparameter is out of range.
+    """
+
+    name = "tabular"
+
+    def __init__(
+        self,
+        *,
+        n_states: int,
+        n_actions: int,
+        alpha: float,
+        gamma: float,
+        epsilon: float,
+        epsilon_decay: float = 1.0,
+        epsilon_min: float = 0.0,
+        rng: np.random.Generator,
+    ) -> None:
+        if int(n_states) < 1 or int(n_actions) < 1:
+            raise AgentConfigError("an agent needs at least one state and one action")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError("rng must be a numpy.random.Generator")
+        self.n_states = int(n_states)
+        self.n_actions = int(n_actions)
+        self.alpha = _check("alpha", alpha, 0.0, 1.0, low_open=True)
+        self.gamma = _check("gamma", gamma, 0.0, 1.0)
+        self.epsilon = _check("epsilon", epsilon, 0.0, 1.0)
+        self.epsilon_decay = _check("epsilon_decay", epsilon_decay, 0.0, 1.0, low_open=True)
+        self.epsilon_min = _check("epsilon_min", epsilon_min, 0.0, 1.0)
+        self.rng = rng
+        self.uniform = rng.random
+        self.q = np.zeros((self.n_states, self.n_actions), dtype=np.float64)
+
+    @property
+    def q(self) -> np.ndarray:
+        """The Q-table, ``(n_states, n_actions)`` float64; writes to it are seen by the agent."""
+        return self._q
+
+    @q.setter
+    def q(self, table: np.ndarray) -> None:
+        arr = np.ascontiguousarray(table, dtype=np.float64)
+        if arr.shape != (self.n_states, self.n_actions):
+            raise ValueError(f"q must have shape {(self.n_states, self.n_actions)}, not {arr.shape}")
+        if not arr.flags.writeable:
+            arr = arr.copy()
+        self._q = arr
+        self._flat = memoryview(arr).cast("B").cast("d")
+
+    def act(self, state: int) -> tuple[int, bool]:
+        """Choose an ε-greedy action.
+
+        With probability ε a uniformly random action (``explored`` is True, even if it happens
+        to be a greedy one); otherwise a greedy action, ties broken uniformly at random.
+
+        Returns:
+            ``(action, explored)``.
+        """
+        rnd = self.uniform
+        n = self.n_actions
+        if rnd() < self.epsilon:
+            return int(rnd() * n), True
+        # greedy() inlined: this runs once per learning step.
+        base = state * n
+        row = self._flat[base : base + n].tolist()
+        best = max(row)
+        if row.count(best) == 1:
+            return row.index(best), False
+        ties = [a for a, v in enumerate(row) if v == best]
+        return ties[int(rnd() * len(ties))], False
+
+    def greedy(self, state: int) -> int:
+        """An action of highest Q-value in ``state``, ties broken uniformly at random."""
+        n = self.n_actions
+        base = state * n
+        row = self._flat[base : base + n].tolist()
+        best = max(row)
+        if row.count(best) == 1:
+            return row.index(best)
+        ties = [a for a, v in enumerate(row) if v == best]
+        return ties[int(self.uniform() * len(ties))]
+
+    def update(
+        self,
+        state: int,
+        action: int,
+        reward: float,
+        next_state: int,
+        terminated: bool,
+        next_action: int | None = None,
+    ) -> float:
+        """Move ``Q(state, action)`` towards the learning target by α.
+
+        No bootstrap when ``terminated``: the target is then ``reward`` alone.
+
+        Returns:
+            The change ΔQ applied to ``Q(state, action)``.
+        """
+        raise NotImplementedError
+
+    def end_episode(self) -> None:
+        """Decay ε once: ``ε ← max(ε_min, ε · decay)``."""
+        self.epsilon = max(self.epsilon_min, self.epsilon * self.epsilon_decay)
+
+    def values(self) -> np.ndarray:
+        """V(s) = max_a Q(s, a) for every state."""
+        return self._q.max(axis=1)
+
+    def greedy_policy(self) -> np.ndarray:
+        """The first greedy action of every state (no random tie-breaking; for display)."""
+        return self._q.argmax(axis=1)
+
+
+class QLearning(TabularAgent):
+    """Off-policy TD control: target ``r + γ max_a' Q(s', a')``."""
+
+    name = "q"
+
+    def update(self, state, action, reward, next_state, terminated, next_action=None):  # noqa: D102
+        flat = self._flat
+        n = self.n_actions
+        i = state * n + action
+        old = flat[i]
+        if terminated:
+            target = reward
+        else:
+            base = next_state * n
+            target = reward + self.gamma * max(flat[base : base + n])
+        new = old + self.alpha * (target - old)
+        flat[i] = new
+        return new - old
+
+
+class Sarsa(TabularAgent):
+    """On-policy TD control: target ``r + γ Q(s', a')`` with ``a'`` the next action taken.
+
+    :meth:`update` needs ``next_action`` unless ``terminated``.
+    """
+
+    name = "sarsa"
+
+    def update(self, state, action, reward, next_state, terminated, next_action=None):  # noqa: D102
+        flat = self._flat
+        n = self.n_actions
+        i = state * n + action
+        old = flat[i]
+        if terminated:
+            target = reward
+        else:
+            if next_action is None:
+                raise ValueError("SARSA's update needs next_action unless the step terminated")
+            target = reward + self.gamma * flat[next_state * n + next_action]
+        new = old + self.alpha * (target - old)
+        flat[i] = new
+        return new - old
+
+
+AGENTS: dict[str, type[TabularAgent]] = {"q": QLearning, "sarsa": Sarsa}
+"""Agent classes by the name the configuration and the CLI use."""

@@ -1,0 +1,215 @@
+"""The grid-world warehouse as a Gymnasium environment."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from tui_irl.core.draw import draw_frame
+from tui_irl.core.layout import Cell, Layout, LayoutError, load_layout
+
+UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
+ACTION_NAMES = ("UP", "DOWN", "LEFT", "RIGHT")
+_MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))
+
+ENV_ID = "tui_irl/Warehouse-v0"
+"""The id under which :class:`WarehouseEnv` is registered with Gymnasium."""
+
+
+def as_layout(layout: Layout | str | Path | dict | None) -> Layout:
+    """Accept a Layout, a built-in layout name or file path, a :meth:`Layout.to_dict` dict, or
+    None (the reference study's 4×4 layout)."""
+    if layout is None:
+        return Layout()
+    if isinstance(layout, Layout):
+        return layout
+    if isinstance(layout, dict):
+        return Layout.from_dict(layout)
+    if isinstance(layout, (str, Path)):
+        return load_layout(str(layout))
+    raise LayoutError(f"a layout must be a Layout, a name, a path or a dict, not {layout!r}")
+
+
+class WarehouseEnv(gym.Env):
+    """A robot learns to reach its task cell in a grid-world warehouse.
+
+    ## Description
+    The robot moves on a ``rows × cols`` grid (default: the reference study's 4×4 warehouse,
+    goal (2,2), hazards (1,2) and (3,2)). Reaching the goal ends the episode with a reward,
+    stepping onto a hazard ends it with a penalty. Shelves block movement. Moves are
+    deterministic; all transitions are precomputed in :attr:`P` (``P[s][a] == [(1.0, s', r,
+    terminated)]``, the Gymnasium toy-text convention) so planners can read the model.
+
+    ## Action Space
+    ``Discrete(4)``: ``0`` UP, ``1`` DOWN, ``2`` LEFT, ``3`` RIGHT. Moving into the border or a
+    shelf leaves the robot in place.
+
+    ## Observation Space
+    ``Discrete(rows * cols)``: the robot's cell as ``row * cols + col``, row 0 on top.
+
+    ## Starting State
+    A uniformly random free cell (neither goal, hazard nor shelf) each episode, or the layout's
+    fixed start cell; ``reset(options={"start": (row, col)})`` overrides both for one episode.
+
+    ## Rewards
+    ``goal_reward`` (+10) on entering the goal, ``hazard_reward`` (−10) on entering a hazard,
+    ``step_reward`` (0) for any other move.
+
+    ## Episode End
+    Terminated on the goal or a hazard; truncated after ``max_steps`` (120) steps. ``info`` is
+    empty.
+
+    ## Arguments
+    ``render_mode`` (``"ansi"`` or ``"rgb_array"``), ``layout`` (a :class:`Layout`, built-in name,
+    file path or dict), ``max_steps``, ``goal_reward``, ``hazard_reward``, ``step_reward``,
+    ``cell_size`` (pixels per cell in ``rgb_array`` frames) and ``rng``: a
+    ``numpy.random.Generator`` to draw start cells from, so that one generator can drive the
+    environment, the agent and the teacher of a session (``reset(seed=...)`` replaces it, as in
+    every Gymnasium environment).
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        layout: Layout | str | Path | dict | None = None,
+        max_steps: int = 120,
+        goal_reward: float = 10.0,
+        hazard_reward: float = -10.0,
+        step_reward: float = 0.0,
+        cell_size: int = 100,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise LayoutError(f"max_steps must be a whole number of at least 1, not {max_steps!r}")
+        self.layout = as_layout(layout)
+        self.render_mode = render_mode
+        self.max_steps = max_steps
+        self.goal_reward = float(goal_reward)
+        self.hazard_reward = float(hazard_reward)
+        self.step_reward = float(step_reward)
+        self.cell_size = int(cell_size)
+        lay = self.layout
+        self.n_states = lay.n_cells
+        self.n_actions = 4
+        self.observation_space = spaces.Discrete(self.n_states)
+        self.action_space = spaces.Discrete(self.n_actions)
+        self._free_states = [lay.index(c) for c in lay.free_cells]
+        self.terminal = np.zeros(self.n_states, dtype=bool)
+        for cell in lay.terminal_cells:
+            self.terminal[lay.index(cell)] = True
+        # The transition table: flat list indexed by s * 4 + a of (s', r, terminated), and the
+        # toy-text form P[s][a] = [(prob, s', r, terminated)].
+        self._table: list[tuple[int, float, bool]] = []
+        self.P: dict[int, dict[int, list[tuple[float, int, float, bool]]]] = {}
+        for s in range(self.n_states):
+            self.P[s] = {}
+            for a in range(self.n_actions):
+                nxt, reward, done = self._model(lay.cell(s), a)
+                self._table.append((nxt, reward, done))
+                self.P[s][a] = [(1.0, nxt, reward, done)]
+        if rng is not None:
+            self.np_random = rng
+        self.uniform = None
+        """If set, a function giving uniform numbers in [0, 1) that start cells are drawn with
+        instead of ``np_random.random`` (a session's shared stream of the same generator)."""
+        self.s = self._free_states[0]
+        self.t = 0
+        self.lastaction: int | None = None
+
+    def _model(self, cell: Cell, action: int) -> tuple[int, float, bool]:
+        lay = self.layout
+        here = lay.index(cell)
+        if cell in lay.terminal_cells:  # terminal cells absorb, with no reward
+            return here, 0.0, True
+        dr, dc = _MOVES[action]
+        r, c = cell[0] + dr, cell[1] + dc
+        if not (0 <= r < lay.rows and 0 <= c < lay.cols) or (r, c) in lay.shelves:
+            r, c = cell
+        nxt = lay.index((r, c))
+        if (r, c) == lay.goal:
+            return nxt, self.goal_reward, True
+        if (r, c) in lay.hazards:
+            return nxt, self.hazard_reward, True
+        return nxt, self.step_reward, False
+
+    # --- Gymnasium API ----------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict]:
+        """Start an episode; ``options={"start": (row, col)}`` (or a state index) fixes the cell."""
+        if seed is not None:
+            super().reset(seed=seed)
+        start = self.layout.start if options is None else options.get("start", self.layout.start)
+        if start is None:
+            free = self._free_states
+            u = self.uniform() if self.uniform is not None else self.np_random.random()
+            self.s = free[int(u * len(free))]
+        else:
+            s = start if isinstance(start, (int, np.integer)) else self.layout.index(tuple(start))
+            if int(s) not in self._free_states:
+                raise LayoutError(f"start {start!r} is not a free cell of the layout")
+            self.s = int(s)
+        self.t = 0
+        self.lastaction = None
+        return self.s, {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
+        """Move the robot one cell; returns ``(obs, reward, terminated, truncated, info)``."""
+        nxt, reward, terminated = self._table[self.s * 4 + action]
+        self.s = nxt
+        self.t += 1
+        self.lastaction = action
+        return nxt, reward, terminated, (not terminated) and self.t >= self.max_steps, {}
+
+    def render(self) -> str | np.ndarray | None:
+        """An ``ansi`` text grid or an ``rgb_array`` frame of the current state."""
+        if self.render_mode == "ansi":
+            return self.render_text()
+        if self.render_mode == "rgb_array":
+            return draw_frame(self.layout, self.layout.cell(self.s), cell_size=self.cell_size)
+        return None
+
+    def render_text(self) -> str:
+        """The grid as text: ``R`` robot, ``G`` goal, ``H`` hazards, ``X`` shelves, ``.`` floor."""
+        lay = self.layout
+        robot = lay.cell(self.s)
+        lines = []
+        if self.lastaction is not None:
+            lines.append(f"  ({ACTION_NAMES[self.lastaction].title()})")
+        for r in range(lay.rows):
+            row = []
+            for c in range(lay.cols):
+                kind = lay.kind((r, c))
+                row.append("R" if (r, c) == robot else ("." if kind == "S" else kind))
+            lines.append(" ".join(row))
+        return "\n".join(lines) + "\n"
+
+    # --- model access for planners and the session ------------------------------------------
+    def transition(self, state: int, action: int) -> tuple[int, float, bool]:
+        """The deterministic model: ``(next_state, reward, terminated)`` of ``action`` in ``state``."""
+        return self._table[state * 4 + action]
+
+    @property
+    def free_states(self) -> list[int]:
+        """State indices a robot can start from."""
+        return list(self._free_states)
+
+    def set_state(self, state: int, t: int = 0) -> None:
+        """Put the robot on ``state`` with ``t`` steps taken (for undo and branching)."""
+        self.s = int(state)
+        self.t = int(t)
+
+
+def register() -> None:
+    """Register :class:`WarehouseEnv` with Gymnasium as :data:`ENV_ID` (idempotent)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point=WarehouseEnv, max_episode_steps=None)

@@ -1,0 +1,496 @@
+"""The interaction loop every front end drives: propose → feedback → learn.
+
+::
+
+    session = Session(SessionConfig(teacher="oracle", seed=1))
+    while not session.finished:
+        proposal = session.propose()           # state, action, explored, ε, Q row
+        step = session.feedback("accept")      # or "reject", a human reward, who decided
+    session.close()
+
+The Textual app, the headless runner and replay all call these same methods. A teacher's
+decision and a person's go through :meth:`Session.feedback` alike (:meth:`Session.teacher_step`
+asks the teacher, then calls it).
+
+Feedback modes (``SessionConfig.mode``; h is the human reward given with the decision):
+
+* ``replace`` — the reference study's Fig. 2/3 as its text describes them: the action is
+  executed either way; accepted, the update uses the environment reward; rejected, it uses the
+  human reward *in place of* the environment reward. (The study's listings print the
+  environment reward in both branches; its prose says the human reward is observed on a
+  reject. This mode follows the prose; ``shape`` is the additive reading.)
+* ``shape`` — the action is executed; the update uses environment reward + h (accept gives +h,
+  reject −h by default), TAMER+RL-style reward shaping.
+* ``veto`` — a rejected action is not executed: ``Q(s, a)`` moves towards h alone (a one-step
+  target with no successor, so the agent learns that the action is unwanted here), the robot
+  stays, and the agent proposes again from the same cell. Vetoed decisions are logged but not
+  counted as steps of the episode.
+
+Everything random — start cells, ε-greedy choices and tie-breaks, noisy teachers — comes from
+one ``numpy.random.Generator`` made from ``config.seed``; undo restores its state exactly.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from tui_irl.core.agents import AGENTS, TabularAgent
+from tui_irl.core.env import WarehouseEnv
+from tui_irl.core.planning import Plan, value_iteration
+from tui_irl.core.rng import UniformStream
+from tui_irl.errors import UserError
+from tui_irl.session.config import SessionConfig
+from tui_irl.session.teachers import ACCEPT, REJECT, Teacher, make_teacher, needs_plan, parse_teacher
+
+GOAL, HAZARD, TIMEOUT = "goal", "hazard", "timeout"
+DEFAULT_UNDO_DEPTH = 10_000
+_RESERVE = 16
+"""Random numbers kept ready before each decision: one draws at most six (teacher 1, SARSA's
+next action 2, a new episode's start cell 1 and first proposal 2)."""
+
+
+def _finite_reward(value: object) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"human reward must be a number, not {value!r}") from None
+    if x - x != 0.0:
+        raise ValueError(f"human reward must be a finite number, not {value!r}")
+    return x
+
+
+class SessionError(UserError):
+    """A call that does not fit the session's state (no proposal waiting, nothing to undo)."""
+
+
+class Proposal(NamedTuple):
+    """What the agent proposes to do next, waiting for a decision."""
+
+    step: int
+    """Index of this decision in the whole session (0-based; an undone step's index is reused)."""
+    episode: int
+    """Episode index (0-based)."""
+    t: int
+    """Executed steps so far in the episode."""
+    state: int
+    """The robot's cell as a state index."""
+    action: int
+    """The proposed action (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT)."""
+    explored: bool
+    """True if ε-greedy drew a random action, False if it took a greedy one."""
+    epsilon: float
+    """ε in effect."""
+    q: list
+    """Q(state, ·) when the proposal was made."""
+
+
+class Step(NamedTuple):
+    """One decision and what it did: the content of a ``step`` log record (``delta`` aside)."""
+
+    step: int
+    episode: int
+    t: int
+    state: int
+    action: int
+    explored: bool
+    epsilon: float
+    decision: str
+    """``accept`` or ``reject``."""
+    who: str
+    """``human`` or ``teacher:<name>``."""
+    feedback: bool
+    """Whether the decider gave feedback (always for a person; teachers may stay silent)."""
+    human_reward: float
+    env_reward: float
+    reward: float
+    """The reward the update used."""
+    executed: bool
+    """False only for a vetoed action."""
+    next_state: int
+    terminated: bool
+    truncated: bool
+    q: list
+    """Q(state, ·) after the update."""
+    response_ms: float | None
+    delta: float
+    """ΔQ(state, action) of the update (not logged: it is q minus the proposal's row)."""
+
+    def as_record(self) -> dict:
+        """The step's log record as a dict (``type`` first, as the log writes it)."""
+        rec = {"type": "step"}
+        rec.update(zip(STEP_FIELDS, self))
+        return rec
+
+
+STEP_FIELDS = Step._fields[:-1]
+"""The fields of a ``step`` log record, in the order the log writes them."""
+
+
+class Episode(NamedTuple):
+    """The summary of a finished episode: the content of an ``episode`` log record."""
+
+    episode: int
+    steps: int
+    """Executed steps."""
+    env_reward: float
+    """Total environment reward (+10 goal, −10 hazard, 0 timeout with the default rewards)."""
+    human_reward: float
+    """Total human reward given during the episode."""
+    outcome: str
+    """``goal``, ``hazard`` or ``timeout``."""
+    epsilon: float
+    """ε in effect during the episode (it decays after it)."""
+    explored: float
+    """Share of the executed steps whose action was exploratory."""
+    feedback: int
+    """Decisions with feedback from the person or teacher."""
+    decisions: int
+    """All decisions, vetoed ones included."""
+
+    def as_record(self) -> dict:
+        """The episode's log record as a dict."""
+        rec = {"type": "episode"}
+        rec.update(zip(self._fields, self))
+        return rec
+
+
+_new = tuple.__new__  # builds a record without the NamedTuple constructor's keyword handling
+
+
+class Sink(Protocol):
+    """Where a session reports what happens (the log writer; replay's checker)."""
+
+    def step(self, step: Step) -> None: ...
+    def undo(self, step: int, episode: int, t: int, state: int) -> None: ...
+    def episode(self, episode: Episode) -> None: ...
+    def end(self, session: Session, reason: str) -> None: ...
+
+
+def make_agent(config: SessionConfig, n_states: int, n_actions: int, rng: np.random.Generator) -> TabularAgent:
+    """The agent a configuration names."""
+    return AGENTS[config.algo](
+        n_states=n_states, n_actions=n_actions, alpha=config.alpha, gamma=config.gamma,
+        epsilon=config.epsilon, epsilon_decay=config.epsilon_decay,
+        epsilon_min=config.epsilon_min, rng=rng,
+    )
+
+
+class Session:
+    """One interactive training session.
+
+    Args:
+        config: what to train and how.
+        sink: receives every step, undo, episode and the end (a :class:`~.log.LogWriter`);
+            None keeps nothing.
+        undo_depth: how many steps :meth:`undo` can take back; 0 keeps no snapshots (the
+            fastest, for scripts).
+        buffered_rng: draw the generator's numbers a block at a time (the same numbers; see
+            :mod:`tui_irl.core.rng`). Only a test turns it off, to prove that.
+    """
+
+    def __init__(self, config: SessionConfig, *, sink: Sink | None = None,
+                 undo_depth: int = DEFAULT_UNDO_DEPTH, buffered_rng: bool = True) -> None:
+        self.config = config
+        self.rng = np.random.default_rng(config.seed)
+        self.env = WarehouseEnv(
+            layout=config.layout, max_steps=config.max_steps, goal_reward=config.goal_reward,
+            hazard_reward=config.hazard_reward, step_reward=config.step_reward,
+            cell_size=config.cell_size, rng=self.rng,
+        )
+        self.agent = make_agent(config, self.env.n_states, self.env.n_actions, self.rng)
+        spec = parse_teacher(config.teacher)
+        self._plan: Plan | None = None
+        self.teacher: Teacher = make_teacher(
+            spec, self.plan if needs_plan(spec) else None, self.rng, config.reward_size
+        )
+        self.stream = UniformStream(self.rng) if buffered_rng else None
+        # What the hot path checks before each decision (a full dummy list without a stream).
+        self._waiting = self.stream.waiting if self.stream is not None else [0.0] * _RESERVE
+        if self.stream is not None:
+            self.stream.reserve(_RESERVE)
+            self.env.uniform = self.agent.uniform = self.teacher.uniform = self.stream.random
+        self.sink = sink
+        self.reward_size = config.reward_size
+        """h: the human reward of an accept (+h) or reject (−h) when none is given."""
+        self.episodes_target = config.episodes
+        """Episodes in the budget; :meth:`extend` raises it."""
+        self.episodes: list[Episode] = []
+        """Summaries of the finished episodes."""
+        self.last_step: Step | None = None
+        """The most recent step (None at the start and after undoing the first)."""
+        self.step_count = 0
+        """Decisions made so far (undone ones excluded)."""
+        self.closed = False
+        self._proposal: Proposal | None = None
+        self._silent_teacher = spec.name == "none"
+        self._veto = config.mode == "veto"
+        self._shape = config.mode == "shape"
+        self._sarsa = config.algo == "sarsa"
+        self._goal = self.env.layout.index(self.env.layout.goal)
+        self._undo: deque | None = deque(maxlen=undo_depth) if undo_depth > 0 else None
+        self._env_step = self.env.step  # bound once: the hot path calls these every decision
+        self._act = self.agent.act
+        self._update = self.agent.update
+        self._new_episode()
+
+    # --- properties ---------------------------------------------------------------------------
+    @property
+    def plan(self) -> Plan:
+        """Value iteration on the environment with the session's γ (computed once, lazily)."""
+        if self._plan is None:
+            self._plan = value_iteration(self.env, self.config.gamma)
+        return self._plan
+
+    @property
+    def q(self) -> np.ndarray:
+        """The agent's Q-table."""
+        return self.agent.q
+
+    @property
+    def episode(self) -> int:
+        """Index of the current episode (equals the number of finished ones)."""
+        return len(self.episodes)
+
+    @property
+    def finished(self) -> bool:
+        """True once the episode budget is used up (no proposal waits)."""
+        return self._proposal is None
+
+    @property
+    def can_undo(self) -> bool:
+        """Whether :meth:`undo` has a step to take back."""
+        return bool(self._undo) and not self.closed
+
+    # --- the loop -----------------------------------------------------------------------------
+    def _new_episode(self) -> None:
+        if len(self.episodes) >= self.episodes_target:
+            self._proposal = None
+            return
+        state, _ = self.env.reset()
+        # Tallies of the running episode: env reward, human reward, feedback count, explored
+        # steps, and the session step it began at (executed steps are the env's own count).
+        self._ep = [0.0, 0.0, 0, 0, self.step_count]
+        action, explored = self.agent.act(state)
+        self._proposal = self._make_proposal(state, action, explored)
+
+    def _make_proposal(self, state: int, action: int, explored: bool) -> Proposal:
+        agent = self.agent
+        n = agent.n_actions
+        b = state * n
+        return _new(Proposal, (self.step_count, len(self.episodes), self.env.t, state, action,
+                               explored, agent.epsilon, agent._flat[b : b + n].tolist()))
+
+    def propose(self) -> Proposal:
+        """The proposal waiting for a decision (the same object until :meth:`feedback`).
+
+        Raises:
+            SessionError: if the session is finished.
+        """
+        p = self._proposal
+        if p is None:
+            raise SessionError("the session is finished: no proposal is waiting")
+        return p
+
+    def feedback(self, decision: str, human_reward: float | None = None, *, who: str = "human",
+                 feedback: bool = True, response_ms: float | None = None) -> Step:
+        """Decide on the waiting proposal, execute it (unless vetoed) and learn.
+
+        Args:
+            decision: ``"accept"`` or ``"reject"``.
+            human_reward: the human reward; None gives +h for an accept and −h for a reject.
+            who: ``"human"`` or ``"teacher:<name>"``.
+            feedback: whether this decision counts as feedback (a silent teacher passes False).
+            response_ms: how long the person took, for the effort metrics.
+
+        Returns:
+            The :class:`Step` that was made (also sent to the sink).
+
+        Raises:
+            SessionError: if no proposal is waiting or the session is closed.
+            ValueError: for a decision that is neither accept nor reject, or a reward that is not
+                a finite number.
+        """
+        if decision != ACCEPT and decision != REJECT:
+            raise ValueError(f"decision must be 'accept' or 'reject', not {decision!r}")
+        if human_reward is None:
+            human_reward = self.reward_size if decision == ACCEPT else -self.reward_size
+        else:
+            human_reward = _finite_reward(human_reward)
+        if response_ms is not None:
+            response_ms = _finite_reward(response_ms)
+        return self._decide(decision, human_reward, who, bool(feedback), response_ms)
+
+    def teacher_step(self) -> Step:
+        """Let the session's teacher decide on the waiting proposal.
+
+        Raises:
+            SessionError: if the session is finished or closed.
+        """
+        if self._silent_teacher:  # plain RL: no need to ask
+            return self._decide(ACCEPT, 0.0, "teacher:none", False, None)
+        p = self._proposal
+        if p is None:
+            raise SessionError("the session is finished: no proposal is waiting")
+        if len(self._waiting) < _RESERVE:
+            self.stream.reserve(_RESERVE)
+        decision, human_reward, advised = self.teacher.decide(p)
+        return self._decide(decision, human_reward, self.teacher.who, advised, None)
+
+    def _decide(self, decision: str, human_reward: float, who: str, feedback: bool,
+                response_ms: float | None) -> Step:
+        # The hot path of every front end: keep it lean (see benchmarks/bench_loop.py).
+        p = self._proposal
+        if p is None or self.closed:
+            raise SessionError("the session is closed" if self.closed else
+                               "the session is finished: no proposal is waiting")
+        if self._undo is not None:
+            self._undo.append(self._snapshot())
+        if len(self._waiting) < _RESERVE:
+            self.stream.reserve(_RESERVE)
+        agent = self.agent
+        number, episode, t, s, a, explored, epsilon, _ = p
+        accepted = decision == ACCEPT
+        chosen = None
+        if accepted or not self._veto:
+            executed = True
+            ns, env_r, term, trunc, _ = self._env_step(a)
+            if self._shape:
+                reward = env_r + human_reward
+            elif accepted or self._veto:
+                reward = env_r
+            else:  # replace: a rejection's human reward stands in for the environment's
+                reward = human_reward
+            if self._sarsa and not term:
+                chosen = self._act(ns)
+                delta = self._update(s, a, reward, ns, False, chosen[0])
+            else:
+                delta = self._update(s, a, reward, ns, term)
+        else:  # veto: not executed; Q(s, a) learns the human reward alone
+            executed = False
+            ns, env_r, term, trunc = s, 0.0, False, False
+            reward = human_reward
+            delta = self._update(s, a, reward, s, True)
+        n = agent.n_actions
+        flat = agent._flat
+        b = s * n
+        step = _new(Step, (number, episode, t, s, a, explored, epsilon, decision, who, feedback,
+                           human_reward, env_r, reward, executed, ns, term, trunc,
+                           flat[b : b + n].tolist(), response_ms, delta))
+        self.step_count = number = number + 1
+        ep = self._ep
+        if feedback:
+            ep[2] += 1
+            ep[1] += human_reward
+        if env_r:
+            ep[0] += env_r
+        if explored and executed:
+            ep[3] += 1
+        self.last_step = step
+        if self.sink is not None:
+            self.sink.step(step)
+        if term or trunc:
+            self._end_episode(ns, term)
+        else:
+            action, explored = chosen if chosen is not None else self._act(ns)
+            b = ns * n
+            self._proposal = _new(Proposal, (number, episode, self.env.t, ns, action, explored,
+                                             agent.epsilon, flat[b : b + n].tolist()))
+        return step
+
+    def _end_episode(self, final_state: int, terminated: bool) -> None:
+        ep = self._ep
+        steps = self.env.t
+        if not terminated:
+            outcome = TIMEOUT
+        elif final_state == self._goal:
+            outcome = GOAL
+        else:
+            outcome = HAZARD
+        agent = self.agent
+        summary = _new(Episode, (len(self.episodes), steps, ep[0], ep[1], outcome, agent.epsilon,
+                                 ep[3] / steps if steps else 0.0, ep[2], self.step_count - ep[4]))
+        self.episodes.append(summary)
+        agent.end_episode()
+        if self.sink is not None:
+            self.sink.episode(summary)
+        self._new_episode()
+
+    def extend(self, episodes: int) -> None:
+        """Raise the episode budget by ``episodes`` and continue (after the summary screen)."""
+        if episodes < 1:
+            raise SessionError("extend needs at least one more episode")
+        if self.closed:
+            raise SessionError("the session is closed")
+        was_finished = self.finished
+        self.episodes_target += episodes
+        if was_finished:
+            if self.stream is not None:
+                self.stream.reserve(_RESERVE)
+            self._new_episode()
+
+    # --- undo ---------------------------------------------------------------------------------
+    def _snapshot(self) -> tuple:
+        p = self._proposal
+        rng_state = self.stream.get_state() if self.stream is not None else self.rng.bit_generator.state
+        return (
+            p, self.step_count, list(self._ep), len(self.episodes), self.agent.epsilon,
+            self.agent.q[p.state].copy(), self.env.s, self.env.t, self.env.lastaction,
+            rng_state, self.teacher.get_state(), self.last_step, self.episodes_target,
+        )
+
+    def undo(self) -> Proposal:
+        """Take back the last step: Q-table, ε, robot, episode tallies and random state.
+
+        Returns:
+            The proposal that was waiting before that step (waiting again now).
+
+        Raises:
+            SessionError: if there is nothing to undo, or the session is closed.
+        """
+        if self.closed:
+            raise SessionError("the session is closed")
+        if not self._undo:
+            raise SessionError("nothing to undo")
+        (p, step_count, ep, n_episodes, epsilon, row, env_s, env_t, lastaction, rng_state,
+         teacher_state, last_step, target) = self._undo.pop()
+        self.agent.q[p.state] = row
+        self.agent.epsilon = epsilon
+        self.env.set_state(env_s, env_t)
+        self.env.lastaction = lastaction
+        if self.stream is not None:
+            self.stream.set_state(rng_state)
+        else:
+            self.rng.bit_generator.state = rng_state
+        self.teacher.set_state(teacher_state)
+        del self.episodes[n_episodes:]
+        self._ep = ep
+        self.step_count = step_count
+        self.last_step = last_step
+        self.episodes_target = target
+        self._proposal = p
+        if self.sink is not None:
+            self.sink.undo(p.step, p.episode, p.t, p.state)
+        return p
+
+    # --- closing ------------------------------------------------------------------------------
+    def close(self, reason: str = "completed") -> None:
+        """Finish the session: the sink gets the end (with the final Q-table). Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        if self.sink is not None:
+            self.sink.end(self, reason)
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close("completed" if self.finished else "quit")
+        elif issubclass(exc_type, KeyboardInterrupt):
+            self.close("interrupted")
+        else:
+            self.close("error")

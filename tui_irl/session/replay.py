@@ -1,0 +1,173 @@
+"""Replay verification: rebuild a session from its log and check every record, bit for bit.
+
+The session is rebuilt from the header's configuration and seed; each logged decision is fed to
+it again (a teacher's decisions are asked of the teacher again and must agree), and everything
+the rebuilt session produces — proposals, rewards, next states, Q rows, episode summaries, the
+final Q-table — must equal the log exactly (floats compared by their bits). A session that was
+continued past its episode budget is continued in the replay as well.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from tui_irl.session.log import SessionLog
+from tui_irl.session.loop import STEP_FIELDS, Episode, Session, Step
+
+
+class Mismatch(Exception):
+    """The rebuilt session differs from the log; the message says where and how."""
+
+
+@dataclass
+class VerifyReport:
+    """What :func:`verify` found."""
+
+    ok: bool
+    steps: int
+    """Step records checked."""
+    episodes: int
+    """Episode records checked."""
+    undos: int
+    message: str = ""
+    """The first difference, when not ok."""
+    line: int | None = None
+    """The log line of the first difference."""
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b or (type(a) is bool and type(b) is bool and a == b)
+    if isinstance(a, float) or isinstance(b, float):
+        if not isinstance(a, (int, float)) or not isinstance(b, (int, float)):
+            return False
+        fa, fb = float(a), float(b)
+        return fa.hex() == fb.hex() or (math.isnan(fa) and math.isnan(fb))
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+def _where(rec: dict) -> str:
+    if rec["type"] == "step":
+        return f"step {rec['step']} (episode {rec['episode']}, t {rec['t']})"
+    if rec["type"] == "episode":
+        return f"episode {rec['episode']} summary"
+    return f"{rec['type']} record"
+
+
+class _Checker:
+    """A sink that compares what the rebuilt session reports with the next logged record."""
+
+    def __init__(self, records: deque):
+        self.records = records
+        self.steps = 0
+        self.episodes = 0
+
+    def _expect(self, kind: str) -> dict:
+        if not self.records:
+            raise Mismatch(f"the replay made a {kind} record after the end of the log")
+        rec = self.records.popleft()
+        if rec["type"] != kind:
+            raise Mismatch(f"{_where(rec)}: log has a {rec['type']} record, the replay made a {kind} record", rec)
+        return rec
+
+    def _compare(self, rec: dict, produced: dict, fields) -> None:
+        for name in fields:
+            if not _same(rec[name], produced[name]):
+                raise Mismatch(f"{_where(rec)}: {name} differs: log {rec[name]!r}, replay {produced[name]!r}", rec)
+
+    def step(self, step: Step) -> None:
+        rec = self._expect("step")
+        self._compare(rec, step.as_record(), STEP_FIELDS)
+        self.steps += 1
+
+    def undo(self, step: int, episode: int, t: int, state: int) -> None:
+        rec = self._expect("undo")
+        self._compare(rec, {"step": step, "episode": episode, "t": t}, ("step", "episode", "t"))
+
+    def episode(self, ep: Episode) -> None:
+        rec = self._expect("episode")
+        self._compare(rec, ep.as_record(), Episode._fields)
+        self.episodes += 1
+
+    def end(self, session: Session, reason: str) -> None:
+        rec = self._expect("end")
+        produced = {"reason": reason, "steps": session.step_count, "episodes": len(session.episodes),
+                    "epsilon": session.agent.epsilon, "q": session.q.tolist()}
+        self._compare(rec, produced, ("steps", "episodes", "epsilon", "q"))
+
+
+def rebuild(log: SessionLog, *, sink=None, until: Callable[[dict], bool] | None = None) -> Session:
+    """Rebuild the session of ``log`` by feeding it the logged decisions (no checks).
+
+    Args:
+        log: the session log.
+        sink: an optional sink for the rebuilt session.
+        until: stop before the first step record for which this returns True.
+
+    Returns:
+        The session in the state after the records that were applied.
+    """
+    session = Session(log.config, sink=sink)
+    for rec in log.records:
+        kind = rec["type"]
+        if kind == "step":
+            if until is not None and until(rec):
+                break
+            _apply_step(session, rec)
+        elif kind == "undo":
+            session.undo()
+    return session
+
+
+def _apply_step(session: Session, rec: dict) -> None:
+    if session.finished:  # the person continued past the budget
+        session.extend(1)
+    who = rec["who"]
+    if who.startswith("teacher:"):
+        if who != session.teacher.who:
+            raise Mismatch(f"{_where(rec)}: decided by {who}, but the session's teacher is {session.teacher.who}", rec)
+        p = session.propose()
+        decision, human_reward, advised = session.teacher.decide(p)
+        if decision != rec["decision"] or not _same(human_reward, rec["human_reward"]) or advised != rec["feedback"]:
+            raise Mismatch(
+                f"{_where(rec)}: the teacher decides {decision} ({human_reward:+g}), the log says "
+                f"{rec['decision']} ({rec['human_reward']:+g})", rec)
+        session.feedback(decision, human_reward, who=who, feedback=advised, response_ms=rec["response_ms"])
+    else:
+        session.feedback(rec["decision"], rec["human_reward"], who=who, feedback=rec["feedback"],
+                         response_ms=rec["response_ms"])
+
+
+def verify(log: SessionLog) -> VerifyReport:
+    """Rebuild the session of ``log`` and check every record against it.
+
+    Returns:
+        A :class:`VerifyReport`; ``ok`` is False with the first difference in ``message``.
+    """
+    records = deque(log.records)
+    checker = _Checker(records)
+    session = Session(log.config, sink=checker)
+    try:
+        while records:
+            rec = records[0]
+            kind = rec["type"]
+            if kind == "step":
+                _apply_step(session, rec)
+            elif kind == "undo":
+                if not session.can_undo:
+                    raise Mismatch(f"{_where(rec)}: the log undoes a step the replay cannot undo", rec)
+                session.undo()
+            elif kind == "end":
+                session.close(rec["reason"])
+            else:
+                raise Mismatch(f"{_where(rec)}: the log has an {kind} record where the replay has none", rec)
+    except Mismatch as exc:
+        rec = exc.args[1] if len(exc.args) > 1 else None
+        return VerifyReport(False, checker.steps, checker.episodes, log.undos, exc.args[0],
+                            rec.get("_line") if rec else None)
+    return VerifyReport(True, checker.steps, checker.episodes, log.undos)

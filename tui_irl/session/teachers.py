@@ -1,0 +1,253 @@
+"""Simulated teachers: they sit where the person sits and accept or reject each proposal.
+
+A teacher spec is ``NAME[:PARAM][@BUDGET]``:
+
+=================  ============================================================================
+``none``           accepts everything and gives no feedback: plain reinforcement learning
+``oracle``         accepts the optimal actions by Q* (value iteration), rejects the rest
+``noisy:P``        the oracle, but its judgement is flipped with probability P
+``probabilistic:P`` gives the oracle's feedback with probability P, otherwise accepts silently
+``early:N``        the oracle for the session's first N decisions, then silent
+``importance:T``   the oracle where Q*'s spread ``max Q*(s,·) − min Q*(s,·)`` exceeds T
+``mistake:T``      like ``importance:T``, but speaks only to reject a non-optimal action
+=================  ============================================================================
+
+``early``, ``importance`` and ``mistake`` are the advising strategies of Torrey & Taylor (2013),
+which the reference study's literature review cites. ``@BUDGET`` caps the feedback a teacher
+gives in the whole session (every teacher but ``none`` takes one); once it is spent the teacher
+accepts silently. Feedback is +h for an accept and −h for a reject, h the session's reward size;
+a silent accept carries no human reward.
+
+Each decision is ``(decision, human_reward, advised)``; ``advised`` tells whether the teacher gave
+feedback (counted as human effort and against the budget) or merely let the proposal pass.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from tui_irl.core.planning import Plan
+from tui_irl.errors import UserError
+
+ACCEPT, REJECT = "accept", "reject"
+
+
+class TeacherSpecError(UserError):
+    """A teacher spec that cannot be parsed."""
+
+
+@dataclass(frozen=True)
+class TeacherSpec:
+    """A parsed teacher spec."""
+
+    name: str
+    param: float | None = None
+    budget: int | None = None
+
+    def __str__(self) -> str:
+        text = self.name
+        if self.param is not None:
+            p = self.param
+            text += f":{int(p)}" if self.name == "early" else f":{p:g}"
+        if self.budget is not None:
+            text += f"@{self.budget}"
+        return text
+
+
+# name -> (parameter meaning, parameter required, check)
+_PARAMS = {
+    "none": None,
+    "oracle": None,
+    "noisy": "probability",
+    "probabilistic": "probability",
+    "early": "count",
+    "importance": "threshold",
+    "mistake": "threshold",
+}
+TEACHER_NAMES = tuple(_PARAMS)
+
+_SPEC = re.compile(r"^(?P<name>[a-z]+)(?::(?P<param>[^@]+))?(?:@(?P<budget>.+))?$")
+
+
+def parse_teacher(spec: str) -> TeacherSpec:
+    """Parse ``NAME[:PARAM][@BUDGET]``.
+
+    Raises:
+        TeacherSpecError: with what is wrong and the accepted forms.
+    """
+    if not isinstance(spec, str):
+        raise TeacherSpecError(f"teacher must be a string like 'noisy:0.2', not {spec!r}")
+    m = _SPEC.match(spec.strip())
+    forms = "none, oracle, noisy:P, probabilistic:P, early:N, importance:T, mistake:T"
+    if not m or m["name"] not in _PARAMS:
+        raise TeacherSpecError(f"unknown teacher {spec!r} (choose from {forms}; add @BUDGET)")
+    name, param_text, budget_text = m["name"], m["param"], m["budget"]
+    kind = _PARAMS[name]
+    param: float | None = None
+    if kind is None and param_text is not None:
+        raise TeacherSpecError(f"teacher {name!r} takes no parameter (got {spec!r})")
+    if kind is not None:
+        if param_text is None:
+            example = {"probability": "0.2", "count": "200", "threshold": "2"}[kind]
+            raise TeacherSpecError(f"teacher {name!r} needs a {kind}, as in {name}:{example}")
+        try:
+            param = float(param_text)
+        except ValueError:
+            raise TeacherSpecError(f"teacher {name!r}: {kind} must be a number, not {param_text!r}") from None
+        if kind == "probability" and not 0.0 <= param <= 1.0:
+            raise TeacherSpecError(f"teacher {name!r}: probability must be in [0, 1], not {param_text}")
+        if kind == "count" and (param < 0 or param != int(param)):
+            raise TeacherSpecError(f"teacher {name!r}: count must be a whole number ≥ 0, not {param_text}")
+        if kind == "threshold" and not (param >= 0 and np.isfinite(param)):
+            raise TeacherSpecError(f"teacher {name!r}: threshold must be ≥ 0, not {param_text}")
+    budget: int | None = None
+    if budget_text is not None:
+        if name == "none":
+            raise TeacherSpecError("teacher 'none' gives no feedback, so it takes no budget")
+        try:
+            budget = int(budget_text)
+        except ValueError:
+            budget = -1
+        if budget < 0:
+            raise TeacherSpecError(f"advice budget must be a whole number ≥ 0, not {budget_text!r}")
+    return TeacherSpec(name, param, budget)
+
+
+class Teacher:
+    """Base class; :meth:`decide` judges one proposal.
+
+    Args:
+        spec: the parsed spec.
+        plan: value iteration's result for the session's environment.
+        rng: the session's generator (``noisy`` and ``probabilistic`` draw from it).
+        reward_size: h, the size of the human reward given with feedback.
+    """
+
+    def __init__(self, spec: TeacherSpec, plan: Plan | None, rng: np.random.Generator, reward_size: float):
+        self.spec = spec
+        self.name = str(spec)
+        self.who = f"teacher:{spec.name}"
+        self.plan = plan
+        self.rng = rng
+        self.uniform = rng.random
+        """Where ``noisy`` and ``probabilistic`` draw their numbers (a session's shared stream)."""
+        self.h = float(reward_size)
+        self.budget = spec.budget
+        self.used = 0
+        self._silent = (ACCEPT, 0.0, False)
+
+    @property
+    def remaining(self) -> int | None:
+        """Feedback left in the budget, or None when there is no budget."""
+        return None if self.budget is None else self.budget - self.used
+
+    def get_state(self) -> int:
+        """What changes as the teacher works (for undo)."""
+        return self.used
+
+    def set_state(self, state: int) -> None:
+        """Restore :meth:`get_state` output."""
+        self.used = state
+
+    def decide(self, proposal) -> tuple[str, float, bool]:
+        """Judge ``proposal``; returns ``(decision, human_reward, advised)``."""
+        if self.budget is not None and self.used >= self.budget:
+            return self._silent
+        verdict = self._judge(proposal)
+        if verdict is None:
+            return self._silent
+        self.used += 1
+        return (ACCEPT, self.h, True) if verdict else (REJECT, -self.h, True)
+
+    def _judge(self, proposal) -> bool | None:
+        """True to accept, False to reject, None to stay silent."""
+        raise NotImplementedError
+
+    def _optimal(self, proposal) -> bool:
+        return bool(self.plan.optimal[proposal.state, proposal.action])
+
+
+class NoTeacher(Teacher):
+    """Accepts everything with no feedback: plain RL."""
+
+    def decide(self, proposal):  # noqa: D102  (the hot path of plain RL)
+        return self._silent
+
+
+class Oracle(Teacher):
+    """Accepts optimal actions by Q*, rejects the others."""
+
+    def _judge(self, proposal):
+        return self._optimal(proposal)
+
+
+class Noisy(Teacher):
+    """The oracle, wrong with probability ``param``."""
+
+    def _judge(self, proposal):
+        right = self._optimal(proposal)
+        return (not right) if self.uniform() < self.spec.param else right
+
+
+class Probabilistic(Teacher):
+    """The oracle's feedback with probability ``param``, otherwise a silent accept."""
+
+    def _judge(self, proposal):
+        if self.uniform() < self.spec.param:
+            return self._optimal(proposal)
+        return None
+
+
+class Early(Teacher):
+    """The oracle for the first ``param`` decisions of the session."""
+
+    def _judge(self, proposal):
+        return self._optimal(proposal) if proposal.step < self.spec.param else None
+
+
+class Importance(Teacher):
+    """The oracle where the Q*-spread of the state exceeds ``param``."""
+
+    def _judge(self, proposal):
+        return self._optimal(proposal) if self.plan.spread(proposal.state) > self.spec.param else None
+
+
+class Mistake(Teacher):
+    """Rejects non-optimal actions where the Q*-spread exceeds ``param``; silent otherwise."""
+
+    def _judge(self, proposal):
+        if self.plan.spread(proposal.state) > self.spec.param and not self._optimal(proposal):
+            return False
+        return None
+
+
+TEACHERS: dict[str, type[Teacher]] = {
+    "none": NoTeacher,
+    "oracle": Oracle,
+    "noisy": Noisy,
+    "probabilistic": Probabilistic,
+    "early": Early,
+    "importance": Importance,
+    "mistake": Mistake,
+}
+
+
+def needs_plan(spec: TeacherSpec) -> bool:
+    """Whether the teacher judges actions by Q* (all but ``none``)."""
+    return spec.name != "none"
+
+
+def make_teacher(spec: str | TeacherSpec, plan: Plan | None, rng: np.random.Generator, reward_size: float) -> Teacher:
+    """Build the teacher a spec names.
+
+    Raises:
+        TeacherSpecError: if the spec is bad.
+        ValueError: if the teacher needs a plan and none is given.
+    """
+    parsed = spec if isinstance(spec, TeacherSpec) else parse_teacher(spec)
+    if needs_plan(parsed) and plan is None:
+        raise ValueError(f"teacher {parsed} needs a plan (value iteration) of the environment")
+    return TEACHERS[parsed.name](parsed, plan, rng, reward_size)
