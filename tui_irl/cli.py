@@ -1,2 +1,127 @@
-def main(argv=None):
-    return 0
+"""The ``tui-irl`` command: argument parsing, then one of the front ends.
+
+Kept thin and quick to import: nothing heavy is imported until a subcommand runs, so
+``tui-irl --help`` answers at once. Every user error ends as one line on stderr and exit
+status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from tui_irl import __version__
+from tui_irl.errors import UserError
+
+SUBCOMMANDS = ("train", "replay", "sessions")
+MODES = ("replace", "shape", "veto")
+PRESETS = ("paper-q", "paper-sarsa", "fast")
+TEACHER_HELP = (
+    "simulated teacher NAME[:PARAM][@BUDGET]: none (plain RL), oracle, noisy:P, probabilistic:P, "
+    "early:N, importance:T, mistake:T; @BUDGET caps the feedback it gives (default: none)"
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line and exit status 2."""
+
+    def error(self, message: str) -> None:  # noqa: D102
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _parser() -> _Parser:
+    top = _Parser(
+        prog="tui-irl",
+        description="A terminal laboratory for interactive reinforcement learning. "
+        "With no subcommand, runs 'train'.",
+    )
+    top.add_argument("--version", action="version", version=f"tui-irl {__version__}")
+    sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    train = sub.add_parser(
+        "train", help="train an agent: in the terminal app, or --headless with a teacher",
+        description="Train a tabular agent on the warehouse grid. Options left out come from the "
+        "preset (default: paper-q, or paper-sarsa with --algo sarsa).",
+    )
+    g = train.add_argument_group("agent")
+    g.add_argument("--algo", choices=("q", "sarsa"), help="learning rule (default: the preset's)")
+    g.add_argument("--preset", choices=PRESETS,
+                   help="paper-q / paper-sarsa: the reference study's Table 1; fast: learns in a few dozen episodes")
+    g.add_argument("--episodes", type=int, metavar="N", help="training episodes (Table 1: 100)")
+    g.add_argument("--max-steps", type=int, metavar="N", help="steps before an episode times out (Table 1: 120)")
+    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=float, metavar="A", help="learning rate (Table 1: 0.001)")
+    g.add_argument("--gamma", "--discount", dest="gamma", type=float, metavar="G", help="discount factor (Table 1: 0.89)")
+    g.add_argument("--epsilon", type=float, metavar="E", help="initial exploration rate (Table 1: 0.97 Q, 0.99 SARSA)")
+    g.add_argument("--epsilon-decay", type=float, metavar="D", help="ε factor per episode (Table 1: 0.99 Q, 0.98 SARSA)")
+    g.add_argument("--epsilon-min", type=float, metavar="E", help="floor of ε (default 0)")
+    g = train.add_argument_group("feedback")
+    g.add_argument("--mode", choices=MODES, help="how a decision enters learning (default: replace)")
+    g.add_argument("--teacher", metavar="SPEC", help=TEACHER_HELP)
+    g.add_argument("--reward-size", type=float, metavar="H", help="size of a human reward: accept +H, reject -H (default 1)")
+    g = train.add_argument_group("warehouse")
+    g.add_argument("--layout", metavar="NAME|FILE", help="a built-in layout (paper, shelves-6x6, aisle-5x8) or a layout file")
+    g.add_argument("--size", metavar="N|RxC", help="grid size (Table 1: 4)")
+    g.add_argument("--goal", metavar="R,C", help="the task cell (Table 1: 2,2)")
+    g.add_argument("--hazards", nargs="*", metavar="R,C", help="hazard cells (Table 1: 1,2 3,2); give none for no hazards")
+    g.add_argument("--shelves", nargs="*", metavar="R,C", help="shelf cells that block movement")
+    g.add_argument("--start", metavar="R,C|random", help="a fixed start cell (default: random each episode)")
+    g.add_argument("--goal-reward", type=float, metavar="R", help="reward for the goal (Table 1: 10)")
+    g.add_argument("--hazard-reward", type=float, metavar="R", help="reward for a hazard (Table 1: -10)")
+    g.add_argument("--step-reward", type=float, metavar="R", help="reward for any other move (default 0)")
+    g.add_argument("--cell-size", type=int, metavar="PX", help="pixels per cell in pictures (Table 1: 100)")
+    g = train.add_argument_group("session")
+    g.add_argument("--seed", type=int, metavar="N", help="random seed (default: a fresh one, recorded in the log)")
+    g.add_argument("--name", help="a label for the session, added to its log file name")
+    g.add_argument("--sessions-dir", metavar="DIR", help="where logs go (default: $TUI_IRL_SESSIONS or ./sessions)")
+    g.add_argument("--no-log", action="store_true", help="keep no session log")
+    g.add_argument("--headless", action="store_true", help="no app: run the teacher to the end and print a summary")
+    g.add_argument("--no-progress", action="store_true", help="with --headless: no progress bar")
+
+    replay = sub.add_parser(
+        "replay", help="check or summarise a recorded session",
+        description="Rebuild a session from its log. --verify checks every step bit for bit "
+        "(exit 0 identical, 1 different); otherwise the session's summary is printed.",
+    )
+    replay.add_argument("log", metavar="LOG", help="a session log (.jsonl)")
+    replay.add_argument("--verify", action="store_true", help="rebuild the session and check every record")
+    replay.add_argument("--headless", action="store_true", help="print the session's summary (no app)")
+
+    sessions = sub.add_parser("sessions", help="list the recorded sessions",
+                              description="List the session logs in the sessions folder.")
+    sessions.add_argument("--sessions-dir", metavar="DIR", help="the folder (default: $TUI_IRL_SESSIONS or ./sessions)")
+    return top
+
+
+def _with_default_command(argv: list[str]) -> list[str]:
+    if not argv:
+        return ["train"]
+    first = argv[0]
+    if first in SUBCOMMANDS or first in ("-h", "--help", "--version"):
+        return argv
+    return ["train", *argv]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``tui-irl`` with ``argv`` (default: the process's arguments); returns the exit status."""
+    args = _parser().parse_args(_with_default_command(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        if args.command == "train":
+            from tui_irl.commands import train
+
+            return train(args)
+        if args.command == "replay":
+            from tui_irl.commands import replay
+
+            return replay(args)
+        if args.command == "sessions":
+            from tui_irl.commands import list_sessions
+
+            return list_sessions(args)
+    except UserError as exc:
+        print(f"tui-irl: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("tui-irl: interrupted", file=sys.stderr)
+        return 130
+    return 2  # pragma: no cover - argparse rejects unknown commands first

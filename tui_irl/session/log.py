@@ -202,3 +202,40 @@ def _settle(log: SessionLog) -> None:
             episodes.append(rec)
     log.steps = steps
     log.episodes = episodes
+
+
+class MemoryLog:
+    """A sink that keeps a session's records in memory, shaped as :func:`read_log` reads them.
+
+    For sessions run without a log file (``--no-log``) and for tests: :meth:`log` gives a
+    :class:`SessionLog` that the analysis reads like any other.
+    """
+
+    def __init__(self, config: SessionConfig) -> None:
+        self.config = config
+        self.records: list[dict] = []
+
+    def step(self, step) -> None:
+        self.records.append(step.as_record())
+
+    def undo(self, step: int, episode: int, t: int, state: int) -> None:
+        self.records.append({"type": "undo", "step": step, "episode": episode, "t": t})
+
+    def episode(self, episode) -> None:
+        self.records.append(episode.as_record())
+
+    def end(self, session, reason: str) -> None:
+        self.records.append({
+            "type": "end", "reason": reason, "steps": session.step_count,
+            "episodes": len(session.episodes), "epsilon": session.agent.epsilon,
+            "q": session.q.tolist(),
+        })
+
+    def log(self) -> SessionLog:
+        """The records so far as a :class:`SessionLog`."""
+        records = [dict(r, _line=i) for i, r in enumerate(self.records, start=2)]
+        header = {"type": "header", "schema": SCHEMA, "tool": TOOL, "config": self.config.to_dict(),
+                  "seed": self.config.seed, "parent": None}
+        log = SessionLog(path=Path("<memory>"), header=header, config=self.config, records=records)
+        _settle(log)
+        return log

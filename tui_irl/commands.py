@@ -1,0 +1,129 @@
+"""What each ``tui-irl`` subcommand does, once :mod:`tui_irl.cli` has parsed its arguments."""
+
+from __future__ import annotations
+
+import argparse
+import secrets
+import sys
+from pathlib import Path
+
+from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
+from tui_irl.errors import UserError
+from tui_irl.session.config import SessionConfig, default_preset, preset_values
+from tui_irl.session.log import read_log
+
+_AGENT_OPTIONS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
+                  "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
+                  "step_reward", "cell_size", "name")
+
+
+def layout_from_args(args: argparse.Namespace) -> Layout:
+    """The layout the options describe: ``--layout`` (or the study's), then each override."""
+    base = load_layout(args.layout) if args.layout else Layout()
+    rows, cols = parse_size(args.size) if args.size else (base.rows, base.cols)
+    goal = parse_cell(args.goal, "goal") if args.goal else base.goal
+    hazards = tuple(parse_cell(c, "hazard") for c in args.hazards) if args.hazards is not None else base.hazards
+    shelves = tuple(parse_cell(c, "shelf") for c in args.shelves) if args.shelves is not None else base.shelves
+    start = base.start
+    if args.start:
+        start = None if args.start.strip().lower() == "random" else parse_cell(args.start, "start")
+    return Layout(rows=rows, cols=cols, goal=goal, hazards=hazards, shelves=shelves, start=start)
+
+
+def config_from_args(args: argparse.Namespace) -> SessionConfig:
+    """The session configuration: the preset's values, overridden by every option given.
+
+    Raises:
+        UserError: for any value that cannot be used.
+    """
+    values = preset_values(args.preset or default_preset(args.algo))
+    for name in _AGENT_OPTIONS:
+        value = getattr(args, name, None)
+        if value is not None:
+            values[name] = value
+    values["seed"] = args.seed if args.seed is not None else secrets.randbelow(2**31)
+    values["layout"] = layout_from_args(args)
+    return SessionConfig(**values)
+
+
+def train(args: argparse.Namespace) -> int:
+    """``tui-irl train``: the app, or a headless run with ``--headless``."""
+    config = config_from_args(args)
+    if args.no_progress and not args.headless:
+        raise UserError("--no-progress goes with --headless")
+    if args.headless:
+        from tui_irl.headless import train_headless
+
+        return train_headless(config, args.sessions_dir, log=not args.no_log, progress=not args.no_progress)
+    from tui_irl.headless import train_headless
+
+    # The terminal app is not built yet: train headless with the configured teacher.
+    return train_headless(config, args.sessions_dir, log=not args.no_log, progress=not args.no_progress)
+
+
+def _load(path: str):
+    log = read_log(path)
+    for warning in log.warnings:
+        print(f"tui-irl: warning: {warning}", file=sys.stderr)
+    return log
+
+
+def replay(args: argparse.Namespace) -> int:
+    """``tui-irl replay``: ``--verify`` checks a log bit for bit; otherwise print its summary."""
+    log = _load(args.log)
+    if args.verify:
+        from tui_irl.session.replay import verify
+
+        report = verify(log)
+        if report.ok:
+            print(f"{log.path}: identical — {report.steps} steps, {report.episodes} episode "
+                  f"summaries and {report.undos} undos replayed bit for bit")
+            return 0
+        where = f"{log.path}:{report.line}" if report.line else str(log.path)
+        print(f"{where}: differs at {report.message}")
+        return 1
+    from tui_irl.analysis.metrics import session_metrics
+    from tui_irl.term import console, session_title, summary_table
+
+    console().print(summary_table(session_metrics(log), f"{log.path.name}: {session_title(log.config)}"))
+    return 0
+
+
+def list_sessions(args: argparse.Namespace) -> int:
+    """``tui-irl sessions``: a table of the logs in the sessions folder."""
+    from rich.table import Table
+
+    from tui_irl.errors import LogFormatError
+    from tui_irl.session.writer import sessions_dir
+    from tui_irl.term import console, pct
+
+    folder = sessions_dir(args.sessions_dir)
+    if not folder.is_dir():
+        raise UserError(f"no sessions folder {folder}")
+    files = sorted(folder.glob("*.jsonl"))
+    table = Table(title=f"Sessions in {folder}", title_justify="left", header_style="bold")
+    table.add_column("log", no_wrap=True, min_width=max((len(p.name) for p in files), default=3))
+    for name, justify in (("algo", "left"), ("mode", "left"), ("teacher", "left"),
+                          ("episodes", "right"), ("success", "right"), ("state", "left")):
+        table.add_column(name, justify=justify)
+    broken = 0
+    for path in files:
+        try:
+            log = read_log(path)
+        except LogFormatError as exc:
+            print(f"tui-irl: error: {exc}", file=sys.stderr)
+            broken += 1
+            continue
+        episodes = log.episodes
+        goals = sum(e["outcome"] == "goal" for e in episodes)
+        end = log.end
+        state = end["reason"] if end else ("cut off" if log.warnings else "open")
+        cfg = log.config
+        table.add_row(Path(path).name, cfg.algo, cfg.mode, cfg.teacher, str(len(episodes)),
+                      pct(goals / len(episodes)) if episodes else "—", state)
+    out = console()
+    if files:
+        out.print(table)
+    else:
+        out.print(f"no session logs in {folder}")
+    return 2 if broken else 0

@@ -1,0 +1,70 @@
+"""Headless training: the session loop with a teacher, a rich progress bar and a summary."""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from tui_irl.analysis.metrics import session_metrics
+from tui_irl.session.config import SessionConfig
+from tui_irl.session.log import MemoryLog, read_log
+from tui_irl.session.loop import Session
+from tui_irl.session.writer import LogWriter, open_log
+from tui_irl.term import console, session_title, summary_table
+
+
+def _raise_interrupt(signum, frame):  # SIGTERM / SIGHUP end a run as Ctrl-C does
+    raise KeyboardInterrupt
+
+
+def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, log: bool = True,
+                   progress: bool = True) -> int:
+    """Train with the configured teacher until the episode budget is used up.
+
+    Prints a progress bar while it runs (on stderr), then the summary table and the log path.
+
+    Returns:
+        The exit status: 0, or 130 if interrupted (the log is closed cleanly either way).
+    """
+    out = console()
+    err = console(stderr=True)
+    writer: LogWriter | None = open_log(config, sessions_dir) if log else None
+    memory = None if log else MemoryLog(config)
+    previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    session = Session(config, sink=writer or memory, undo_depth=0)
+    status = 0
+    reason = "completed"
+    try:
+        with Progress(
+            TextColumn("[bold]training[/]"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("episodes · success {task.fields[success]}"), TimeElapsedColumn(),
+            console=err, transient=True, disable=not progress,
+        ) as bar:
+            task = bar.add_task("train", total=config.episodes, success="—")
+            step = session.teacher_step
+            done = 0
+            goals = 0
+            episodes = session.episodes
+            while not session.finished:
+                step()
+                if len(episodes) != done:
+                    goals += sum(e.outcome == "goal" for e in episodes[done:])
+                    done = len(episodes)
+                    bar.update(task, completed=done, success=f"{100 * goals / done:.0f} %")
+    except KeyboardInterrupt:
+        reason = "interrupted"
+        status = 130
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        session.close(reason)
+    if status:
+        err.print(f"interrupted after {len(session.episodes)} episodes; the log is closed")
+    metrics = session_metrics(memory.log() if memory is not None else read_log(writer.path))
+    out.print(summary_table(metrics, session_title(config)))
+    if writer is not None:
+        out.print(f"session log: {writer.path}")
+    return status
+

@@ -1,0 +1,63 @@
+"""Terminal renderings (rich) shared by the command-line front ends."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from tui_irl.analysis.metrics import SessionMetrics
+
+
+def pct(x: float) -> str:
+    """A share as a percentage with one decimal."""
+    return f"{100 * x:.1f} %"
+
+
+def metric_rows(m: SessionMetrics) -> list[tuple[str, str]]:
+    """Label and value of every figure in the summary, Table 2 first."""
+    rows = [
+        ("Average total reward per episode", f"{m.avg_total_reward:.2f}"),
+        ("Success rate", pct(m.success_rate)),
+        ("Average steps per episode", f"{m.avg_steps:.2f}"),
+        ("Exploration rate", pct(m.exploration_rate)),
+        ("Episodes (goal / hazard / timeout)",
+         f"{m.episodes} ({pct(m.success_rate)} / {pct(m.hazard_rate)} / {pct(m.timeout_rate)})"),
+        ("Feedback given", f"{m.feedback} of {m.decisions} decisions"),
+        ("Rejected", f"{m.rejects} ({pct(m.reject_share)})"),
+        ("Human reward given", f"{m.total_human_reward:+.1f}"),
+        ("Decisions by a person", str(m.human_decisions)),
+        ("Mean response time", "—" if m.mean_response_ms is None else f"{m.mean_response_ms:.0f} ms"),
+        ("Undone steps", str(m.undos)),
+        ("Mean Q (up, down, left, right)", ", ".join(f"{v:.4f}" for v in m.mean_q)),
+    ]
+    if m.policy is not None:
+        rows.append(("Greedy policy: success from every start", pct(m.policy.success_from_start)))
+        rows.append(("Greedy policy: optimal cells", pct(m.policy.optimal_share)))
+    return rows
+
+
+def summary_table(m: SessionMetrics, title: str) -> Table:
+    """The session summary: the study's Table 2 metrics, then human effort and policy quality."""
+    table = Table(title=title, title_justify="left", show_header=True, header_style="bold")
+    table.add_column("Metric")
+    table.add_column("Value", justify="right")
+    rows = metric_rows(m)
+    for i, (label, value) in enumerate(rows):
+        table.add_row(label, value, end_section=i == 3)
+    return table
+
+
+def session_title(config, path: Path | None = None) -> str:
+    """A one-line description of a session's configuration."""
+    algo = "Q-learning" if config.algo == "q" else "SARSA"
+    text = f"{algo}, mode {config.mode}, teacher {config.teacher}, seed {config.seed}"
+    if config.preset:
+        text += f", preset {config.preset}"
+    return text
+
+
+def console(stderr: bool = False) -> Console:
+    """A rich console that respects NO_COLOR and a non-terminal output."""
+    return Console(stderr=stderr, highlight=False)
