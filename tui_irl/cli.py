@@ -50,20 +50,27 @@ def _parser() -> _Parser:
                    help="paper-q / paper-sarsa: the reference study's Table 1; fast: learns in a few dozen episodes")
     g.add_argument("--episodes", type=int, metavar="N", help="training episodes (Table 1: 100)")
     g.add_argument("--max-steps", type=int, metavar="N", help="steps before an episode times out (Table 1: 120)")
-    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=float, metavar="A", help="learning rate (Table 1: 0.001)")
-    g.add_argument("--gamma", "--discount", dest="gamma", type=float, metavar="G", help="discount factor (Table 1: 0.89)")
-    g.add_argument("--epsilon", type=float, metavar="E", help="initial exploration rate (Table 1: 0.97 Q, 0.99 SARSA)")
-    g.add_argument("--epsilon-decay", type=float, metavar="D", help="ε factor per episode (Table 1: 0.99 Q, 0.98 SARSA)")
+    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=float, metavar="A",
+                   help="learning rate (Table 1: 0.001)")
+    g.add_argument("--gamma", "--discount", dest="gamma", type=float, metavar="G",
+                   help="discount factor (Table 1: 0.89)")
+    g.add_argument("--epsilon", type=float, metavar="E",
+                   help="initial exploration rate (Table 1: 0.97 Q, 0.99 SARSA)")
+    g.add_argument("--epsilon-decay", type=float, metavar="D",
+                   help="ε factor per episode (Table 1: 0.99 Q, 0.98 SARSA)")
     g.add_argument("--epsilon-min", type=float, metavar="E", help="floor of ε (default 0)")
     g = train.add_argument_group("feedback")
     g.add_argument("--mode", choices=MODES, help="how a decision enters learning (default: replace)")
     g.add_argument("--teacher", metavar="SPEC", help=TEACHER_HELP)
-    g.add_argument("--reward-size", type=float, metavar="H", help="size of a human reward: accept +H, reject -H (default 1)")
+    g.add_argument("--reward-size", type=float, metavar="H",
+                   help="size of a human reward: accept +H, reject -H (default 1)")
     g = train.add_argument_group("warehouse")
-    g.add_argument("--layout", metavar="NAME|FILE", help="a built-in layout (paper, shelves-6x6, aisle-5x8) or a layout file")
+    g.add_argument("--layout", metavar="NAME|FILE",
+                   help="a built-in layout (paper, shelves-6x6, aisle-5x8) or a layout file")
     g.add_argument("--size", metavar="N|RxC", help="grid size (Table 1: 4)")
     g.add_argument("--goal", metavar="R,C", help="the task cell (Table 1: 2,2)")
-    g.add_argument("--hazards", nargs="*", metavar="R,C", help="hazard cells (Table 1: 1,2 3,2); give none for no hazards")
+    g.add_argument("--hazards", nargs="*", metavar="R,C",
+                   help="hazard cells (Table 1: 1,2 3,2); give none for no hazards")
     g.add_argument("--shelves", nargs="*", metavar="R,C", help="shelf cells that block movement")
     g.add_argument("--start", metavar="R,C|random", help="a fixed start cell (default: random each episode)")
     g.add_argument("--goal-reward", type=float, metavar="R", help="reward for the goal (Table 1: 10)")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import secrets
 import sys
-from pathlib import Path
 
 from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
@@ -91,21 +90,18 @@ def replay(args: argparse.Namespace) -> int:
 
 def list_sessions(args: argparse.Namespace) -> int:
     """``tui-irl sessions``: a table of the logs in the sessions folder."""
+    from rich import box
     from rich.table import Table
 
     from tui_irl.errors import LogFormatError
     from tui_irl.session.writer import sessions_dir
-    from tui_irl.term import console, pct
+    from tui_irl.term import console
 
     folder = sessions_dir(args.sessions_dir)
     if not folder.is_dir():
         raise UserError(f"no sessions folder {folder}")
     files = sorted(folder.glob("*.jsonl"))
-    table = Table(title=f"Sessions in {folder}", title_justify="left", header_style="bold")
-    table.add_column("log", no_wrap=True, min_width=max((len(p.name) for p in files), default=3))
-    for name, justify in (("algo", "left"), ("mode", "left"), ("teacher", "left"),
-                          ("episodes", "right"), ("success", "right"), ("state", "left")):
-        table.add_column(name, justify=justify)
+    rows: list[tuple[str, ...]] = []
     broken = 0
     for path in files:
         try:
@@ -119,8 +115,20 @@ def list_sessions(args: argparse.Namespace) -> int:
         end = log.end
         state = end["reason"] if end else ("cut off" if log.warnings else "open")
         cfg = log.config
-        table.add_row(Path(path).name, cfg.algo, cfg.mode, cfg.teacher, str(len(episodes)),
-                      pct(goals / len(episodes)) if episodes else "—", state)
+        rows.append((path.stem, cfg.algo, cfg.mode, cfg.teacher, str(len(episodes)),
+                     f"{100 * goals / len(episodes):.0f}%" if episodes else "—", state))
+    headers = ("log", "algo", "mode", "teacher", "episodes", "success", "end")
+    table = Table(title=f"Sessions in {folder} (.jsonl files)", title_justify="left",
+                  header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
+    for i, name in enumerate(headers):
+        width = max([len(name)] + [len(r[i]) for r in rows])
+        if i == 0:  # the name folds if the terminal is narrow; the short columns stay whole
+            table.add_column(name, overflow="fold", ratio=1)
+        else:
+            table.add_column(name, justify="right" if i in (4, 5) else "left", no_wrap=True,
+                             min_width=width)
+    for row in rows:
+        table.add_row(*row)
     out = console()
     if files:
         out.print(table)

@@ -14,9 +14,8 @@ from tui_irl.session.loop import Session
 from tui_irl.session.writer import LogWriter, open_log
 from tui_irl.term import console, session_title, summary_table
 
-
-def _raise_interrupt(signum, frame):  # SIGTERM / SIGHUP end a run as Ctrl-C does
-    raise KeyboardInterrupt
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""Ctrl-C, kill and a closed terminal stop a run at the next step boundary."""
 
 
 def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, log: bool = True,
@@ -32,7 +31,8 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
     err = console(stderr=True)
     writer: LogWriter | None = open_log(config, sessions_dir) if log else None
     memory = None if log else MemoryLog(config)
-    previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    stop: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum)) for sig in STOP_SIGNALS}
     session = Session(config, sink=writer or memory, undo_depth=0)
     status = 0
     reason = "completed"
@@ -47,15 +47,16 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
             done = 0
             goals = 0
             episodes = session.episodes
-            while not session.finished:
+            while not session.finished and not stop:
                 step()
                 if len(episodes) != done:
                     goals += sum(e.outcome == "goal" for e in episodes[done:])
                     done = len(episodes)
                     bar.update(task, completed=done, success=f"{100 * goals / done:.0f} %")
-    except KeyboardInterrupt:
-        reason = "interrupted"
-        status = 130
+            if stop:  # a signal arrived: stop at this step boundary, like a quit
+                reason, status = "interrupted", 128 + stop[0]
+    except KeyboardInterrupt:  # a second Ctrl-C while closing, or one before the loop began
+        reason, status = "interrupted", 130
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

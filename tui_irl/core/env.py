@@ -21,8 +21,11 @@ ENV_ID = "tui_irl/Warehouse-v0"
 
 
 def as_layout(layout: Layout | str | Path | dict | None) -> Layout:
-    """Accept a Layout, a built-in layout name or file path, a :meth:`Layout.to_dict` dict, or
-    None (the reference study's 4×4 layout)."""
+    """The layout named by any of the forms a user passes.
+
+    Accepts a Layout, a built-in layout name or file path, a :meth:`Layout.to_dict` dict, or
+    None (the reference study's 4×4 layout).
+    """
     if layout is None:
         return Layout()
     if isinstance(layout, Layout):
@@ -154,10 +157,17 @@ class WarehouseEnv(gym.Env):
             u = self.uniform() if self.uniform is not None else self.np_random.random()
             self.s = free[int(u * len(free))]
         else:
-            s = start if isinstance(start, (int, np.integer)) else self.layout.index(tuple(start))
-            if int(s) not in self._free_states:
+            lay = self.layout
+            if isinstance(start, (int, np.integer)):
+                s = int(start)
+            else:
+                cell = tuple(start)
+                if len(cell) != 2 or not (0 <= cell[0] < lay.rows and 0 <= cell[1] < lay.cols):
+                    raise LayoutError(f"start {start!r} is outside the {lay.rows}x{lay.cols} grid")
+                s = lay.index(cell)
+            if s not in self._free_states:
                 raise LayoutError(f"start {start!r} is not a free cell of the layout")
-            self.s = int(s)
+            self.s = s
         self.t = 0
         self.lastaction = None
         return self.s, {}

@@ -62,8 +62,11 @@ class Layout:
     def __post_init__(self) -> None:
         # Normalise lists (from JSON or options) into tuples so layouts hash and compare.
         object.__setattr__(self, "goal", _cell(self.goal, "goal"))
-        object.__setattr__(self, "hazards", tuple(_cell(c, "hazard") for c in self.hazards))
-        object.__setattr__(self, "shelves", tuple(_cell(c, "shelf") for c in self.shelves))
+        # Cells are kept in row-major order, so that layouts with the same cells compare equal.
+        hazards = [_cell(c, "hazard") for c in self.hazards]
+        shelves = [_cell(c, "shelf") for c in self.shelves]
+        object.__setattr__(self, "hazards", tuple(sorted(hazards)))
+        object.__setattr__(self, "shelves", tuple(sorted(shelves)))
         if self.start is not None:
             object.__setattr__(self, "start", _cell(self.start, "start"))
         self._validate()

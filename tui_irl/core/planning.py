@@ -82,7 +82,8 @@ def value_iteration(
     v = np.zeros(n_states)
     q = reward.copy()
     iterations = 0
-    for iterations in range(1, max_iterations + 1):
+    while iterations < max_iterations:
+        iterations += 1
         q = reward + gamma * (cont @ v)
         new_v = q.max(axis=1)
         delta = float(np.max(np.abs(new_v - v))) if n_states else 0.0

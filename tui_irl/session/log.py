@@ -93,7 +93,7 @@ def _check_record(rec: object, where: str) -> dict:
             raise LogFormatError(f"{where}: {kind} record is missing {key!r}")
         value = rec[key]
         if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
-            want = " or ".join(_TYPE_NAMES[t] for t in types)
+            want = " or ".join(_TYPE_NAMES[t] for t in types if not (t is int and float in types))
             raise LogFormatError(f"{where}: {kind} field {key!r} must be {want}, not {value!r}")
     return rec
 
@@ -138,7 +138,9 @@ def read_log(path: str | Path) -> SessionLog:
             if not isinstance(rec, dict) or rec.get("type") != "header" or rec.get("tool") != TOOL:
                 raise LogFormatError(f"{where}: not a tui-irl session log (no header line)")
             if rec.get("schema") != SCHEMA:
-                raise LogFormatError(f"{where}: unknown log schema {rec.get('schema')!r} (this tui-irl reads schema {SCHEMA})")
+                raise LogFormatError(
+                    f"{where}: unknown log schema {rec.get('schema')!r} (this tui-irl reads schema {SCHEMA})"
+                )
             header = _check_record(rec, where)
             continue
         _check_record(rec, where)
@@ -174,7 +176,9 @@ def _settle(log: SessionLog) -> None:
             if rec["step"] != len(steps):
                 raise LogFormatError(f"{where}: step {rec['step']} out of order (expected {len(steps)})")
             if rec["episode"] != len(episodes):
-                raise LogFormatError(f"{where}: step of episode {rec['episode']} while episode {len(episodes)} is running")
+                raise LogFormatError(
+                    f"{where}: step of episode {rec['episode']} while episode {len(episodes)} is running"
+                )
             for key in ("state", "next_state"):
                 if not 0 <= rec[key] < n_states:
                     raise LogFormatError(f"{where}: {key} {rec[key]} is not a cell of the layout")
@@ -191,7 +195,8 @@ def _settle(log: SessionLog) -> None:
             if not steps or rec["step"] != len(steps) - 1:
                 raise LogFormatError(f"{where}: undo of step {rec['step']}, but the last step is {len(steps) - 1}")
             undone = steps.pop()
-            if episodes and (undone["terminated"] or undone["truncated"]) and episodes[-1]["episode"] == undone["episode"]:
+            ended = undone["terminated"] or undone["truncated"]
+            if ended and episodes and episodes[-1]["episode"] == undone["episode"]:
                 episodes.pop()
             log.undos += 1
         elif kind == "episode":

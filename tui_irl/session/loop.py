@@ -121,7 +121,7 @@ class Step(NamedTuple):
     def as_record(self) -> dict:
         """The step's log record as a dict (``type`` first, as the log writes it)."""
         rec = {"type": "step"}
-        rec.update(zip(STEP_FIELDS, self))
+        rec.update(zip(STEP_FIELDS, self[:-1], strict=True))
         return rec
 
 
@@ -153,7 +153,7 @@ class Episode(NamedTuple):
     def as_record(self) -> dict:
         """The episode's log record as a dict."""
         rec = {"type": "episode"}
-        rec.update(zip(self._fields, self))
+        rec.update(zip(self._fields, self, strict=True))
         return rec
 
 
@@ -224,6 +224,7 @@ class Session:
         self.step_count = 0
         """Decisions made so far (undone ones excluded)."""
         self.closed = False
+        self._busy = False
         self._proposal: Proposal | None = None
         self._silent_teacher = spec.name == "none"
         self._veto = config.mode == "veto"
@@ -321,6 +322,9 @@ class Session:
             human_reward = _finite_reward(human_reward)
         if response_ms is not None:
             response_ms = _finite_reward(response_ms)
+        self._check_open()
+        if self._undo is not None:
+            self._undo.append(self._snapshot())
         return self._decide(decision, human_reward, who, bool(feedback), response_ms)
 
     def teacher_step(self) -> Step:
@@ -329,27 +333,30 @@ class Session:
         Raises:
             SessionError: if the session is finished or closed.
         """
+        self._check_open()
+        if self._undo is not None:  # before the teacher draws or spends its budget
+            self._undo.append(self._snapshot())
         if self._silent_teacher:  # plain RL: no need to ask
             return self._decide(ACCEPT, 0.0, "teacher:none", False, None)
-        p = self._proposal
-        if p is None:
-            raise SessionError("the session is finished: no proposal is waiting")
         if len(self._waiting) < _RESERVE:
             self.stream.reserve(_RESERVE)
-        decision, human_reward, advised = self.teacher.decide(p)
+        decision, human_reward, advised = self.teacher.decide(self._proposal)
         return self._decide(decision, human_reward, self.teacher.who, advised, None)
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise SessionError("the session is closed")
+        if self._proposal is None:
+            raise SessionError("the session is finished: no proposal is waiting")
 
     def _decide(self, decision: str, human_reward: float, who: str, feedback: bool,
                 response_ms: float | None) -> Step:
-        # The hot path of every front end: keep it lean (see benchmarks/bench_loop.py).
+        # The hot path of every front end: keep it lean (see benchmarks/bench_loop.py). The
+        # caller has checked that the session is open and taken the undo snapshot.
         p = self._proposal
-        if p is None or self.closed:
-            raise SessionError("the session is closed" if self.closed else
-                               "the session is finished: no proposal is waiting")
-        if self._undo is not None:
-            self._undo.append(self._snapshot())
         if len(self._waiting) < _RESERVE:
             self.stream.reserve(_RESERVE)
+        self._busy = True  # until the step is recorded and the next proposal made
         agent = self.agent
         number, episode, t, s, a, explored, epsilon, _ = p
         accepted = decision == ACCEPT
@@ -398,6 +405,7 @@ class Session:
             b = ns * n
             self._proposal = _new(Proposal, (number, episode, self.env.t, ns, action, explored,
                                              agent.epsilon, flat[b : b + n].tolist()))
+        self._busy = False
         return step
 
     def _end_episode(self, final_state: int, terminated: bool) -> None:
@@ -477,11 +485,22 @@ class Session:
 
     # --- closing ------------------------------------------------------------------------------
     def close(self, reason: str = "completed") -> None:
-        """Finish the session: the sink gets the end (with the final Q-table). Idempotent."""
+        """Finish the session: the sink gets the end (with the final Q-table). Idempotent.
+
+        If an exception stopped a step half-way (the Q-table updated, the step not yet recorded),
+        no end record is written — its Q-table would not match the recorded steps — and the
+        log ends as a crashed one does, valid up to its last complete step.
+        """
         if self.closed:
             return
         self.closed = True
-        if self.sink is not None:
+        if self.sink is None:
+            return
+        if self._busy:
+            close = getattr(self.sink, "close", None)
+            if close is not None:
+                close()
+        else:
             self.sink.end(self, reason)
 
     def __enter__(self) -> Session:

@@ -4,7 +4,8 @@ The session is rebuilt from the header's configuration and seed; each logged dec
 it again (a teacher's decisions are asked of the teacher again and must agree), and everything
 the rebuilt session produces — proposals, rewards, next states, Q rows, episode summaries, the
 final Q-table — must equal the log exactly (floats compared by their bits). A session that was
-continued past its episode budget is continued in the replay as well.
+continued past its episode budget is continued in the replay as well. A log that a crash cut
+short (no end record) is checked as far as it goes.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def _same(a: object, b: object) -> bool:
         fa, fb = float(a), float(b)
         return fa.hex() == fb.hex() or (math.isnan(fa) and math.isnan(fb))
     if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
     return a == b
 
 
@@ -59,16 +60,23 @@ def _where(rec: dict) -> str:
     return f"{rec['type']} record"
 
 
+class _LogEnds(Exception):
+    """A log without an end record stopped here (a crash): nothing more to check."""
+
+
 class _Checker:
     """A sink that compares what the rebuilt session reports with the next logged record."""
 
-    def __init__(self, records: deque):
+    def __init__(self, records: deque, complete: bool):
         self.records = records
+        self.complete = complete
         self.steps = 0
         self.episodes = 0
 
     def _expect(self, kind: str) -> dict:
         if not self.records:
+            if not self.complete:  # the crash came before this record was written
+                raise _LogEnds
             raise Mismatch(f"the replay made a {kind} record after the end of the log")
         rec = self.records.popleft()
         if rec["type"] != kind:
@@ -128,16 +136,10 @@ def _apply_step(session: Session, rec: dict) -> None:
     if session.finished:  # the person continued past the budget
         session.extend(1)
     who = rec["who"]
-    if who.startswith("teacher:"):
+    if who.startswith("teacher:"):  # asked again: its decision must agree with the log
         if who != session.teacher.who:
             raise Mismatch(f"{_where(rec)}: decided by {who}, but the session's teacher is {session.teacher.who}", rec)
-        p = session.propose()
-        decision, human_reward, advised = session.teacher.decide(p)
-        if decision != rec["decision"] or not _same(human_reward, rec["human_reward"]) or advised != rec["feedback"]:
-            raise Mismatch(
-                f"{_where(rec)}: the teacher decides {decision} ({human_reward:+g}), the log says "
-                f"{rec['decision']} ({rec['human_reward']:+g})", rec)
-        session.feedback(decision, human_reward, who=who, feedback=advised, response_ms=rec["response_ms"])
+        session.teacher_step()
     else:
         session.feedback(rec["decision"], rec["human_reward"], who=who, feedback=rec["feedback"],
                          response_ms=rec["response_ms"])
@@ -150,7 +152,7 @@ def verify(log: SessionLog) -> VerifyReport:
         A :class:`VerifyReport`; ``ok`` is False with the first difference in ``message``.
     """
     records = deque(log.records)
-    checker = _Checker(records)
+    checker = _Checker(records, complete=log.end is not None)
     session = Session(log.config, sink=checker)
     try:
         while records:
@@ -166,6 +168,8 @@ def verify(log: SessionLog) -> VerifyReport:
                 session.close(rec["reason"])
             else:
                 raise Mismatch(f"{_where(rec)}: the log has an {kind} record where the replay has none", rec)
+    except _LogEnds:
+        pass
     except Mismatch as exc:
         rec = exc.args[1] if len(exc.args) > 1 else None
         return VerifyReport(False, checker.steps, checker.episodes, log.undos, exc.args[0],

@@ -51,7 +51,8 @@ class TeacherSpec:
         text = self.name
         if self.param is not None:
             p = self.param
-            text += f":{int(p)}" if self.name == "early" else f":{p:g}"
+            short = f"{p:g}"
+            text += f":{int(p)}" if self.name == "early" else f":{short if float(short) == p else repr(p)}"
         if self.budget is not None:
             text += f"@{self.budget}"
         return text
@@ -97,12 +98,12 @@ def parse_teacher(spec: str) -> TeacherSpec:
             param = float(param_text)
         except ValueError:
             raise TeacherSpecError(f"teacher {name!r}: {kind} must be a number, not {param_text!r}") from None
-        if kind == "probability" and not 0.0 <= param <= 1.0:
+        if kind == "probability" and not 0.0 <= param <= 1.0:  # also refuses nan
             raise TeacherSpecError(f"teacher {name!r}: probability must be in [0, 1], not {param_text}")
-        if kind == "count" and (param < 0 or param != int(param)):
+        if kind == "count" and not (np.isfinite(param) and param >= 0 and param == int(param)):
             raise TeacherSpecError(f"teacher {name!r}: count must be a whole number ≥ 0, not {param_text}")
-        if kind == "threshold" and not (param >= 0 and np.isfinite(param)):
-            raise TeacherSpecError(f"teacher {name!r}: threshold must be ≥ 0, not {param_text}")
+        if kind == "threshold" and not (np.isfinite(param) and param >= 0):
+            raise TeacherSpecError(f"teacher {name!r}: threshold must be a finite number ≥ 0, not {param_text}")
     budget: int | None = None
     if budget_text is not None:
         if name == "none":

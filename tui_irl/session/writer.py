@@ -181,16 +181,14 @@ class LogWriter:
         self._due = 0
         if not self._buf or self.closed:
             return
-        data = self._buf
+        payload = bytes(self._buf)
+        self._buf.clear()
         try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(self._pipe, view) :]
-            view.release()
+            written = os.write(self._pipe, payload)
+            while written < len(payload):  # a full pipe takes part; the writer drains it
+                written += os.write(self._pipe, payload[written:])
         except OSError:  # the writer process is gone: say why
-            del data[:]
             self._fail()
-        del data[:]
 
     def sync(self) -> None:
         """Flush, then wait until the writer process has everything so far on disk.

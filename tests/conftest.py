@@ -1,0 +1,48 @@
+"""Shared fixtures: sessions run to the end with a log, and the folders they write to."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from tui_irl.session import Session, SessionConfig, open_log, read_log
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+
+
+def run_logged(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> Path:
+    """Run ``config``'s teacher to the end with a log in ``folder``; undo two steps every
+    ``undo_every`` decisions (0: never). Returns the log's path."""
+    writer = open_log(config, folder)
+    session = Session(config, sink=writer)
+    k = 0
+    while not session.finished:
+        session.teacher_step()
+        k += 1
+        if undo_every and k % undo_every == 0:
+            session.undo()
+            session.undo()
+    session.close()
+    return writer.path
+
+
+@pytest.fixture
+def sessions(tmp_path: Path) -> Path:
+    """An empty sessions folder."""
+    folder = tmp_path / "sessions"
+    folder.mkdir()
+    return folder
+
+
+@pytest.fixture
+def logged(sessions: Path):
+    """Run a config to the end with a log; returns the parsed SessionLog."""
+
+    def make(**changes):
+        config = SessionConfig(**{"episodes": 20, "alpha": 0.5, "seed": 11, **changes})
+        return read_log(run_logged(config, sessions))
+
+    return make

@@ -1,0 +1,63 @@
+"""The layer rule: the core, the session and the analysis never load a UI library."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "tui_irl"
+UI_LIBRARIES = ("textual", "plotext", "textual_plotext", "rich", "pygame", "matplotlib")
+
+
+def loaded_after(code: str) -> set[str]:
+    """Top-level modules of UI libraries in sys.modules after running ``code`` in a fresh interpreter."""
+    probe = (
+        f"{code}\n"
+        "import sys, json\n"
+        f"print(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}} & set({list(UI_LIBRARIES)!r}))))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return set(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+@pytest.mark.parametrize("module", ["tui_irl", "tui_irl.core", "tui_irl.session", "tui_irl.analysis"])
+def test_pure_layers_load_no_ui_library(module):
+    assert loaded_after(f"import {module}") == set()
+
+
+def test_a_headless_session_loads_no_ui_library(tmp_path):
+    code = (
+        "from tui_irl.session import Session, SessionConfig, open_log, read_log, verify\n"
+        "from tui_irl.analysis import session_metrics\n"
+        "c = SessionConfig(teacher='oracle', episodes=3, seed=1)\n"
+        f"w = open_log(c, {str(tmp_path)!r}); s = Session(c, sink=w)\n"
+        "while not s.finished: s.teacher_step()\n"
+        "s.close(); log = read_log(w.path); assert verify(log).ok; session_metrics(log)\n"
+    )
+    assert loaded_after(code) == set()
+
+
+def test_help_and_headless_runs_do_not_load_textual(tmp_path):
+    help_code = "from tui_irl.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass"
+    assert loaded_after(help_code) == set()
+    run_code = f"from tui_irl.cli import main\nmain(['train', '--headless', '--episodes', '3', '--sessions-dir', {str(tmp_path)!r}])"
+    loaded = loaded_after(run_code)
+    assert loaded <= {"rich"}, loaded  # the progress bar and summary table are rich
+
+
+def test_the_log_writer_process_imports_only_the_standard_library():
+    source = (PACKAGE / "session" / "logproc.py").read_text()
+    imports = set(re.findall(r"^(?:from|import) (\w+)", source, flags=re.M))
+    assert imports <= {"__future__", "json", "os", "struct", "sys"}, imports
+
+
+def test_no_pickle_anywhere():
+    pattern = re.compile(r"^\s*(import|from)\s+(c?pickle|dill|joblib|shelve)\b|allow_pickle\s*=\s*True", re.M)
+    offenders = [p for p in PACKAGE.rglob("*.py") if pattern.search(p.read_text())]
+    assert offenders == []

@@ -1,0 +1,267 @@
+"""The session log: what the writer puts on disk, and how the reader checks it."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import time
+from pathlib import Path
+
+import pytest
+
+from tui_irl import __version__
+from tui_irl.errors import LogFormatError
+from tui_irl.session import Session, SessionConfig, logproc, open_log, read_log
+from tui_irl.session.log import MemoryLog
+from tui_irl.session.writer import LogWriteError, LogWriter, new_log_path, sessions_dir
+
+
+class Tee:
+    """A sink that hands every record to several sinks."""
+
+    def __init__(self, *sinks):
+        self.sinks = sinks
+
+    def step(self, st):
+        for s in self.sinks:
+            s.step(st)
+
+    def undo(self, *args):
+        for s in self.sinks:
+            s.undo(*args)
+
+    def episode(self, ep):
+        for s in self.sinks:
+            s.episode(ep)
+
+    def end(self, session, reason):
+        for s in self.sinks:
+            s.end(session, reason)
+
+
+def strip(records):
+    return [{k: v for k, v in r.items() if k != "_line"} for r in records]
+
+
+@pytest.mark.parametrize("algo", ["q", "sarsa"])
+@pytest.mark.parametrize("mode", ["replace", "shape", "veto"])
+def test_written_records_equal_the_session_records_bit_for_bit(sessions, algo, mode):
+    config = SessionConfig(algo=algo, mode=mode, teacher="noisy:0.3", alpha=0.5, episodes=15, seed=5)
+    writer = open_log(config, sessions)
+    memory = MemoryLog(config)
+    session = Session(config, sink=Tee(writer, memory))
+    k = 0
+    while not session.finished:
+        session.teacher_step()
+        k += 1
+        if k % 13 == 0:
+            session.undo()
+    session.close()
+    on_disk = read_log(writer.path)
+    assert strip(on_disk.records) == strip(memory.records)
+    # Equality of floats compares values; the text must also give the same bits.
+    for disk, mem in zip(on_disk.records, memory.records, strict=True):
+        if disk["type"] == "step":
+            assert [v.hex() for v in disk["q"]] == [float(v).hex() for v in mem["q"]]
+    assert on_disk.undos == k // 13
+    assert on_disk.warnings == []
+
+
+def test_header_holds_the_whole_configuration(sessions):
+    config = SessionConfig(teacher="importance:2@40", seed=9, name="pilot", episodes=3)
+    writer = open_log(config, sessions)
+    Session(config, sink=writer).close()
+    first = json.loads(writer.path.read_text().splitlines()[0])
+    assert first["type"] == "header" and first["schema"] == 1 and first["tool"] == "tui-irl"
+    assert first["version"] == __version__
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", first["created"])
+    assert first["seed"] == 9 and first["parent"] is None
+    assert SessionConfig.from_dict(first["config"]) == config
+
+
+def test_end_record_carries_the_final_q_table(logged):
+    log = logged(teacher="oracle")
+    end = log.end
+    assert end["reason"] == "completed"
+    assert end["episodes"] == 20 == len(log.episodes)
+    assert end["steps"] == len(log.steps)
+    table = [[0.0] * 4 for _ in range(16)]
+    for rec in log.steps:
+        table[rec["state"]] = rec["q"]
+    assert end["q"] == table
+
+
+def test_file_names_follow_the_pattern_and_never_collide(tmp_path):
+    config = SessionConfig(algo="sarsa", seed=42, name="run-1")
+    first = open_log(config, tmp_path)
+    second = open_log(config, tmp_path)
+    first.close()
+    second.close()
+    assert re.fullmatch(r"\d{8}T\d{6}Z-sarsa-s42-run-1\.jsonl", first.path.name)
+    assert first.path != second.path
+    assert second.path.name.startswith(first.path.stem)
+
+
+def test_an_existing_file_is_never_overwritten(tmp_path):
+    path = tmp_path / "taken.jsonl"
+    path.write_text("precious\n")
+    with pytest.raises(LogWriteError, match="exists already"):
+        LogWriter(path, SessionConfig())
+    assert path.read_text() == "precious\n"
+
+
+def test_new_log_path_makes_the_folder(tmp_path):
+    folder = tmp_path / "a" / "b"
+    path = new_log_path(folder, SessionConfig(seed=1))
+    assert folder.is_dir() and path.parent == folder and not path.exists()
+
+
+def test_a_sessions_folder_that_is_a_file_is_refused(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(LogWriteError, match="not a folder"):
+        open_log(SessionConfig(), blocker)
+    with pytest.raises(LogWriteError):
+        open_log(SessionConfig(), blocker / "below")
+
+
+def test_sessions_dir_precedence(monkeypatch, tmp_path):
+    monkeypatch.delenv("TUI_IRL_SESSIONS", raising=False)
+    assert sessions_dir() == Path("sessions")
+    monkeypatch.setenv("TUI_IRL_SESSIONS", str(tmp_path / "env"))
+    assert sessions_dir() == tmp_path / "env"
+    assert sessions_dir(tmp_path / "explicit") == tmp_path / "explicit"
+
+
+def _lines(path: Path) -> list[str]:
+    return path.read_text().splitlines()
+
+
+def test_a_decision_at_a_persons_pace_reaches_the_file_before_the_session_ends(sessions):
+    config = SessionConfig(episodes=5, seed=2)
+    writer = open_log(config, sessions)
+    session = Session(config, sink=writer)
+    time.sleep(0.01)  # a person takes far longer than the writer's batching window
+    session.feedback("accept")
+    deadline = time.monotonic() + 10
+    while len(_lines(writer.path)) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    lines = _lines(writer.path)
+    assert len(lines) == 2 and json.loads(lines[1])["type"] == "step"
+    session.close()
+
+
+def test_flush_and_sync_put_a_burst_on_disk(sessions):
+    config = SessionConfig(episodes=1000, seed=2)
+    writer = open_log(config, sessions)
+    session = Session(config, sink=writer)
+    for _ in range(50):
+        session.teacher_step()
+    writer.sync()
+    steps = [json.loads(x) for x in _lines(writer.path)[1:]]
+    assert sum(r["type"] == "step" for r in steps) == 50
+    session.close()
+
+
+# --- reading: errors and warnings ----------------------------------------------------------
+@pytest.fixture
+def good_log(logged) -> Path:
+    return logged(teacher="oracle").path
+
+
+def _rewrite(path: Path, edit) -> Path:
+    lines = path.read_text().splitlines(keepends=True)
+    edit(lines)
+    path.write_text("".join(lines))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("edit", "line", "message"),
+    [
+        (lambda ls: ls.__setitem__(2, '{"type": "step", "step": \n'), 3, "not valid JSON"),
+        (lambda ls: ls.__setitem__(1, ls[1].replace('"reward":', '"reward":"x","was":')), 2, "step field 'reward' must be a number"),
+        (lambda ls: ls.__setitem__(1, ls[1].replace('"explored":', '"gone":')), 2, "missing 'explored'"),
+        (lambda ls: ls.__setitem__(2, '{"type": "mystery"}\n'), 3, "unknown record type 'mystery'"),
+        (lambda ls: ls.__setitem__(0, ls[0].replace('"schema":1', '"schema":7')), 1, "unknown log schema 7"),
+        (lambda ls: ls.__setitem__(2, ls[1]), 3, "out of order"),
+        (lambda ls: ls.append(ls[1]), None, "after the end record"),
+        (lambda ls: ls.__setitem__(1, ls[1].replace('"action":', '"action":9,"x":')), 2, "action 9"),
+    ],
+    ids=["broken-json", "wrong-type", "missing-field", "unknown-type", "schema", "order", "after-end", "bad-action"],
+)
+def test_broken_logs_are_reported_with_file_and_line(good_log, edit, line, message):
+    path = _rewrite(good_log, edit)
+    with pytest.raises(LogFormatError) as info:
+        read_log(path)
+    text = str(info.value)
+    assert message in text
+    assert text.startswith(f"{path}:")
+    if line is not None:
+        assert text.startswith(f"{path}:{line}:")
+    assert "\n" not in text
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"", "empty file"),
+        (b"a,b,c\n1,2,3\n", "not a tui-irl session log"),
+        (b'{"type": "step"}\n', "not a tui-irl session log"),
+        (b'{"type":"header","schema":1,"tool":"tui-irl","version":"0","created":"x","seed":1,"config":{"algo":"dqn"},"parent":null}\n', "bad configuration"),
+    ],
+    ids=["empty", "csv", "no-header", "bad-config"],
+)
+def test_foreign_files_are_refused(tmp_path, content, message):
+    path = tmp_path / "x.jsonl"
+    path.write_bytes(content)
+    with pytest.raises(LogFormatError, match=message):
+        read_log(path)
+
+
+def test_missing_and_folder_paths_are_refused(tmp_path):
+    with pytest.raises(LogFormatError, match="cannot read"):
+        read_log(tmp_path / "nope.jsonl")
+    with pytest.raises(LogFormatError, match="is a folder"):
+        read_log(tmp_path)
+
+
+def test_a_last_line_cut_off_by_a_crash_loads_with_a_warning(good_log):
+    full = read_log(good_log)
+    data = good_log.read_bytes()
+    cut = data.rfind(b"\n", 0, len(data) - 1)  # the start of the last line (the end record)
+    good_log.write_bytes(data[: cut + 1] + data[cut + 1 : cut + 30])
+    log = read_log(good_log)
+    assert len(log.warnings) == 1 and "incomplete" in log.warnings[0]
+    assert log.end is None
+    assert log.steps == full.steps and log.episodes == full.episodes
+
+
+def test_undo_records_take_steps_and_episodes_back(sessions):
+    config = SessionConfig(episodes=3, seed=4, alpha=0.5)
+    writer = open_log(config, sessions)
+    session = Session(config, sink=writer)
+    while len(session.episodes) < 1:
+        session.teacher_step()
+    session.undo()  # takes back the step that ended episode 0 and the episode with it
+    session.close()
+    log = read_log(writer.path)
+    assert log.undos == 1
+    assert log.episodes == []
+    assert len(log.steps) == session.step_count
+
+
+def test_the_log_writer_reports_a_full_disk(capsys):
+    fd = os.open("/dev/full", os.O_WRONLY)  # every write fails with ENOSPC
+    r, w = os.pipe()
+    reply_r, reply_w = os.pipe()
+    fmt = logproc.step_struct(4)
+    frame = b"W" + logproc.SHORT.pack(0) + logproc.SHORT.pack(5) + b"human"
+    frame += b"S" + fmt.pack(0, 0, 0, 5, 1, False, 0.5, False, 0, True, 1.0, 0.0, 0.0, True, 9,
+                             False, False, 0.0, 0.5, 0.0, 0.0, False, 0.0)
+    os.write(w, frame)
+    os.close(w)
+    status = logproc.serve(fd, 16, 4, source=r, reply=reply_w)
+    assert status == 3
+    assert capsys.readouterr().err.strip() == "the disk is full"

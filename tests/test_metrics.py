@@ -1,0 +1,142 @@
+"""Per-session metrics, computed from hand-built logs whose figures are known."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tui_irl.analysis import running_mean, session_metrics
+from tui_irl.analysis.metrics import environment, final_q, policy_quality
+from tui_irl.core.planning import value_iteration
+from tui_irl.session import SessionConfig, read_log
+
+
+def step(n, episode, t, state, action, nxt, *, explored=False, decision="accept", who="human",
+         feedback=True, human=1.0, env=0.0, reward=0.0, executed=True, terminated=False,
+         truncated=False, q=(0.0, 0.0, 0.0, 0.0), rt=None):
+    return {"type": "step", "step": n, "episode": episode, "t": t, "state": state, "action": action,
+            "explored": explored, "epsilon": 0.5, "decision": decision, "who": who,
+            "feedback": feedback, "human_reward": human, "env_reward": env, "reward": reward,
+            "executed": executed, "next_state": nxt, "terminated": terminated,
+            "truncated": truncated, "q": list(q), "response_ms": rt}
+
+
+def episode(i, steps, env, outcome, decisions, feedback=0, human=0.0, explored=0.0):
+    return {"type": "episode", "episode": i, "steps": steps, "env_reward": env,
+            "human_reward": human, "outcome": outcome, "epsilon": 0.5, "explored": explored,
+            "feedback": feedback, "decisions": decisions}
+
+
+def write_log(path, records, config=None):
+    config = config or SessionConfig(seed=1)
+    header = {"type": "header", "schema": 1, "tool": "tui-irl", "version": "0", "created": "now",
+              "seed": config.seed, "config": config.to_dict(), "parent": None}
+    path.write_text("".join(json.dumps(r) + "\n" for r in [header, *records]))
+    return read_log(path)
+
+
+@pytest.fixture
+def three_episodes(tmp_path):
+    """Episode 0: goal in 2 steps (1 explored); episode 1: a veto, then a hazard in 1 step
+    (explored); episode 2: a timeout of 3 steps (max_steps 3); then an unfinished episode 3.
+    Person decisions with response times 100, 200, 300, 400 ms on the first four steps."""
+    config = SessionConfig(seed=1, max_steps=3)
+    recs = [
+        # (0,1) -> (1,1) -> (2,1)? keep to legal moves: state 4 = (1,0), 5 = (1,1), 10 = goal (2,2)
+        step(0, 0, 0, 5, 1, 9, explored=True, rt=100.0, q=(0, 0.2, 0, 0)),           # (1,1) down -> (2,1)
+        step(1, 0, 1, 9, 3, 10, env=10.0, reward=10.0, terminated=True, rt=200.0,     # (2,1) right -> goal
+             q=(0, 0, 0, 5.0)),
+        episode(0, 2, 10.0, "goal", 2, feedback=2, human=2.0, explored=0.5),
+        step(2, 1, 0, 1, 3, 1, decision="reject", human=-1.0, reward=-1.0, executed=False,  # vetoed
+             rt=300.0, q=(0, 0, 0, -0.5)),
+        step(3, 1, 0, 1, 1, 5, explored=True, rt=400.0, q=(0, 0.1, 0, -0.5)),       # (0,1) down -> (1,1)
+        step(4, 1, 1, 5, 3, 6, explored=True, env=-10.0, reward=-10.0, terminated=True,
+             who="teacher:oracle", feedback=False, human=0.0, q=(0, 0.2, 0, -5.0)),  # -> hazard (1,2)
+        episode(1, 2, -10.0, "hazard", 3, feedback=2, human=0.0, explored=1.0),
+        step(5, 2, 0, 0, 0, 0, who="teacher:oracle", feedback=False, human=0.0),
+        step(6, 2, 1, 0, 0, 0, who="teacher:oracle", feedback=False, human=0.0),
+        step(7, 2, 2, 0, 0, 0, who="teacher:oracle", feedback=False, human=0.0, truncated=True),
+        episode(2, 3, 0.0, "timeout", 3),
+        step(8, 3, 0, 4, 3, 5, explored=True, rt=999.0),  # unfinished: left out of every figure
+    ]
+    return write_log(tmp_path / "three.jsonl", recs, config)
+
+
+def test_table2_metrics(three_episodes):
+    m = session_metrics(three_episodes)
+    assert m.episodes == 3
+    assert m.avg_total_reward == pytest.approx((10 - 10 + 0) / 3)
+    assert m.success_rate == pytest.approx(1 / 3)
+    assert m.avg_steps == pytest.approx((2 + 2 + 3) / 3)
+    # executed steps in finished episodes: 0,1,3,4,5,6,7 (7 of them); explored: 0,3,4 -> 3/7.
+    # The vetoed step 2 is not an executed action; step 8 belongs to no finished episode.
+    assert m.exploration_rate == pytest.approx(3 / 7)
+    assert (m.hazard_rate, m.timeout_rate) == (pytest.approx(1 / 3), pytest.approx(1 / 3))
+
+
+def test_human_effort(three_episodes):
+    m = session_metrics(three_episodes)
+    assert m.decisions == 8  # steps 0-7
+    assert m.feedback == 4  # steps 0-3
+    assert m.rejects == 1 and m.reject_share == pytest.approx(1 / 8)
+    assert m.human_decisions == 4
+    assert m.mean_response_ms == pytest.approx(250.0)  # (100 + 200 + 300 + 400) / 4
+    assert m.total_human_reward == pytest.approx(1 + 1 - 1 + 1)
+
+
+def test_curves_and_mean_q(three_episodes):
+    m = session_metrics(three_episodes)
+    assert m.steps_per_episode == [2, 2, 3]
+    assert m.reward_per_episode == [10.0, -10.0, 0.0]
+    q = final_q(three_episodes)
+    assert q[9].tolist() == [0, 0, 0, 5.0] and q[1].tolist() == [0, 0.1, 0, -0.5]
+    assert q[5].tolist() == [0, 0.2, 0, -5.0] and q[4].tolist() == [0, 0, 0, 0]  # step 8's row
+    # Fig. 7: the column means over all 16 states.
+    assert m.mean_q == pytest.approx([0.0, (0.1 + 0.2) / 16, 0.0, (5.0 - 0.5 - 5.0) / 16])
+
+
+def test_undone_steps_do_not_count(tmp_path):
+    recs = [
+        step(0, 0, 0, 9, 0, 5, explored=True),
+        {"type": "undo", "step": 0, "episode": 0, "t": 0},
+        step(0, 0, 0, 9, 3, 10, env=10.0, reward=10.0, terminated=True),
+        episode(0, 1, 10.0, "goal", 1, feedback=1, human=1.0),
+    ]
+    m = session_metrics(write_log(tmp_path / "u.jsonl", recs))
+    assert (m.episodes, m.decisions, m.undos, m.exploration_rate) == (1, 1, 1, 0.0)
+
+
+def test_a_log_with_no_finished_episode(tmp_path):
+    m = session_metrics(write_log(tmp_path / "e.jsonl", [step(0, 0, 0, 0, 1, 4)]))
+    assert (m.episodes, m.success_rate, m.avg_steps, m.exploration_rate) == (0, 0.0, 0.0, 0.0)
+
+
+def test_policy_quality_of_known_tables():
+    config = SessionConfig()
+    env = environment(config)
+    plan = value_iteration(env, config.gamma)
+    assert policy_quality(plan.q, env, plan).success_from_start == 1.0
+    assert policy_quality(plan.q, env, plan).optimal_share == 1.0
+    # All zeros: every action ties, so no cell counts as optimal, and "first greedy" is UP,
+    # which reaches the goal from no free cell (row 3 goes up to (2,2) only from (3,2): a hazard).
+    zeros = np.zeros_like(plan.q)
+    quality = policy_quality(zeros, env, plan)
+    assert quality.optimal_share == 0.0
+    assert quality.success_from_start == 0.0
+
+
+def test_running_mean():
+    assert running_mean([1, 2, 3, 4], window=2).tolist() == [1.0, 1.5, 2.5, 3.5]
+    assert running_mean([], window=3).tolist() == []
+
+
+def test_metrics_of_a_real_session_agree_with_its_episode_summaries(logged):
+    log = logged(teacher="noisy:0.2", mode="veto")
+    m = session_metrics(log)
+    executed = sum(e["steps"] for e in log.episodes)
+    explored = sum(round(e["explored"] * e["steps"]) for e in log.episodes)
+    assert m.exploration_rate == pytest.approx(explored / executed)
+    assert m.decisions == sum(e["decisions"] for e in log.episodes)
+    assert m.feedback == sum(e["feedback"] for e in log.episodes)
