@@ -265,3 +265,19 @@ def test_the_log_writer_reports_a_full_disk(capsys):
     status = logproc.serve(fd, 16, 4, source=r, reply=reply_w)
     assert status == 3
     assert capsys.readouterr().err.strip() == "the disk is full"
+
+
+def test_a_resume_record_must_follow_an_end_record(good_log):
+    lines = good_log.read_text().splitlines(keepends=True)
+    lines.insert(2, '{"type":"resume","episodes":30}\n')
+    good_log.write_text("".join(lines))
+    with pytest.raises(LogFormatError, match=":3: a resume record must follow an end record"):
+        read_log(good_log)
+
+
+def test_resume_refuses_an_open_session(sessions):
+    from tui_irl.session import SessionError
+
+    session = Session(SessionConfig(episodes=2))
+    with pytest.raises(SessionError, match="not closed"):
+        session.resume(1)

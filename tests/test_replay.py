@@ -140,3 +140,28 @@ def test_a_missing_episode_record_in_a_complete_log_is_a_difference(sessions):
     path.write_text("".join(lines))
     with pytest.raises(LogFormatError, match="step of episode 5 while episode 4 is running"):
         read_log(path)
+
+
+def test_a_session_resumed_after_its_end_record_verifies(sessions):
+    config = SessionConfig(teacher="noisy:0.2", episodes=4, alpha=0.5, seed=12)
+    writer = open_log(config, sessions)
+    session = Session(config, sink=writer)
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+    first = read_log(writer.path)
+    assert first.end is not None and len(first.episodes) == 4
+    session.resume(3)  # the app's "continue" after the summary
+    while not session.finished:
+        session.teacher_step()
+    session.undo()
+    session.feedback("reject", -2.0)
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+    log = read_log(writer.path)
+    kinds = [r["type"] for r in log.records if r["type"] in ("end", "resume")]
+    assert kinds == ["end", "resume", "end"]
+    assert len(log.episodes) == 7 and log.end["episodes"] == 7
+    report = verify(log)
+    assert report.ok, report.message

@@ -54,10 +54,19 @@ def train(args: argparse.Namespace) -> int:
         from tui_irl.headless import train_headless
 
         return train_headless(config, args.sessions_dir, log=not args.no_log, progress=not args.no_progress)
-    from tui_irl.headless import train_headless
+    if not sys.stdout.isatty() or not sys.stdin.isatty():
+        raise UserError("the app needs a terminal; use --headless in scripts")
+    from tui_irl.ui.app import make_app
 
-    # The terminal app is not built yet: train headless with the configured teacher.
-    return train_headless(config, args.sessions_dir, log=not args.no_log, progress=not args.no_progress)
+    app = make_app(config, sessions_dir=args.sessions_dir, log=not args.no_log)
+    status = app.run()
+    controller = app.controller
+    if controller.failure:
+        print(f"tui-irl: error: {controller.failure}", file=sys.stderr)
+        return 2
+    if controller.log_path is not None:
+        print(f"session log: {controller.log_path}")
+    return status or 0
 
 
 def _load(path: str):

@@ -33,8 +33,8 @@ def metric_rows(m: SessionMetrics) -> list[tuple[str, str]]:
         ("Mean Q (up, down, left, right)", ", ".join(f"{v:.4f}" for v in m.mean_q)),
     ]
     if m.policy is not None:
-        rows.append(("Greedy policy: success from every start", pct(m.policy.success_from_start)))
-        rows.append(("Greedy policy: optimal cells", pct(m.policy.optimal_share)))
+        rows.append(("Greedy: success from all starts", pct(m.policy.success_from_start)))
+        rows.append(("Greedy: optimal cells", pct(m.policy.optimal_share)))
     return rows
 
 

@@ -46,6 +46,7 @@ _SCHEMAS: dict[str, dict[str, tuple]] = {
                 "outcome": (str,), "epsilon": _NUM, "explored": _NUM, "feedback": (int,),
                 "decisions": (int,)},
     "end": {"reason": (str,), "steps": (int,), "episodes": (int,), "epsilon": _NUM, "q": (list,)},
+    "resume": {"episodes": (int,)},
 }
 _TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string", bool: "true or false",
                list: "a list", dict: "an object", type(None): "null"}
@@ -146,8 +147,10 @@ def read_log(path: str | Path) -> SessionLog:
         _check_record(rec, where)
         if rec["type"] == "header":
             raise LogFormatError(f"{where}: a second header inside the log")
-        if records and records[-1]["type"] == "end":
+        if records and records[-1]["type"] == "end" and rec["type"] != "resume":
             raise LogFormatError(f"{where}: record after the end record")
+        if rec["type"] == "resume" and (not records or records[-1]["type"] != "end"):
+            raise LogFormatError(f"{where}: a resume record must follow an end record")
         rec["_line"] = number
         records.append(rec)
     if not complete and lines and not warnings:
@@ -228,6 +231,9 @@ class MemoryLog:
 
     def episode(self, episode) -> None:
         self.records.append(episode.as_record())
+
+    def resume(self, session, episodes: int) -> None:
+        self.records.append({"type": "resume", "episodes": episodes})
 
     def end(self, session, reason: str) -> None:
         self.records.append({

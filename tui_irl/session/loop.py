@@ -167,6 +167,7 @@ class Sink(Protocol):
     def undo(self, step: int, episode: int, t: int, state: int) -> None: ...
     def episode(self, episode: Episode) -> None: ...
     def end(self, session: Session, reason: str) -> None: ...
+    def resume(self, session: Session, episodes: int) -> None: ...
 
 
 def make_agent(config: SessionConfig, n_states: int, n_actions: int, rng: np.random.Generator) -> TabularAgent:
@@ -438,6 +439,26 @@ class Session:
             if self.stream is not None:
                 self.stream.reserve(_RESERVE)
             self._new_episode()
+
+    def resume(self, episodes: int) -> None:
+        """Continue a closed session for ``episodes`` more (the app's "continue").
+
+        The sink records a ``resume`` with the new budget, and the session goes on where it
+        stopped.
+
+        Raises:
+            SessionError: if the session is not closed, or ``episodes`` is below 1.
+        """
+        if episodes < 1:
+            raise SessionError("resume needs at least one more episode")
+        if not self.closed:
+            raise SessionError("the session is not closed: extend it instead")
+        if self._busy:
+            raise SessionError("the session stopped half-way through a step and cannot go on")
+        if self.sink is not None:
+            self.sink.resume(self, self.episodes_target + episodes)
+        self.closed = False
+        self.extend(episodes)
 
     # --- undo ---------------------------------------------------------------------------------
     def _snapshot(self) -> tuple:

@@ -108,6 +108,10 @@ class _Checker:
                     "epsilon": session.agent.epsilon, "q": session.q.tolist()}
         self._compare(rec, produced, ("steps", "episodes", "epsilon", "q"))
 
+    def resume(self, session: Session, episodes: int) -> None:
+        rec = self._expect("resume")
+        self._compare(rec, {"episodes": episodes}, ("episodes",))
+
 
 def rebuild(log: SessionLog, *, sink=None, until: Callable[[dict], bool] | None = None) -> Session:
     """Rebuild the session of ``log`` by feeding it the logged decisions (no checks).
@@ -129,6 +133,10 @@ def rebuild(log: SessionLog, *, sink=None, until: Callable[[dict], bool] | None 
             _apply_step(session, rec)
         elif kind == "undo":
             session.undo()
+        elif kind == "end":
+            session.close(rec["reason"])
+        elif kind == "resume":
+            session.resume(rec["episodes"] - session.episodes_target)
     return session
 
 
@@ -166,6 +174,8 @@ def verify(log: SessionLog) -> VerifyReport:
                 session.undo()
             elif kind == "end":
                 session.close(rec["reason"])
+            elif kind == "resume":
+                session.resume(rec["episodes"] - session.episodes_target)
             else:
                 raise Mismatch(f"{_where(rec)}: the log has an {kind} record where the replay has none", rec)
     except _LogEnds:

@@ -78,9 +78,19 @@ class LogWriter:
             raise LogWriteError(f"session log {self.path} exists already; tui-irl never overwrites") from None
         except OSError as exc:
             raise LogWriteError(f"cannot create session log {self.path}: {_reason(exc)}") from None
-        self.closed = False
+        self._n_states = config.layout.n_cells
         self._n_actions = 4
         self._step = struct.Struct("<B" + logproc.step_struct(self._n_actions).format[1:])
+        header = {
+            "type": "header", "schema": SCHEMA, "tool": TOOL, "version": __version__,
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z"),
+            "seed": config.seed, "config": config.to_dict(), "parent": parent,
+        }
+        self._start(fd, json_line(header))
+
+    def _start(self, fd: int, first_line: str) -> None:
+        """Write ``first_line`` to the open file ``fd`` and start the writer process on it."""
+        self.closed = False
         self._due = 0
         self._last_who: str | None = None
         self._last_ident = 0
@@ -88,20 +98,15 @@ class LogWriter:
         self._flushed = _clock()
         self._who: dict[str, int] = {}
         self._tokens = 0
-        header = {
-            "type": "header", "schema": SCHEMA, "tool": TOOL, "version": __version__,
-            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z"),
-            "seed": config.seed, "config": config.to_dict(), "parent": parent,
-        }
         try:
             try:
-                os.write(fd, json_line(header).encode())
+                os.write(fd, first_line.encode())
             except OSError as exc:
                 raise LogWriteError(f"cannot write session log {self.path}: {_describe(exc)}") from None
             try:
                 self._proc = subprocess.Popen(
-                    [sys.executable, "-I", "-S", logproc.__file__, str(fd),
-                     str(config.layout.n_cells), str(self._n_actions)],
+                    [sys.executable, "-I", "-S", logproc.__file__, str(fd), str(self._n_states),
+                     str(self._n_actions)],
                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                     pass_fds=(fd,), close_fds=True,
                 )
@@ -114,6 +119,22 @@ class LogWriter:
             fcntl.fcntl(self._pipe, _F_SETPIPE_SZ, 1 << 20)
         except OSError:
             pass  # a smaller pipe only means the session waits for the writer sooner
+
+    def resume(self, session, episodes: int) -> None:
+        """Open the closed log again to record more episodes.
+
+        A ``resume`` record with the new episode budget comes first, then the records that follow.
+
+        Raises:
+            LogWriteError: if the log cannot be opened or written.
+        """
+        if not self.closed:
+            raise LogWriteError(f"session log {self.path} is still open")
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+        except OSError as exc:
+            raise LogWriteError(f"cannot open session log {self.path} again: {_reason(exc)}") from None
+        self._start(fd, json_line({"type": "resume", "episodes": episodes}))
 
     # --- records ----------------------------------------------------------------------------
     def step(self, st: Step) -> None:

@@ -1,0 +1,80 @@
+"""End to end in a real terminal: the app runs under tmux, keys are typed, the screen is read."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tui_irl.session import read_log, verify
+
+
+@pytest.fixture
+def tmux(tmp_path):
+    """A private tmux server; yields a function that runs tmux commands on it."""
+    exe = shutil.which("tmux")
+    assert exe, "tmux is needed for this test (.ci/run installs it with apt-get)"
+    socket = f"tui-irl-test-{os.getpid()}"
+
+    def call(*args: str) -> str:
+        done = subprocess.run([exe, "-L", socket, *args], capture_output=True, text=True, timeout=30)
+        return done.stdout if done.returncode == 0 else ""
+
+    yield call
+    subprocess.run([exe, "-L", socket, "kill-server"], capture_output=True, timeout=30)
+
+
+def wait_for(read, test, timeout: float = 30.0) -> str:
+    deadline = time.monotonic() + timeout
+    text = read()
+    while not test(text) and time.monotonic() < deadline:
+        time.sleep(0.05)
+        text = read()
+    assert test(text), f"the screen never showed what was expected:\n{text}"
+    return text
+
+
+def grid_rows(screen: str) -> list[str]:
+    return [line[:34] for line in screen.splitlines()[:13]]
+
+
+def proposal_line(screen: str) -> str:
+    return next(line[:34].strip() for line in screen.splitlines() if re.match(r"\(\d,\d\) episode", line))
+
+
+def test_the_app_in_a_real_terminal(tmux, tmp_path: Path):
+    sessions = tmp_path / "sessions"
+    command = (f"{sys.executable} -m tui_irl train --seed 5 --teacher oracle --episodes 50 "
+               f"--sessions-dir {sessions}")
+    tmux("new-session", "-d", "-s", "app", "-x", "80", "-y", "24", command)
+    screen = lambda: tmux("capture-pane", "-p", "-t", "app")  # noqa: E731
+    first = wait_for(screen, lambda s: "step 0" in s and "┌───────┬" in s and "reject" in s)
+    assert "G" in first and "H" in first and "●" in first  # the warehouse is drawn
+    assert "accept" in first and "reject" in first  # the footer offers the decision keys
+    before_grid, before_proposal = grid_rows(first), proposal_line(first)
+
+    tmux("send-keys", "-t", "app", "a")
+    after = wait_for(screen, lambda s: "step 1" in s)
+    assert "last: accept" in after
+    assert grid_rows(after) != before_grid  # the robot moved or the proposal arrow changed
+    assert proposal_line(after) != before_proposal
+
+    tmux("send-keys", "-t", "app", "r")
+    wait_for(screen, lambda s: "step 2" in s and "last: reject" in s)
+    tmux("send-keys", "-t", "app", "q")
+    deadline = time.monotonic() + 30
+    while tmux("list-sessions") and time.monotonic() < deadline:  # the session ends with the app
+        time.sleep(0.05)
+    assert not tmux("list-sessions"), "the app did not quit"
+    (path,) = sessions.glob("*.jsonl")
+    log = read_log(path)
+    assert [r["decision"] for r in log.steps] == ["accept", "reject"]
+    assert {r["who"] for r in log.steps} == {"human"}
+    assert log.end["reason"] == "quit"
+    assert verify(log).ok

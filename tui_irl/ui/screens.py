@@ -1,0 +1,97 @@
+"""Modal screens: the help with every key, and the summary at the end of the episode budget."""
+
+from __future__ import annotations
+
+from rich.table import Table
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.message import Message
+from textual.screen import ModalScreen
+from textual.widgets import Footer, Static
+
+from tui_irl.analysis.metrics import SessionMetrics
+from tui_irl.term import metric_rows
+
+KEYS = (
+    ("a, enter", "accept the proposal (human reward +h, or the one set)"),
+    ("r", "reject the proposal (human reward −h, or the one set)"),
+    ("+, -", "set +h or −h for the next decision (again: clear it)"),
+    ("[, ]", "a smaller or larger reward size h"),
+    ("space", "start or stop auto-run with the session's teacher"),
+    (".", "one decision by the teacher"),
+    ("<, >", "slower or faster auto-run"),
+    ("u", "undo the last step (Q-table, ε, robot, random state)"),
+    ("h", "show or hide the value heat map and greedy arrows"),
+    ("v", "next view on a small terminal: Q-table or a chart"),
+    ("ctrl+p", "the command palette: every command of the session"),
+    ("?", "this help (escape closes it)"),
+    ("q, ctrl+c", "quit; the log is closed cleanly"),
+)
+
+
+class HelpScreen(ModalScreen[None]):
+    """Every key of the main screen."""
+
+    BINDINGS = [Binding("escape,question_mark,q", "dismiss", "close")]
+
+    def compose(self) -> ComposeResult:
+        table = Table(show_header=False, box=None, padding=(0, 2, 0, 0))
+        table.add_column(style="bold", no_wrap=True)
+        table.add_column()
+        for key, what in KEYS:
+            table.add_row(key, what)
+        note = Text.from_markup("[dim]On the grid: ━▶ solid yellow, a greedy proposal; "
+                                "┄▶ dotted magenta, exploring.[/dim]")
+        with Vertical(id="help") as box:
+            box.border_title = "tui-irl keys"
+            yield Static(table)
+            yield Static(note)
+        yield Footer(compact=True)
+
+    def action_dismiss(self) -> None:
+        self.dismiss(None)
+
+
+class SummaryScreen(ModalScreen[None]):
+    """The Table 2 metrics when the episode budget is used up; continue or quit."""
+
+    BINDINGS = [
+        Binding("c", "more", "continue"),
+        Binding("q,escape", "quit_app", "quit"),
+    ]
+
+    class Continue(Message):
+        """The person wants more episodes."""
+
+    class Quit(Message):
+        """The person is done."""
+
+    def __init__(self, metrics: SessionMetrics, title: str, more: int, log: str | None) -> None:
+        super().__init__()
+        self.metrics = metrics
+        self.title_text = title
+        self.more = more
+        self.log_path = log
+
+    def compose(self) -> ComposeResult:
+        table = Table(show_header=False, box=None, padding=(0, 2, 0, 0), expand=True)
+        table.add_column("Metric", ratio=1)
+        table.add_column("Value", justify="right", no_wrap=True)
+        for i, (label, value) in enumerate(metric_rows(self.metrics)):
+            table.add_row(label, value, style="bold" if i < 4 else None)
+        saved = f"log closed: {self.log_path}" if self.log_path else "no log was kept"
+        with Vertical(id="summary") as box:
+            box.border_title = self.title_text
+            yield Static(table)
+            yield Static(Text.from_markup(
+                f"[dim]{saved}[/dim]\n[bold]c[/] continue for {self.more} more episodes · [bold]q[/] quit"
+            ))
+        yield Footer(compact=True)
+
+    def action_more(self) -> None:
+        self.post_message(self.Continue())
+
+    def action_quit_app(self) -> None:
+        self.post_message(self.Quit())
