@@ -82,29 +82,32 @@ def test_get_state_set_state_restores_the_future(drawn_before):
     assert draw(60) == future
 
 
-def test_state_is_a_snapshot():
+def test_state_is_the_count_of_numbers_handed_out():
     stream = UniformStream(np.random.default_rng(9), block=8)
     stream.reserve(8)
-    saved = stream.get_state()
-    waiting_before = list(saved[1])
-    for _ in range(8):
+    assert stream.get_state() == 0
+    for _ in range(5):
         stream.random()
-    stream.reserve(8)
-    # drawing and refilling after get_state must not change what was saved
-    assert saved[1] == waiting_before
+    stream.reserve(8)  # refilling draws numbers but hands none out
+    assert stream.get_state() == stream.position == 5
 
 
-def test_set_state_into_a_fresh_stream():
+def test_set_state_into_a_twin_stream():
     a = UniformStream(np.random.default_rng(123), block=6)
     a.reserve(4)
     a.random()
     saved = a.get_state()
     a.reserve(20)
     expected = [a.random() for _ in range(20)]
-    b = UniformStream(np.random.default_rng(999), block=6)
+    b = UniformStream(np.random.default_rng(123), block=6)  # same seed, nothing drawn yet
     b.set_state(saved)
     b.reserve(20)
     assert [b.random() for _ in range(20)] == expected
+
+
+def test_a_bit_generator_that_cannot_advance_is_refused():
+    with pytest.raises(TypeError, match="advance"):
+        UniformStream(np.random.Generator(np.random.MT19937(1)))
 
 
 def test_dry_stream_raises_index_error():

@@ -9,7 +9,8 @@ parts call ``rng.random()`` themselves — only faster. A test holds it to that.
 
 The numbers wait in a list, next one last, and :attr:`UniformStream.random` is that list's own
 ``pop``: a draw is one C call. The owner keeps at least as many numbers in the list as the next
-piece of work can draw, with :meth:`UniformStream.reserve`.
+piece of work can draw, with :meth:`UniformStream.reserve`. The stream's state is how many
+numbers it has handed out; restoring it advances the generator from its start (PCG64 can jump).
 """
 
 from __future__ import annotations
@@ -31,26 +32,42 @@ class UniformStream:
             draws.
     """
 
-    __slots__ = ("rng", "block", "waiting", "random")
+    __slots__ = ("rng", "block", "waiting", "random", "_start", "_drawn")
 
     def __init__(self, rng: np.random.Generator, block: int = 256) -> None:
+        if not hasattr(rng.bit_generator, "advance"):
+            raise TypeError("UniformStream needs a bit generator that can advance (PCG64, numpy's default)")
         self.rng = rng
         self.block = int(block)
         self.waiting: list[float] = []
         self.random = self.waiting.pop
+        self._start = rng.bit_generator.state
+        self._drawn = 0
 
     def reserve(self, n: int) -> None:
         """Make sure at least ``n`` numbers are waiting (drawing another block if not)."""
         buf = self.waiting
         while len(buf) < n:
             buf[:0] = self.rng.random(self.block)[::-1].tolist()
+            self._drawn += self.block
 
-    def get_state(self) -> tuple[dict, list[float]]:
-        """Everything that decides the numbers to come (for undo and branching)."""
-        return (self.rng.bit_generator.state, list(self.waiting))
+    @property
+    def position(self) -> int:
+        """How many numbers the stream has handed out."""
+        return self._drawn - len(self.waiting)
 
-    def set_state(self, state: tuple[dict, list[float]]) -> None:
-        """Restore :meth:`get_state` output."""
-        generator, buffered = state
-        self.rng.bit_generator.state = generator
-        self.waiting[:] = buffered
+    def get_state(self) -> int:
+        """Everything that decides the numbers to come: the :attr:`position` (for undo)."""
+        return self._drawn - len(self.waiting)
+
+    def set_state(self, position: int) -> None:
+        """Go back (or forward) to :meth:`get_state` output.
+
+        The generator is set to where it started and advanced past ``position`` numbers (each
+        ``random()`` is one step of PCG64), so a snapshot costs one integer.
+        """
+        bits = self.rng.bit_generator
+        bits.state = self._start
+        bits.advance(position)
+        self.waiting.clear()
+        self._drawn = position

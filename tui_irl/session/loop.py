@@ -46,7 +46,7 @@ from tui_irl.session.config import SessionConfig
 from tui_irl.session.teachers import ACCEPT, REJECT, Teacher, make_teacher, needs_plan, parse_teacher
 
 GOAL, HAZARD, TIMEOUT = "goal", "hazard", "timeout"
-DEFAULT_UNDO_DEPTH = 10_000
+DEFAULT_UNDO_DEPTH = 1_000
 _RESERVE = 16
 """Random numbers kept ready before each decision: one draws at most six (teacher 1, SARSA's
 next action 2, a new episode's start cell 1 and first proposal 2)."""

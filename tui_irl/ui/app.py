@@ -9,7 +9,9 @@ decisions per frame, so that redraws are coalesced and keys are answered between
 from __future__ import annotations
 
 import asyncio
+import gc
 import signal
+import sys
 import time
 from functools import partial
 from pathlib import Path
@@ -34,7 +36,12 @@ from tui_irl.ui.screens import HelpScreen, SummaryScreen
 FRAME_SECONDS = 1 / 30
 """Auto-run's frame: decisions are made in batches, one redraw per frame."""
 CHART_SECONDS = 0.25
-"""Charts redraw at most this often (and only when an episode has ended)."""
+"""Charts redraw at most this often (and only when an episode has ended)..."""
+CHART_SECONDS_RUNNING = 1.0
+"""... and at most this often during auto-run, when episodes end many times a second."""
+SWITCH_INTERVAL = 0.001
+"""How often Python hands the GIL between the event loop and a chart being drawn in a thread
+(the default 5 ms would let a drawing hold keys back for several frames)."""
 WIDE = (110, 32)
 """From this width and height on, the Q-table and all three charts are shown side by side."""
 VIEWS = ("table", "steps", "reward", "meanq")
@@ -84,7 +91,10 @@ class IRLApp(App[int]):
         self._charts_dirty = True
         self._chart_episodes = -1
         self._chart_data: tuple | None = None
+        self._charts_drawn = 0.0
+        self._switch_interval = sys.getswitchinterval()
         self._timer = None
+        self._keys: tuple | None = None
 
     # --- layout -------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -103,12 +113,17 @@ class IRLApp(App[int]):
         yield Footer(compact=True)
 
     def on_mount(self) -> None:
+        sys.setswitchinterval(SWITCH_INTERVAL)
         self._timer = self.set_interval(FRAME_SECONDS, self._tick, pause=True)
         self.set_interval(CHART_SECONDS, self._update_charts)
         self.set_interval(0.5, self.controller.flush)
         self._apply_size(self.size.width, self.size.height)
         self.render_state()
         self._update_charts()
+        # Everything made so far (Textual's widgets and styles, the modules) lives as long as the
+        # app: keep it out of the collector's full sweeps, which would otherwise stall a frame.
+        gc.collect()
+        gc.freeze()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGHUP):
             try:
@@ -129,6 +144,11 @@ class IRLApp(App[int]):
         self.set_class(wide, "-wide")
         self.set_class(not wide, "-narrow")
         self._show_view()
+        # The grid gets up to 45 % of the width, and the height the proposal panel leaves.
+        self.query_one(GridView).room = (max(13, int(width * 0.45)), max(5, height - 4 - 7))
+        if self.query_one(StatusBar).state is not None:
+            self.query_one(StatusBar).state = self._status()
+        self._keys = None
 
     def _show_view(self) -> None:
         for name in VIEWS:
@@ -159,10 +179,15 @@ class IRLApp(App[int]):
             layout, tuple(map(tuple, session.q.tolist())), p.state if p else None, changed,
         )
         self.query_one(StatusBar).state = self._status()
-        if len(session.episodes) != self._chart_episodes:  # the charts' data, as of this episode end
+        if len(session.episodes) != self._chart_episodes:
             self._chart_episodes = len(session.episodes)
-            self._chart_data = (*c.curves(), tuple(round(v, 6) for v in c.mean_q()))
             self._charts_dirty = True
+            if not self.running:  # stepping by hand: the charts show the data of this episode end
+                self._capture_chart_data()
+
+    def _capture_chart_data(self) -> None:
+        c = self.controller
+        self._chart_data = (*c.curves(), tuple(round(v, 6) for v in c.mean_q()))
 
     def _status(self) -> StatusState:
         c = self.controller
@@ -188,8 +213,11 @@ class IRLApp(App[int]):
         return StatusState(line1, line2)
 
     def _update_charts(self) -> None:
-        if self._charts_dirty:
-            self.refresh_charts()
+        if not self._charts_dirty:
+            return
+        if self.running and time.monotonic() - self._charts_drawn < CHART_SECONDS_RUNNING:
+            return
+        self.refresh_charts()
 
     def refresh_charts(self) -> None:
         """Draw the charts that are on screen with the data of the last episode end.
@@ -198,6 +226,9 @@ class IRLApp(App[int]):
         runs once per step.
         """
         self._charts_dirty = False
+        self._charts_drawn = time.monotonic()
+        if self.running:  # auto-run: the data as of now (collected once a second at most)
+            self._capture_chart_data()
         if self._chart_data is None:
             return
         steps, rewards, mean, mean_q = self._chart_data
@@ -226,9 +257,21 @@ class IRLApp(App[int]):
 
     def _changed(self) -> None:
         self.render_state()
-        self.refresh_bindings()
+        self._refresh_keys()
         if self.controller.session.finished and not self.controller.session.closed:
             self._finish()
+
+    def _refresh_keys(self) -> None:
+        """Rebuild the footer only when the set of keys that apply has changed.
+
+        Rebuilding it costs more than a learning step and its redraw together.
+        """
+        c = self.controller
+        keys = (c.proposal is not None, c.session.can_undo, self.running, self.has_class("-narrow"),
+                type(self.screen).__name__)
+        if keys != self._keys:
+            self._keys = keys
+            self.refresh_bindings()
 
     def action_decide(self, decision: str) -> None:
         if self.controller.proposal is None:
@@ -269,7 +312,7 @@ class IRLApp(App[int]):
             self._timer.pause()
             self.controller.flush()
         self.query_one(StatusBar).state = self._status()
-        self.refresh_bindings()
+        self._refresh_keys()
 
     def _tick(self) -> None:
         if not self.running:
@@ -317,7 +360,7 @@ class IRLApp(App[int]):
         title = f"Summary: {'Q-learning' if cfg.algo == 'q' else 'SARSA'}, {metrics.episodes} episodes"
         log = str(self.controller.log_path) if self.controller.log_path else None
         self.push_screen(SummaryScreen(metrics, title, cfg.episodes, log))
-        self.refresh_bindings()
+        self._refresh_keys()
 
     def on_summary_screen_continue(self, message: SummaryScreen.Continue) -> None:
         self.pop_screen()
@@ -346,6 +389,8 @@ class IRLApp(App[int]):
             self.exit_status = 2
 
     def on_unmount(self) -> None:
+        sys.setswitchinterval(self._switch_interval)
+        gc.unfreeze()
         self._close("quit")
 
     # --- the command palette ----------------------------------------------------------------------

@@ -106,7 +106,7 @@ class Controller:
         """One decision by the session's teacher."""
         return self._after(self.session.teacher_step())
 
-    def run(self, count: int, budget_s: float = 0.008) -> int:
+    def run(self, count: int, budget_s: float = 0.004) -> int:
         """Up to ``count`` teacher decisions, for at most ``budget_s`` seconds (auto-run).
 
         Returns:

@@ -5,11 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rich.style import Style
-from rich.text import Text
 from textual.reactive import reactive
-from textual.widget import Widget
 
 from tui_irl.core.layout import Layout
+from tui_irl.ui.lines import DiffLines, Line, merge
 
 LINE = Style(color="grey50")
 GOAL = Style(color="black", bgcolor="green3", bold=True)
@@ -66,13 +65,16 @@ def wanted_size(layout: Layout, cw: int = 7, ch: int = 2) -> tuple[int, int]:
     return layout.cols * (cw + 1) + 1, layout.rows * (ch + 1) + 1
 
 
-def render_grid(state: GridState, width: int, height: int) -> Text:
-    """Draw ``state`` into at most ``width`` × ``height`` characters."""
+def render_grid(state: GridState, width: int, height: int) -> list[Line]:
+    """Draw ``state`` into at most ``width`` × ``height`` characters, as lines of style runs.
+
+    Empty floor shares the border's style, so a row without anything on it is one run.
+    """
     lay = state.layout
     cw, ch = cell_size(lay, width, height)
     w, h = wanted_size(lay, cw, ch)
     chars = [[" "] * w for _ in range(h)]
-    styles = [[PLAIN] * w for _ in range(h)]
+    styles = [[LINE] * w for _ in range(h)]
 
     def put(y: int, x: int, text: str, style: Style) -> None:
         for i, c in enumerate(text):
@@ -99,7 +101,6 @@ def render_grid(state: GridState, width: int, height: int) -> Text:
                 else:
                     c = "─" if on_row else "│"
                 chars[y][x] = c
-                styles[y][x] = LINE
     scale = max((abs(v) for v in state.values), default=0.0) if state.values else 0.0
     mid = ch // 2
     centre = cw // 2
@@ -134,18 +135,7 @@ def render_grid(state: GridState, width: int, height: int) -> Text:
                     put(top + mid if ch > 1 else top, left + centre, POLICY_ARROWS[a], style)
     if state.robot is not None and state.action is not None:
         _arrow(state, put, cw, ch)
-    text = Text(no_wrap=True, overflow="crop")
-    for y in range(h):
-        run_style, run = styles[y][0], []
-        for x in range(w):
-            if styles[y][x] is not run_style:
-                text.append("".join(run), run_style)
-                run_style, run = styles[y][x], []
-            run.append(chars[y][x])
-        text.append("".join(run), run_style)
-        if y < h - 1:
-            text.append("\n")
-    return text
+    return [merge(list(zip(chars[y], styles[y], strict=True))) for y in range(h)]
 
 
 def _arrow(state: GridState, put, cw: int, ch: int) -> None:
@@ -172,27 +162,19 @@ def _arrow(state: GridState, put, cw: int, ch: int) -> None:
         put(top + ch, x, HEADS[a], style)
 
 
-class GridView(Widget):
-    """The warehouse; set :attr:`state` to redraw it."""
+class GridView(DiffLines):
+    """The warehouse; set :attr:`state` (and :attr:`room`) to redraw what changed."""
 
-    DEFAULT_CSS = "GridView { height: auto; width: auto; }"
+    state: reactive[GridState | None] = reactive(None, layout=False, repaint=False, always_update=True)
+    room: reactive[tuple[int, int]] = reactive((34, 13), layout=False, repaint=False)
+    """The characters the grid may take, width × height (the app sets it from the terminal)."""
 
-    state: reactive[GridState | None] = reactive(None, layout=False)
+    def watch_state(self) -> None:
+        self._draw()
 
-    def get_content_width(self, container, viewport) -> int:
-        if self.state is None:
-            return 1
-        return min(wanted_size(self.state.layout)[0], container.width)
+    def watch_room(self) -> None:
+        self._draw()
 
-    def get_content_height(self, container, viewport, width: int) -> int:
-        if self.state is None:
-            return 1
-        lay = self.state.layout
-        cw, ch = cell_size(lay, width, viewport.height)
-        return wanted_size(lay, cw, min(ch, 2))[1]
-
-    def render(self) -> Text:
-        if self.state is None:
-            return Text("")
-        size = self.content_region.size if self.size.width else self.size
-        return render_grid(self.state, size.width, size.height)
+    def _draw(self) -> None:
+        if self.state is not None:
+            self.set_lines(render_grid(self.state, *self.room))

@@ -1,23 +1,27 @@
-"""Text panels of the main screen: the proposal with its Q-values, the Q-table, the status line."""
+"""Text panels of the main screen: the proposal with its Q-values, the Q-table, the status line.
+
+Each is a :class:`~tui_irl.ui.lines.DiffLines`: the app sets its ``state``, the watcher turns it
+into lines, and only the lines that changed are repainted.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from rich.style import Style
-from rich.text import Text
 from textual.reactive import reactive
-from textual.widget import Widget
 
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.core.layout import Layout
 from tui_irl.session.loop import Proposal
 from tui_irl.ui.grid import EXPLORE, GREEDY, POLICY_ARROWS
+from tui_irl.ui.lines import DiffLines, Line, merge
 
+NORMAL = Style()
 DIM = Style(color="grey50")
 BOLD = Style(bold=True)
 CHANGED = Style(reverse=True, bold=True)
-CURRENT = Style(bold=True)
+EXPLORE_HEADS = ("⇡", "⇣", "⇠", "⇢")
 
 
 def q_text(v: float) -> str:
@@ -33,32 +37,34 @@ class ProposalState:
     """What to say when no proposal waits."""
 
 
-class ProposalPanel(Widget):
-    """The waiting proposal: where, which action, greedy or exploring, and Q(s, ·)."""
+def proposal_lines(st: ProposalState) -> list[Line]:
+    """Where, which action, greedy or exploring, and Q(s, ·) with the proposed action marked."""
+    p = st.proposal
+    if p is None:
+        return [(((st.note or "no proposal"), DIM),)] + [()] * 5
+    r, c = st.layout.cell(p.state)
+    style = EXPLORE if p.explored else GREEDY
+    head = EXPLORE_HEADS[p.action] if p.explored else POLICY_ARROWS[p.action]
+    lines = [
+        merge([(f"({r},{c}) ", BOLD), (f"episode {p.episode + 1} · t {p.t} · ε {p.epsilon:.4f}", DIM)]),
+        merge([(f"{head} {ACTION_NAMES[p.action]} ", style),
+               ("exploring (random)" if p.explored else "greedy", style)]),
+    ]
+    for a, v in enumerate(p.q):
+        mark = "▶" if a == p.action else " "
+        lines.append(merge([(f"{mark} {POLICY_ARROWS[a]} {ACTION_NAMES[a]:<5} {q_text(v)}",
+                             BOLD if a == p.action else NORMAL)]))
+    return lines
 
-    DEFAULT_CSS = "ProposalPanel { height: 6; }"
-    state: reactive[ProposalState | None] = reactive(None, layout=False)
 
-    def render(self) -> Text:
-        st = self.state
-        text = Text(no_wrap=True, overflow="ellipsis")
-        if st is None:
-            return text
-        p = st.proposal
-        if p is None:
-            text.append(st.note or "no proposal", DIM)
-            return text
-        r, c = st.layout.cell(p.state)
-        text.append(f"({r},{c}) ", BOLD)
-        text.append(f"episode {p.episode + 1} · t {p.t} · ε {p.epsilon:.4f}\n", DIM)
-        head = ("⇡", "⇣", "⇠", "⇢")[p.action] if p.explored else POLICY_ARROWS[p.action]
-        text.append(f"{head} {ACTION_NAMES[p.action]} ", EXPLORE if p.explored else GREEDY)
-        text.append("exploring (random)\n" if p.explored else "greedy\n", EXPLORE if p.explored else GREEDY)
-        for a, v in enumerate(p.q):
-            mark = "▶" if a == p.action else " "
-            line = f"{mark} {POLICY_ARROWS[a]} {ACTION_NAMES[a]:<5} {q_text(v)}"
-            text.append(line + ("\n" if a < len(p.q) - 1 else ""), BOLD if a == p.action else Style())
-        return text
+class ProposalPanel(DiffLines):
+    """The waiting proposal."""
+
+    state: reactive[ProposalState | None] = reactive(None, layout=False, repaint=False, always_update=True)
+
+    def watch_state(self, st: ProposalState | None) -> None:
+        if st is not None:
+            self.set_lines(proposal_lines(st))
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,54 +77,50 @@ class TableState:
     """The (state, action) entry the last update changed, highlighted."""
 
 
-class QTable(Widget):
-    """The whole Q-table, one row per cell; the current state marked, the last change highlighted."""
-
-    DEFAULT_CSS = "QTable { height: auto; }"
-    state: reactive[TableState | None] = reactive(None, layout=False)
-
-    def get_content_height(self, container, viewport, width: int) -> int:
-        return 1 + (self.state.layout.n_cells if self.state is not None else 0)
-
-    def render(self) -> Text:
-        st = self.state
-        text = Text(no_wrap=True, overflow="crop")
-        if st is None:
-            return text
-        text.append("cell   " + "".join(f"{POLICY_ARROWS[a]} {ACTION_NAMES[a]:<6} " for a in range(4)) + "\n", BOLD)
-        lay = st.layout
-        for s, row in enumerate(st.q):
-            cell = lay.cell(s)
-            kind = lay.kind(cell)
-            style = DIM if kind in ("G", "H", "X") else (CURRENT if s == st.current else Style())
-            text.append(("▶" if s == st.current else " ") + f"{cell[0]},{cell[1]}".ljust(5) + " ", style)
-            for a, v in enumerate(row):
-                cell_style = CHANGED if st.changed == (s, a) else style
-                text.append(q_text(v), cell_style)
-                text.append(" ")
-            if s < len(st.q) - 1:
-                text.append("\n")
-        return text
+def table_lines(st: TableState) -> list[Line]:
+    """A header, then one row per cell: its label and four Q-values."""
+    header = "cell   " + "".join(f"{POLICY_ARROWS[a]} {ACTION_NAMES[a]:<6} " for a in range(4))
+    lines: list[Line] = [((header, BOLD),)]
+    lay = st.layout
+    for s, row in enumerate(st.q):
+        cell = lay.cell(s)
+        kind = lay.kind(cell)
+        style = DIM if kind in ("G", "H", "X") else (BOLD if s == st.current else NORMAL)
+        runs = [(("▶" if s == st.current else " ") + f"{cell[0]},{cell[1]}".ljust(5) + " ", style)]
+        for a, v in enumerate(row):
+            runs.append((q_text(v), CHANGED if st.changed == (s, a) else style))
+            runs.append((" ", style))
+        lines.append(merge(runs))
+    return lines
 
 
-@dataclass(frozen=True, eq=False)
+class QTable(DiffLines):
+    """The whole Q-table; the current state marked, the last change highlighted."""
+
+    state: reactive[TableState | None] = reactive(None, layout=False, repaint=False, always_update=True)
+
+    def watch_state(self, st: TableState | None) -> None:
+        if st is not None:
+            self.set_lines(table_lines(st))
+
+
+@dataclass(frozen=True)
 class StatusState:
     line1: str
     line2: str
 
 
-class StatusBar(Widget):
+class StatusBar(DiffLines):
     """Two lines: the session, then the last decision's effect.
 
     Line 1: algorithm, mode, teacher, episode, step, ε, auto-run; line 2: the reward size, what
-    the last decision did (reward used, ΔQ) and the log file.
+    the last decision did (reward used, ΔQ) and the log file. Cut to the terminal's width.
     """
 
-    DEFAULT_CSS = "StatusBar { height: 2; text-wrap: nowrap; text-overflow: ellipsis; }"
-    state: reactive[StatusState | None] = reactive(None, layout=False)
+    state: reactive[StatusState | None] = reactive(None, layout=False, repaint=False)
 
-    def render(self) -> Text:
-        st = self.state
-        if st is None:
-            return Text("")
-        return Text(f"{st.line1}\n{st.line2}", no_wrap=True, overflow="ellipsis")
+    def watch_state(self, st: StatusState | None) -> None:
+        if st is not None:
+            room = max(10, self.app.size.width - 2)
+            cut = [t if len(t) <= room else t[: room - 1] + "…" for t in (st.line1, st.line2)]
+            self.set_lines([((cut[0].ljust(room), NORMAL),), ((cut[1].ljust(room), NORMAL),)])

@@ -1,0 +1,94 @@
+"""A widget drawn line by line, that redraws only the lines whose content changed.
+
+Every learning step changes a few characters of the grid and the Q-table. A widget that
+re-renders as a whole makes Textual send all of its lines again — kilobytes of colour codes per
+step over SSH. :class:`DiffLines` keeps each line as runs of ``(text, style)``; when it is given
+new lines it marks only the changed columns of the changed lines for repainting (Textual's line
+API), so a step sends a handful of short pieces of lines.
+"""
+
+from __future__ import annotations
+
+from rich.segment import Segment
+from rich.style import Style
+from textual.geometry import Region, Size
+from textual.strip import Strip
+from textual.widget import Widget
+
+Run = tuple[str, Style]
+Line = tuple[Run, ...]
+
+
+def merge(runs: list[Run]) -> Line:
+    """Join neighbouring runs of the same style (fewer colour codes on the wire)."""
+    out: list[list] = []
+    for text, style in runs:
+        if not text:
+            continue
+        if out and out[-1][1] == style:
+            out[-1][0] += text
+        else:
+            out.append([text, style])
+    return tuple((t, s) for t, s in out)
+
+
+def changed_span(a: Line, b: Line) -> tuple[int, int]:
+    """The columns ``[start, end)`` in which two lines differ (text or style)."""
+    ca = [(c, s) for t, s in a for c in t]
+    cb = [(c, s) for t, s in b for c in t]
+    n = min(len(ca), len(cb))
+    start = 0
+    while start < n and ca[start] == cb[start]:
+        start += 1
+    tail = 0
+    while tail < n - start and ca[-1 - tail] == cb[-1 - tail]:
+        tail += 1
+    return start, max(len(ca), len(cb)) - tail
+
+
+class DiffLines(Widget):
+    """Lines set with :meth:`set_lines`; only changed lines are repainted."""
+
+    DEFAULT_CSS = "DiffLines { height: auto; width: auto; }"
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self._lines: list[Line] = []
+        self._strips: list[Strip | None] = []
+        self._width = 0
+
+    def set_lines(self, lines: list[Line]) -> None:
+        """Show ``lines``; repaint the ones that differ from what is shown."""
+        old = self._lines
+        width = max((sum(len(t) for t, _ in line) for line in lines), default=0)
+        self._lines = lines
+        # Only a change of shape re-lays the screen out; the width only ever grows, so that
+        # lines of varying length do not make every step a layout.
+        if len(old) != len(lines) or width > self._width:
+            self._width = max(width, self._width)
+            self._strips = [None] * len(lines)
+            self.refresh(layout=True)
+            return
+        for y, (a, b) in enumerate(zip(old, lines, strict=True)):
+            if a != b:
+                self._strips[y] = None
+                start, end = changed_span(a, b)
+                self.refresh(Region(start, y, end - start, 1))
+
+    def get_content_width(self, container: Size, viewport: Size) -> int:
+        return self._width
+
+    def get_content_height(self, container: Size, viewport: Size, width: int) -> int:
+        return len(self._lines)
+
+    def render_line(self, y: int) -> Strip:
+        width = self.size.width
+        if y >= len(self._lines):
+            return Strip.blank(width, self.rich_style)
+        strip = self._strips[y]
+        if strip is None or strip.cell_length != width:
+            base = self.rich_style
+            segments = [Segment(text, base + style) for text, style in self._lines[y]]
+            strip = Strip(segments).adjust_cell_length(width, base)
+            self._strips[y] = strip
+        return strip
