@@ -96,8 +96,9 @@ async def test_reject_and_reward_sizes(sessions):
 async def test_auto_run_with_each_teacher(sessions, teacher):
     app = make_app(config(teacher=teacher, episodes=1000), sessions_dir=sessions)
     async with app.run_test(size=(120, 40)) as pilot:
-        for _ in range(SPEEDS.index(200) - SPEEDS.index(10)):
+        for _ in range(SPEEDS.index(500) - SPEEDS.index(10)):
             await pilot.press("greater_than_sign")
+        await pilot.press("less_than_sign")  # one step slower: 500 -> 200
         assert app.controller.speed == 200
         await pilot.press("space")
         assert app.running and "auto ▶ 200/s" in status(app)

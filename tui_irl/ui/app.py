@@ -24,12 +24,11 @@ from textual.reactive import reactive
 from textual.screen import Screen
 from textual.widgets import Footer, Static
 
-from tui_irl.core.env import ACTION_NAMES
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.charts import MeanQChart, RewardChart, StepsChart
 from tui_irl.ui.controller import Controller
-from tui_irl.ui.grid import GridState, GridView
+from tui_irl.ui.grid import POLICY_ARROWS, GridState, GridView
 from tui_irl.ui.panels import ProposalPanel, ProposalState, QTable, StatusBar, StatusState, TableState
 from tui_irl.ui.screens import HelpScreen, SummaryScreen
 
@@ -204,11 +203,12 @@ class IRLApp(App[int]):
             st = c.effect.step
             r, col = s.env.layout.cell(st.state)
             verb = "vetoed" if not st.executed else st.decision
-            effect = (f"{verb} {ACTION_NAMES[st.action]} at ({r},{col}): reward {st.reward:+g}, "
-                      f"ΔQ {c.effect.delta:+.4f}")
+            effect = f"{verb} {POLICY_ARROWS[st.action]} ({r},{col}) r {st.reward:+g} ΔQ {c.effect.delta:+.4f}"
             if c.effect.ended:
-                effect += f", {c.effect.ended}"
-        log = f"log {c.log_path}" if c.log_path else "no log"
+                effect += f" {c.effect.ended}"
+        path = c.log_path
+        # On a narrow terminal the file's name is what fits; its folder is in the summary.
+        log = "no log" if path is None else (f"log {path}" if self.has_class("-wide") else path.name)
         line2 = f"h ±{c.reward_size:g}{pending} · last: {effect} · {log}"
         return StatusState(line1, line2)
 
