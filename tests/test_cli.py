@@ -132,6 +132,7 @@ BAD_INPUT = [
     (["train", "--headless", "--episodes", "many"], "invalid int value: 'many'"),
     (["replay", "--verify", "missing.jsonl"], "missing.jsonl: cannot read"),
     (["train", "--headless", "--sessions-dir", "blocker/sub"], "cannot create sessions folder"),
+    (["train", "--episodes", "2"], "the app needs a terminal; use --headless in scripts"),
 ]
 
 
