@@ -8,13 +8,14 @@ status 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
 from tui_irl import __version__
 from tui_irl.errors import UserError
 
-SUBCOMMANDS = ("train", "replay", "sessions")
+SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep")
 MODES = ("replace", "shape", "veto")
 PRESETS = ("paper-q", "paper-sarsa", "fast")
 TEACHER_HELP = (
@@ -94,6 +95,23 @@ def _parser() -> _Parser:
     replay.add_argument("--verify", action="store_true", help="rebuild the session and check every record")
     replay.add_argument("--headless", action="store_true", help="print the session's summary (no app)")
 
+    compare = sub.add_parser(
+        "compare", aliases=["export"], help="compare sessions: the study's Table 2 with statistics, files, figures",
+        description="Compare recorded sessions. Sessions that share algorithm, mode and teacher form a "
+        "group (--group-by chooses); each group is a column with mean ± std, a seeded 95 %% bootstrap "
+        "interval and, from 5 runs, the interquartile mean.",
+    )
+    compare.add_argument("logs", nargs="+", metavar="LOG", help="session logs, or folders of them")
+    compare.add_argument("--format", choices=("table", "csv", "json", "md"), default="table",
+                         help="table (the terminal, with charts; default), csv, json or md")
+    compare.add_argument("-o", "--output", metavar="FILE", help="write csv/json/md to FILE (default: stdout)")
+    compare.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
+    compare.add_argument("--group-by", metavar="FIELDS",
+                         help="comma-separated configuration fields (default algo,mode,teacher), or session")
+    compare.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    compare.add_argument("--no-charts", action="store_true", help="with --format table: the table only")
+    compare.add_argument("--force", action="store_true", help="replace output files that exist")
+
     sessions = sub.add_parser("sessions", help="list the recorded sessions",
                               description="List the session logs in the sessions folder.")
     sessions.add_argument("--sessions-dir", metavar="DIR", help="the folder (default: $TUI_IRL_SESSIONS or ./sessions)")
@@ -125,10 +143,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tui_irl.commands import list_sessions
 
             return list_sessions(args)
+        if args.command in ("compare", "export"):
+            from tui_irl.commands import compare
+
+            return compare(args)
     except UserError as exc:
         print(f"tui-irl: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tui-irl: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader (head, less) went away: stop quietly, as cat does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     return 2  # pragma: no cover - argparse rejects unknown commands first

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import secrets
 import sys
+from pathlib import Path
 
 from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
@@ -144,3 +145,59 @@ def list_sessions(args: argparse.Namespace) -> int:
     else:
         out.print(f"no session logs in {folder}")
     return 2 if broken else 0
+
+
+def log_paths(items: list[str]) -> list[Path]:
+    """The logs named on the command line; a folder stands for the ``.jsonl`` files in it.
+
+    Raises:
+        UserError: for a name that is neither, or a folder with no logs.
+    """
+    paths: list[Path] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            found = sorted(p.glob("*.jsonl"))
+            if not found:
+                raise UserError(f"no session logs (.jsonl) in {p}")
+            paths.extend(found)
+        else:
+            paths.append(p)
+    return paths
+
+
+def compare(args: argparse.Namespace) -> int:
+    """``tui-irl compare``: the comparison as a table (with charts), CSV, JSON or Markdown."""
+    from tui_irl.analysis.compare import compare as make_groups
+    from tui_irl.analysis.compare import parse_group_by, run_from_log
+    from tui_irl.analysis.export import to_csv, to_json, to_markdown, write_atomic
+
+    group_by = parse_group_by(args.group_by)
+    if args.output and args.format == "table":
+        raise UserError("-o needs --format csv, json or md")
+    runs = [run_from_log(_load(str(p))) for p in log_paths(args.logs)]
+    groups = make_groups(runs, group_by, seed=args.seed)
+    if args.figures:
+        from tui_irl.analysis.figures import write_figures
+
+        written = write_figures(groups, args.figures, force=args.force)
+        print(f"figures: {len(written)} files in {args.figures}", file=sys.stderr)
+    if args.format == "table":
+        from tui_irl.term import comparison_table, console
+
+        out = console()
+        out.print(comparison_table(groups, f"Comparison of {len(runs)} sessions"))
+        if not args.no_charts and not args.figures:
+            from tui_irl.termcharts import render_charts
+
+            out.file.write(render_charts(groups, width=min(out.width, 120), color=out.is_terminal))
+        return 0
+    text = {"csv": lambda: to_csv(groups),
+            "json": lambda: to_json(groups, group_by=group_by, seed=args.seed),
+            "md": lambda: to_markdown(groups)}[args.format]()
+    if args.output:
+        write_atomic(Path(args.output), text.encode(), force=args.force)
+        print(f"wrote {args.output}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0

@@ -61,3 +61,22 @@ def session_title(config, path: Path | None = None) -> str:
 def console(stderr: bool = False) -> Console:
     """A rich console that respects NO_COLOR and a non-terminal output."""
     return Console(stderr=stderr, highlight=False)
+
+
+def comparison_table(groups, title: str = "Comparison") -> Table:
+    """The comparison, one column per group: mean ± std [95 % CI], and the IQM from 5 runs."""
+    from tui_irl.analysis.compare import ROWS
+    from tui_irl.analysis.export import cell, iqm_cell
+
+    table = Table(title=title, title_justify="left", header_style="bold")
+    table.add_column("Metric")
+    for g in groups:
+        table.add_column(f"{g.label}\n(n={g.n})", justify="right")
+    for i, (name, label, kind) in enumerate(ROWS):
+        table.add_row(label, *(cell(g.stats[name], kind, "\n") for g in groups), end_section=i == 3)
+    if any(g.n >= 5 for g in groups):
+        table.add_section()
+        for name, label, kind in ROWS[:4]:
+            table.add_row(f"IQM: {label.lower()}", *(iqm_cell(g.stats[name], kind) for g in groups))
+    table.caption = "mean ± standard deviation [95 % bootstrap confidence interval of the mean]"
+    return table

@@ -1,0 +1,200 @@
+"""Comparing sessions: statistics, grouping, the export formats, figures and the command."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import run_logged
+
+from tui_irl.analysis.compare import ROWS, compare, parse_group_by, run_from_log
+from tui_irl.analysis.export import to_csv, to_json, to_markdown, write_atomic
+from tui_irl.analysis.stats import bootstrap_ci, describe, iqm
+from tui_irl.errors import UserError
+from tui_irl.session import SessionConfig, read_log
+
+
+def test_iqm_cuts_a_quarter_from_each_end():
+    assert iqm([1, 2, 3, 4, 100, -100, 5, 6]) == pytest.approx(np.mean([2, 3, 4, 5]))  # n=8: cut 2 and 2
+    assert iqm([10, 1, 2, 3, 4]) == pytest.approx(np.mean([2, 3, 4]))  # n=5: cut 1 and 1
+    with pytest.raises(ValueError):
+        iqm([])
+
+
+def test_bootstrap_ci_is_seeded_and_covers_the_mean():
+    values = np.random.default_rng(4).normal(3.0, 1.0, size=40)
+    a = bootstrap_ci(values, seed=7)
+    assert a == bootstrap_ci(values, seed=7)
+    assert a != bootstrap_ci(values, seed=8)
+    assert a[0] < values.mean() < a[1]
+    # the 95 % interval of a mean is about 2 * 1.96 * sd / sqrt(n) wide
+    assert (a[1] - a[0]) == pytest.approx(2 * 1.96 * values.std(ddof=1) / np.sqrt(40), rel=0.2)
+    assert bootstrap_ci([5.0]) == (5.0, 5.0)
+
+
+def test_describe_gives_the_iqm_only_from_five_runs():
+    assert describe([1.0, 2.0, 3.0, 4.0]).iqm is None
+    st = describe([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert (st.n, st.mean, st.iqm) == (5, 3.0, 3.0)
+    assert st.std == pytest.approx(np.std([1, 2, 3, 4, 5], ddof=1))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Nine logged sessions: Q-learning with the oracle (5 seeds) and without a teacher (4)."""
+    folder = tmp_path_factory.mktemp("sessions")
+    paths = []
+    for seed in range(5):
+        paths.append(run_logged(SessionConfig(teacher="oracle", alpha=0.5, episodes=15, seed=seed), folder))
+    for seed in range(4):
+        paths.append(run_logged(SessionConfig(teacher="none", alpha=0.5, episodes=15, seed=seed), folder))
+    return folder, [run_from_log(read_log(p)) for p in paths]
+
+
+def test_runs_group_by_algorithm_mode_and_teacher(runs):
+    _, all_runs = runs
+    groups = compare(all_runs)
+    assert [g.label for g in groups] == ["Q-learning · replace · oracle", "Q-learning · replace · none"]
+    assert [g.n for g in groups] == [5, 4]
+    oracle = groups[0]
+    values = [r.metrics.success_rate for r in oracle.runs]
+    st = oracle.stats["success_rate"]
+    assert st.mean == pytest.approx(np.mean(values)) and st.iqm is not None
+    assert groups[1].stats["success_rate"].iqm is None  # 4 runs
+    assert groups[1].stats["mean_response_ms"] is None  # nobody decided by hand
+    assert groups[1].stats["feedback"].mean == 0
+
+
+def test_grouping_choices(runs):
+    _, all_runs = runs
+    assert len(compare(all_runs, ())) == 9  # one column per session
+    assert len(compare(all_runs, ("algo",))) == 1
+    assert parse_group_by("session") == () and parse_group_by(None) == ("algo", "mode", "teacher")
+    with pytest.raises(UserError, match="cannot group by 'colour'"):
+        parse_group_by("algo,colour")
+
+
+def test_csv_is_tidy_one_row_per_run_and_metric(runs):
+    _, all_runs = runs
+    rows = list(csv.DictReader(io.StringIO(to_csv(compare(all_runs)))))
+    assert len(rows) == 9 * len(ROWS)
+    first = [r for r in rows if r["run"] == all_runs[0].label]
+    assert {r["metric"] for r in first} == {name for name, _, _ in ROWS}
+    success = next(r for r in first if r["metric"] == "success_rate")
+    assert float(success["value"]) == all_runs[0].metrics.success_rate
+    assert next(r for r in first if r["metric"] == "mean_response_ms")["value"] == ""
+
+
+def test_json_carries_numbers_and_configurations(runs):
+    _, all_runs = runs
+    doc = json.loads(to_json(compare(all_runs), group_by=("algo", "mode", "teacher"), seed=3))
+    assert doc["bootstrap"]["seed"] == 3 and doc["group_by"] == ["algo", "mode", "teacher"]
+    g = doc["groups"][0]
+    assert g["n"] == 5 and set(g["stats"]["avg_steps"]) == {"n", "mean", "std", "ci_low", "ci_high", "iqm"}
+    assert SessionConfig.from_dict(g["runs"][0]["config"]) == all_runs[0].config
+    assert g["runs"][0]["steps_per_episode"] == all_runs[0].metrics.steps_per_episode
+
+
+def test_markdown_has_a_column_per_group_and_the_iqm(runs):
+    _, all_runs = runs
+    md = to_markdown(compare(all_runs))
+    header = md.splitlines()[0]
+    assert "oracle (n=5)" in header and "none (n=4)" in header
+    assert "| Success rate |" in md and "| IQM |" in md and "±" in md
+
+
+def test_write_atomic_never_overwrites_without_force(tmp_path):
+    target = tmp_path / "out.csv"
+    write_atomic(target, b"first")
+    with pytest.raises(UserError, match="exists already; add --force"):
+        write_atomic(target, b"second")
+    assert target.read_bytes() == b"first"
+    write_atomic(target, b"second", force=True)
+    assert target.read_bytes() == b"second"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]  # no temporary file left behind
+
+
+def test_figures_are_written_as_png_and_svg(runs, tmp_path):
+    from tui_irl.analysis.figures import NAMES, write_figures
+
+    _, all_runs = runs
+    written = write_figures(compare(all_runs), tmp_path / "figs")
+    assert sorted(p.name for p in written) == sorted(f"{n}.{e}" for n in NAMES for e in ("png", "svg"))
+    for p in written:
+        data = p.read_bytes()
+        assert data.startswith(b"\x89PNG") if p.suffix == ".png" else b"<svg" in data[:2000]
+    svg = (tmp_path / "figs" / "steps_per_episode.svg").read_text()
+    assert "episode" in svg and "oracle (n=5)" in svg  # labelled axis and legend
+    with pytest.raises(UserError, match="exists already"):
+        write_figures(compare(all_runs), tmp_path / "figs")
+
+
+def test_figures_without_matplotlib_name_the_extra(runs, tmp_path):
+    _, all_runs = runs
+    code = (
+        "import sys; sys.modules['matplotlib'] = None\n"
+        "from tui_irl.errors import UserError\n"
+        "from tui_irl.analysis.figures import write_figures\n"
+        "try:\n    write_figures([], sys.argv[1])\n"
+        "except UserError as e:\n    print(e)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert "pip install 'tui-irl[figures]'" in done.stdout
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "TUI_IRL_SESSIONS"}
+    return subprocess.run([sys.executable, "-m", "tui_irl", *args], cwd=cwd, env={**env, "COLUMNS": "140"},
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_the_compare_command(runs, tmp_path):
+    folder, _ = runs
+    done = cli("compare", str(folder), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "Success rate" in done.stdout and "Steps per episode" in done.stdout  # table and charts
+    done = cli("compare", str(folder), "--format", "json", "-o", "c.json", "--figures", "figs", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    sizes = {g["label"]: g["n"] for g in json.loads((tmp_path / "c.json").read_text())["groups"]}
+    assert sizes == {"Q-learning · replace · oracle": 5, "Q-learning · replace · none": 4}
+    assert (tmp_path / "figs" / "metrics.png").exists()
+    again = cli("compare", str(folder), "--format", "json", "-o", "c.json", cwd=tmp_path)
+    assert again.returncode == 2 and "exists already; add --force" in again.stderr
+    forced = cli("compare", str(folder), "--format", "md", "-o", "c.json", "--force", cwd=tmp_path)
+    assert forced.returncode == 0 and "| Metric |" in (tmp_path / "c.json").read_text()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["compare", "missing.jsonl"], "missing.jsonl: cannot read"),
+        (["compare", "empty"], "no session logs (.jsonl) in empty"),
+        (["compare", "broken.jsonl"], "broken.jsonl:1: not a tui-irl session log"),
+        (["compare", "ok.jsonl", "--group-by", "colour"], "cannot group by 'colour'"),
+        (["compare", "ok.jsonl", "-o", "x.txt"], "-o needs --format csv, json or md"),
+    ],
+)
+def test_compare_refuses_bad_input_in_one_line(runs, tmp_path, args, message):
+    folder, _ = runs
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "broken.jsonl").write_text("hello\n")
+    (tmp_path / "ok.jsonl").write_bytes(next(folder.glob("*.jsonl")).read_bytes())
+    done = cli(*args, cwd=tmp_path)
+    assert done.returncode == 2 and message in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+def test_compare_accepts_a_crash_cut_log_with_a_warning(runs, tmp_path):
+    folder, _ = runs
+    data = next(folder.glob("*.jsonl")).read_bytes()
+    (tmp_path / "cut.jsonl").write_bytes(data[: len(data) - 40])
+    done = cli("compare", "cut.jsonl", "--format", "csv", cwd=tmp_path)
+    assert done.returncode == 0
+    assert "warning" in done.stderr and "incomplete" in done.stderr

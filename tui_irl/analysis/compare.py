@@ -1,0 +1,142 @@
+"""Comparing sessions: runs, groups of runs, and the rows of the comparison table.
+
+A *run* is one session's metrics with its configuration (from a log, or one agent of a sweep).
+Runs that share the values of the ``group_by`` fields — by default algorithm, feedback mode and
+teacher — form a *group*; each group is a column of the comparison, with the mean, standard
+deviation, seeded 95 % bootstrap confidence interval and (from 5 runs) interquartile mean of
+every metric. Grouping by ``session`` gives one column per run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from tui_irl.analysis.metrics import SessionMetrics, session_metrics
+from tui_irl.analysis.stats import Stat, describe
+from tui_irl.errors import UserError
+from tui_irl.session.config import SessionConfig
+from tui_irl.session.log import SessionLog
+
+DEFAULT_GROUP_BY = ("algo", "mode", "teacher")
+GROUP_FIELDS = tuple(f.name for f in dataclasses.fields(SessionConfig) if f.name not in ("seed", "cell_size"))
+"""Configuration fields a comparison can group by (``session`` gives one column per run)."""
+
+ROWS: tuple[tuple[str, str, str], ...] = (
+    ("avg_total_reward", "Average total reward per episode", "number"),
+    ("success_rate", "Success rate", "share"),
+    ("avg_steps", "Average steps per episode", "number"),
+    ("exploration_rate", "Exploration rate", "share"),
+    ("hazard_rate", "Hazard rate", "share"),
+    ("timeout_rate", "Timeout rate", "share"),
+    ("feedback", "Feedback given (decisions)", "number"),
+    ("reject_share", "Reject share", "share"),
+    ("mean_response_ms", "Mean response time (ms)", "number"),
+    ("total_human_reward", "Human reward given", "number"),
+    ("policy_success", "Greedy: success from all starts", "share"),
+    ("policy_optimal", "Greedy: optimal cells", "share"),
+)
+"""The comparison's rows: metric name, label, and whether it is a share (shown as %)."""
+TABLE2_ROWS = ROWS[:4]
+
+
+def metric_value(m: SessionMetrics, name: str) -> float | None:
+    """The value of row ``name`` for one run (None where it does not apply)."""
+    if name == "policy_success":
+        return None if m.policy is None else m.policy.success_from_start
+    if name == "policy_optimal":
+        return None if m.policy is None else m.policy.optimal_share
+    value = getattr(m, name)
+    return None if value is None else float(value)
+
+
+@dataclass
+class Run:
+    """One run: a session's configuration and metrics."""
+
+    label: str
+    config: SessionConfig
+    metrics: SessionMetrics
+    source: str | None = None
+    """The log it was read from, or None (a sweep's run)."""
+
+
+@dataclass
+class Group:
+    """A column of the comparison."""
+
+    label: str
+    key: dict
+    """The grouped configuration values (empty when grouping by session)."""
+    runs: list[Run]
+    stats: dict[str, Stat | None] = field(default_factory=dict)
+    """Per row: the statistics over the runs that have a value (None if none has)."""
+
+    @property
+    def n(self) -> int:
+        return len(self.runs)
+
+
+def run_from_log(log: SessionLog) -> Run:
+    """A run from a session log."""
+    return Run(label=log.path.stem, config=log.config, metrics=session_metrics(log), source=str(log.path))
+
+
+def _key_value(config: SessionConfig, name: str):
+    value = getattr(config, name)
+    return value.to_dict() if name == "layout" else value
+
+
+def _key_label(name: str, value) -> str:
+    if name == "layout":
+        return f"{value['rows']}x{value['cols']} layout"
+    if name in ("algo", "mode", "teacher"):
+        return {"q": "Q-learning", "sarsa": "SARSA"}.get(value, str(value))
+    return f"{name} {value}"
+
+
+def parse_group_by(text: str | None) -> tuple[str, ...]:
+    """``--group-by``: comma-separated configuration fields, or ``session``.
+
+    Raises:
+        UserError: for an unknown field.
+    """
+    if text is None:
+        return DEFAULT_GROUP_BY
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if names == ("session",):
+        return ()
+    for name in names:
+        if name not in GROUP_FIELDS:
+            raise UserError(f"cannot group by {name!r} (choose from session, {', '.join(GROUP_FIELDS)})")
+    if not names:
+        raise UserError("--group-by needs at least one field, or 'session'")
+    return names
+
+
+def compare(runs: list[Run], group_by: tuple[str, ...] = DEFAULT_GROUP_BY, *, seed: int = 0) -> list[Group]:
+    """Group ``runs`` and compute every row's statistics for each group.
+
+    Args:
+        runs: the runs, in the order their groups' columns should appear.
+        group_by: configuration fields that define a group; ``()`` makes each run a group.
+        seed: seed of the bootstrap.
+    """
+    groups: list[Group] = []
+    if not group_by:
+        groups = [Group(label=r.label, key={}, runs=[r]) for r in runs]
+    else:
+        by_key: dict[str, Group] = {}
+        for r in runs:
+            key = {name: _key_value(r.config, name) for name in group_by}
+            ident = repr(sorted(key.items()))
+            if ident not in by_key:
+                label = " · ".join(_key_label(n, key[n]) for n in group_by)
+                by_key[ident] = Group(label=label, key=key, runs=[])
+                groups.append(by_key[ident])
+            by_key[ident].runs.append(r)
+    for g in groups:
+        for name, _, _ in ROWS:
+            values = [v for v in (metric_value(r.metrics, name) for r in g.runs) if v is not None]
+            g.stats[name] = describe(values, seed=seed) if values else None
+    return groups

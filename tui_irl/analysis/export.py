@@ -1,0 +1,147 @@
+"""Writing a comparison: CSV, JSON and Markdown files, atomically and never over another file.
+
+* **CSV** — tidy: one row per run × metric, with the run's group and configuration:
+  ``group, run, source, algo, mode, teacher, seed, episodes, metric, value`` (empty value where
+  a metric does not apply, such as response time without a person). Statistics are left to the
+  reader's tools; the JSON and Markdown carry them.
+* **JSON** — the tool and version, how runs were grouped, the bootstrap's seed and resamples, the
+  row names, and per group its label and key, the statistics of every metric (``n``, ``mean``,
+  ``std``, ``ci_low``, ``ci_high``, ``iqm``), and its runs with their configurations and
+  metrics.
+* **Markdown** — the comparison table, one column per group: ``mean ± std [ci_low, ci_high]``,
+  and the IQM from 5 runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from tui_irl import __version__
+from tui_irl.analysis.compare import ROWS, Group, metric_value
+from tui_irl.analysis.stats import BOOTSTRAP_RESAMPLES, Stat
+from tui_irl.errors import UserError
+
+FORMATS = ("table", "csv", "json", "md")
+
+
+def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
+    """Write ``data`` to ``path`` all at once: a reader sees the old file or the whole new one.
+
+    Raises:
+        UserError: if ``path`` exists and ``force`` is not set, or it cannot be written.
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise UserError(f"{path} exists already; add --force to replace it")
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb") as out:
+            out.write(data)
+            out.flush()
+            os.fsync(out.fileno())
+        if force:
+            os.replace(tmp, path)
+        else:
+            os.link(tmp, path)  # fails if the name was taken meanwhile: never overwrite
+            os.unlink(tmp)
+    except FileExistsError:
+        os.unlink(tmp)
+        raise UserError(f"{path} exists already; add --force to replace it") from None
+    except OSError as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        reason = "the disk is full" if exc.errno == 28 else (exc.strerror or str(exc))
+        raise UserError(f"cannot write {path}: {reason}") from None
+
+
+def cell(stat: Stat | None, kind: str, sep: str = " ") -> str:
+    """``mean ± std [lo, hi]`` in the row's unit (a share as %); one run: just the value."""
+    if stat is None:
+        return "—"
+    f = (lambda v: f"{100 * v:.1f}") if kind == "share" else (lambda v: f"{v:.2f}")
+    unit = " %" if kind == "share" else ""
+    if stat.n == 1:
+        return f"{f(stat.mean)}{unit}"
+    return f"{f(stat.mean)} ± {f(stat.std)}{unit}{sep}[{f(stat.ci_low)}, {f(stat.ci_high)}]"
+
+
+def iqm_cell(stat: Stat | None, kind: str) -> str:
+    if stat is None or stat.iqm is None:
+        return ""
+    return f"{100 * stat.iqm:.1f} %" if kind == "share" else f"{stat.iqm:.2f}"
+
+
+def to_csv(groups: list[Group]) -> str:
+    """The tidy CSV (see the module docstring)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["group", "run", "source", "algo", "mode", "teacher", "seed", "episodes", "metric", "value"])
+    for g in groups:
+        for r in g.runs:
+            c = r.config
+            for name, _, _ in ROWS:
+                value = metric_value(r.metrics, name)
+                writer.writerow([g.label, r.label, r.source or "", c.algo, c.mode, c.teacher, c.seed,
+                                 r.metrics.episodes, name, "" if value is None else repr(value)])
+    return out.getvalue()
+
+
+def to_json(groups: list[Group], *, group_by: tuple[str, ...], seed: int) -> str:
+    """The JSON document (see the module docstring)."""
+    doc = {
+        "tool": "tui-irl",
+        "version": __version__,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z"),
+        "group_by": list(group_by) or ["session"],
+        "bootstrap": {"seed": seed, "resamples": BOOTSTRAP_RESAMPLES, "level": 0.95},
+        "metrics": [name for name, _, _ in ROWS],
+        "groups": [
+            {
+                "label": g.label,
+                "key": g.key,
+                "n": g.n,
+                "stats": {name: (None if st is None else st.as_dict()) for name, st in g.stats.items()},
+                "runs": [
+                    {"label": r.label, "source": r.source, "config": r.config.to_dict(),
+                     "metrics": {name: metric_value(r.metrics, name) for name, _, _ in ROWS},
+                     "steps_per_episode": r.metrics.steps_per_episode,
+                     "reward_per_episode": r.metrics.reward_per_episode,
+                     "mean_q": r.metrics.mean_q}
+                    for r in g.runs
+                ],
+            }
+            for g in groups
+        ],
+    }
+    return json.dumps(doc, indent=1) + "\n"
+
+
+def to_markdown(groups: list[Group]) -> str:
+    """The comparison table in Markdown."""
+    head = "| Metric | " + " | ".join(f"{g.label} (n={g.n})" for g in groups) + " |"
+    rule = "|---|" + "---|" * len(groups)
+    lines = [head, rule]
+    for name, label, kind in ROWS:
+        lines.append(f"| {label} | " + " | ".join(cell(g.stats[name], kind) for g in groups) + " |")
+    if any(g.n >= 5 for g in groups):
+        lines.append("")
+        lines.append("| IQM | " + " | ".join(g.label for g in groups) + " |")
+        lines.append(rule)
+        for name, label, kind in ROWS:
+            lines.append(f"| {label} | " + " | ".join(iqm_cell(g.stats[name], kind) for g in groups) + " |")
+    lines.append("")
+    lines.append("Cells: mean ± standard deviation [95 % bootstrap confidence interval of the mean].")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,56 @@
+"""The comparison's charts in the terminal (plotext): the study's Figs. 5 to 8."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from tui_irl.analysis.compare import TABLE2_ROWS, Group
+from tui_irl.analysis.figures import curve
+from tui_irl.analysis.metrics import running_mean
+from tui_irl.core.env import ACTION_NAMES
+
+
+def render_charts(groups: list[Group], width: int = 100, height: int = 15, color: bool = True) -> str:
+    """Steps per episode, running-mean reward, mean Q per action and the Table 2 bars, as text."""
+    import plotext as plt
+
+    out = []
+
+    def start(title: str) -> None:
+        plt.clear_figure()
+        plt.plotsize(width, height)
+        plt.title(title)
+        if not color:
+            plt.theme("clear")
+
+    labels = [f"{g.label} (n={g.n})" for g in groups]
+    for title, series_of in (
+        ("Steps per episode", lambda r: r.metrics.steps_per_episode),
+        ("Average total reward per episode (running mean of 10)",
+         lambda r: running_mean(r.metrics.reward_per_episode).tolist()),
+    ):
+        start(title)
+        for g, label in zip(groups, labels, strict=True):
+            x, mean, _ = curve([series_of(r) for r in g.runs])
+            if len(x):
+                plt.plot(x.tolist(), mean.tolist(), label=label, marker="braille")
+        plt.xlabel("episode")
+        out.append(plt.build())
+    start("Mean Q-value per action")
+    means = [np.mean([r.metrics.mean_q for r in g.runs], axis=0).tolist() for g in groups]
+    plt.multiple_bar([a.title() for a in ACTION_NAMES], means, labels=labels)
+    out.append(plt.build())
+    for name, label, kind in TABLE2_ROWS:
+        start(label + (" (%)" if kind == "share" else ""))
+        values = [(g.stats[name].mean if g.stats[name] else 0.0) * (100 if kind == "share" else 1) for g in groups]
+        plt.bar([str(i + 1) for i in range(len(groups))], values, orientation="horizontal", width=0.3)
+        plt.plotsize(width, 4 + 2 * len(groups))
+        out.append(plt.build())
+    legend = "  ".join(f"{i + 1}: {label}" for i, label in enumerate(labels))
+    text = "\n".join(out) + "\n" + legend + "\n"
+    return text if color else _ANSI.sub("", text)
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
