@@ -9,7 +9,7 @@ from tui_irl.ui.app import make_app
 from tui_irl.ui.controller import SPEEDS
 from tui_irl.ui.grid import GridView
 from tui_irl.ui.panels import StatusBar
-from tui_irl.ui.screens import KEYS, HelpScreen, SummaryScreen
+from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
 
 TEACHERS = ["none", "oracle", "noisy:0.2", "probabilistic:0.5", "early:20", "importance:2", "mistake:2@10"]
 
@@ -18,8 +18,13 @@ def config(**changes) -> SessionConfig:
     return SessionConfig(**{"alpha": 0.5, "seed": 3, "episodes": 4, **changes})
 
 
+def main(app):
+    """The training screen (below any dialog)."""
+    return app.main_screen
+
+
 def status(app) -> str:
-    st = app.query_one(StatusBar).state
+    st = main(app).query_one(StatusBar).state
     return f"{st.line1}\n{st.line2}"
 
 
@@ -51,7 +56,7 @@ async def test_accept_moves_the_robot_and_is_logged_as_a_persons_decision(sessio
         step = app.controller.effect.step
         assert (step.decision, step.who, step.state, step.action) == ("accept", "human", p.state, p.action)
         assert step.human_reward == 1.0 and step.response_ms is not None and step.response_ms >= 0
-        grid = app.query_one(GridView).state
+        grid = main(app).query_one(GridView).state
         assert grid.robot == app.controller.session.env.layout.cell(step.next_state) or step.terminated
         assert "step 1" in status(app)
         await pilot.press("enter")
@@ -101,10 +106,10 @@ async def test_auto_run_with_each_teacher(sessions, teacher):
         await pilot.press("less_than_sign")  # one step slower: 500 -> 200
         assert app.controller.speed == 200
         await pilot.press("space")
-        assert app.running and "auto ▶ 200/s" in status(app)
+        assert main(app).running and "auto ▶ 200/s" in status(app)
         await run_until(pilot, lambda: app.controller.session.step_count >= 40)
         await pilot.press("space")
-        assert not app.running
+        assert not main(app).running
         made = app.controller.session.step_count
         await pilot.pause(0.2)
         assert app.controller.session.step_count == made  # stopped means stopped
@@ -123,7 +128,7 @@ async def test_the_person_takes_over_during_auto_run(sessions):
         await pilot.press("space")
         await run_until(pilot, lambda: app.controller.session.step_count >= 3)
         await pilot.press("r")
-        assert not app.running
+        assert not main(app).running
         assert app.controller.effect.step.who == "human"
         await pilot.press("q")
     assert verify(read_log(app.controller.log_path)).ok
@@ -188,9 +193,9 @@ async def test_help_lists_every_key_and_closes(sessions):
         await pilot.press("question_mark")
         assert isinstance(app.screen, HelpScreen)
         shown = screen_text(app)
-        for key, _ in KEYS:
+        for key, _ in TRAIN_KEYS:
             assert key in shown
-        bound = {b.key for b in app.BINDINGS}
+        bound = {b.key for b in main(app).BINDINGS}
         for key in ("a", "r", "u", "h", "v", "q", "space"):
             assert any(key in k.split(",") for k in bound)
         await pilot.press("escape")
@@ -203,31 +208,31 @@ async def test_help_lists_every_key_and_closes(sessions):
 async def test_heat_map_and_policy_toggle(sessions):
     app = make_app(config(teacher="oracle"), sessions_dir=sessions)
     async with app.run_test(size=(80, 24)) as pilot:
-        assert app.query_one(GridView).state.values is None
+        assert main(app).query_one(GridView).state.values is None
         await pilot.press("h")
-        grid = app.query_one(GridView).state
+        grid = main(app).query_one(GridView).state
         assert grid.values is not None and len(grid.values) == 16 and grid.policy is not None
         await pilot.press("h")
-        assert app.query_one(GridView).state.values is None
+        assert main(app).query_one(GridView).state.values is None
 
 
 @pytest.mark.asyncio
 async def test_small_terminals_cycle_views_and_large_ones_show_everything(sessions):
     app = make_app(config(), sessions_dir=sessions)
     async with app.run_test(size=(80, 24)) as pilot:
-        assert app.has_class("-narrow") and "view" in footer_keys(app)
-        shown = lambda *ids: [app.query_one(f"#{i}").display for i in ids]  # noqa: E731
+        assert main(app).has_class("-narrow") and "view" in footer_keys(app)
+        shown = lambda *ids: [main(app).query_one(f"#{i}").display for i in ids]  # noqa: E731
         assert shown("middle", "right") == [True, False]
         await pilot.press("v")
-        assert app.view == "steps"
+        assert main(app).view == "steps"
         assert shown("middle", "right", "steps", "reward", "meanq") == [False, True, True, False, False]
         await pilot.press("v")
         assert shown("steps", "reward", "meanq") == [False, True, False]
         await pilot.press("v", "v")
-        assert app.view == "table"
+        assert main(app).view == "table"
         await pilot.resize_terminal(120, 40)
         await pilot.pause()
-        assert app.has_class("-wide") and "view" not in footer_keys(app)
+        assert main(app).has_class("-wide") and "view" not in footer_keys(app)
         assert shown("middle", "right", "steps", "reward", "meanq") == [True] * 5
 
 

@@ -21,7 +21,7 @@ def test_main_screen_120x40_with_heat_map(snap_compare):
         for _ in range(30):
             await pilot.press("full_stop")  # thirty teacher decisions: some episodes in the charts
         await pilot.press("h")
-        pilot.app.refresh_charts()  # the charts redraw on a timer; draw them now
+        pilot.app.main_screen.refresh_charts()  # the charts redraw on a timer; draw them now
         await pilot.pause()
 
     assert snap_compare(app(), terminal_size=(120, 40), run_before=play)
@@ -32,7 +32,7 @@ def test_chart_view_80x24(snap_compare):
         for _ in range(30):
             await pilot.press("full_stop")
         await pilot.press("v", "v")  # the reward chart
-        pilot.app.refresh_charts()
+        pilot.app.main_screen.refresh_charts()
         await pilot.pause()
 
     assert snap_compare(app(), terminal_size=(80, 24), run_before=play)

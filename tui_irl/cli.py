@@ -87,13 +87,16 @@ def _parser() -> _Parser:
     g.add_argument("--no-progress", action="store_true", help="with --headless: no progress bar")
 
     replay = sub.add_parser(
-        "replay", help="check or summarise a recorded session",
-        description="Rebuild a session from its log. --verify checks every step bit for bit "
-        "(exit 0 identical, 1 different); otherwise the session's summary is printed.",
+        "replay", help="replay a recorded session in the app, verify it, or summarise it",
+        description="Open a recorded session in the replay screen (play, step both ways, jump, "
+        "branch into a new live session). --verify rebuilds it and checks every step bit for bit "
+        "(exit 0 identical, 1 different); --headless prints its summary.",
     )
     replay.add_argument("log", metavar="LOG", help="a session log (.jsonl)")
     replay.add_argument("--verify", action="store_true", help="rebuild the session and check every record")
-    replay.add_argument("--headless", action="store_true", help="print the session's summary (no app)")
+    replay.add_argument("--headless", action="store_true",
+                        help="print the session's summary (no app; also what happens without a terminal)")
+    replay.add_argument("--sessions-dir", metavar="DIR", help="where a branch's log goes (default: as train)")
 
     compare = sub.add_parser(
         "compare", aliases=["export"], help="compare sessions: the study's Table 2 with statistics, files, figures",

@@ -59,15 +59,19 @@ def train(args: argparse.Namespace) -> int:
         raise UserError("the app needs a terminal; use --headless in scripts")
     from tui_irl.ui.app import make_app
 
-    app = make_app(config, sessions_dir=args.sessions_dir, log=not args.no_log)
+    return _run_app(make_app(config, sessions_dir=args.sessions_dir, log=not args.no_log))
+
+
+def _run_app(app) -> int:
+    """Run the app, then say where its logs went (or what went wrong)."""
     status = app.run()
-    controller = app.controller
-    if controller.failure:
-        print(f"tui-irl: error: {controller.failure}", file=sys.stderr)
-        return 2
-    if controller.log_path is not None:
-        print(f"session log: {controller.log_path}")
-    return status or 0
+    failed = [c.failure for c in app.controllers if c.failure]
+    for failure in failed:
+        print(f"tui-irl: error: {failure}", file=sys.stderr)
+    for c in app.controllers:
+        if c.log_path is not None:
+            print(f"session log: {c.log_path}")
+    return 2 if failed else (status or 0)
 
 
 def _load(path: str):
@@ -91,11 +95,15 @@ def replay(args: argparse.Namespace) -> int:
         where = f"{log.path}:{report.line}" if report.line else str(log.path)
         print(f"{where}: differs at {report.message}")
         return 1
-    from tui_irl.analysis.metrics import session_metrics
-    from tui_irl.term import console, session_title, summary_table
+    if args.headless or not (sys.stdout.isatty() and sys.stdin.isatty()):
+        from tui_irl.analysis.metrics import session_metrics
+        from tui_irl.term import console, session_title, summary_table
 
-    console().print(summary_table(session_metrics(log), f"{log.path.name}: {session_title(log.config)}"))
-    return 0
+        console().print(summary_table(session_metrics(log), f"{log.path.name}: {session_title(log.config)}"))
+        return 0
+    from tui_irl.ui.app import make_replay_app
+
+    return _run_app(make_replay_app(log, sessions_dir=args.sessions_dir))
 
 
 def list_sessions(args: argparse.Namespace) -> int:

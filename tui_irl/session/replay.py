@@ -113,27 +113,36 @@ class _Checker:
         self._compare(rec, {"episodes": episodes}, ("episodes",))
 
 
-def rebuild(log: SessionLog, *, sink=None, until: Callable[[dict], bool] | None = None) -> Session:
+def rebuild(log: SessionLog, *, sink=None, until: Callable[[dict], bool] | None = None,
+            frames: int | None = None) -> Session:
     """Rebuild the session of ``log`` by feeding it the logged decisions (no checks).
 
     Args:
         log: the session log.
-        sink: an optional sink for the rebuilt session.
+        sink: an optional sink for the rebuilt session (a branch's new log gets every record).
         until: stop before the first step record for which this returns True.
+        frames: stop after this many step and undo records (a replay's position).
 
     Returns:
         The session in the state after the records that were applied.
     """
     session = Session(log.config, sink=sink)
+    done = 0
     for rec in log.records:
         kind = rec["type"]
+        if kind in ("step", "undo") and frames is not None and done >= frames:
+            break
         if kind == "step":
             if until is not None and until(rec):
                 break
             _apply_step(session, rec)
+            done += 1
         elif kind == "undo":
             session.undo()
+            done += 1
         elif kind == "end":
+            if frames is not None and done >= frames:
+                break  # a branch from the very end goes on from an open session
             session.close(rec["reason"])
         elif kind == "resume":
             session.resume(rec["episodes"] - session.episodes_target)
@@ -185,3 +194,42 @@ def verify(log: SessionLog) -> VerifyReport:
         return VerifyReport(False, checker.steps, checker.episodes, log.undos, exc.args[0],
                             rec.get("_line") if rec else None)
     return VerifyReport(True, checker.steps, checker.episodes, log.undos)
+
+
+def branch(log: SessionLog, frames: int, sessions_dir=None):
+    """Rebuild the session of ``log`` after ``frames`` step and undo records into a new log.
+
+    Training goes on from that exact state: Q-table, ε, robot, random state, teacher's budget.
+
+    The new log's header names its parent: ``{"log": path, "step": n, "frame": frames}``. Its
+    first records are the parent's up to the branch point, made again by the rebuilt session (so
+    the new log replays on its own); a branch from the end of a finished session gets another
+    budget of episodes.
+
+    Returns:
+        ``(session, writer)``, the session open and waiting for its next decision.
+
+    Raises:
+        UserError: if the new log cannot be created.
+    """
+    from tui_irl.session.writer import open_log
+
+    step = 0
+    done = 0
+    for rec in log.records:
+        if rec["type"] in ("step", "undo"):
+            if done >= frames:
+                break
+            step += 1 if rec["type"] == "step" else -1
+            done += 1
+    writer = open_log(log.config, sessions_dir, parent={"log": str(log.path), "step": step, "frame": frames})
+    try:
+        session = rebuild(log, sink=writer, frames=frames)
+        if session.closed:
+            session.resume(log.config.episodes)
+        elif session.finished:
+            session.extend(log.config.episodes)
+    except BaseException:
+        writer.close()
+        raise
+    return session, writer

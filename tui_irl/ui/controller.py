@@ -55,7 +55,21 @@ class Controller:
         self.config = config
         self.writer: LogWriter | None = open_log(config, sessions_dir) if log else None
         self.memory = None if log else MemoryLog(config)
-        self.session = Session(config, sink=self.writer or self.memory)
+        self._start(Session(config, sink=self.writer or self.memory))
+
+    @classmethod
+    def from_session(cls, session: Session, writer: LogWriter) -> Controller:
+        """A controller for a session that exists already (a branch rebuilt from a log)."""
+        self = cls.__new__(cls)
+        self.config = session.config
+        self.writer = writer
+        self.memory = None
+        self._start(session)
+        return self
+
+    def _start(self, session: Session) -> None:
+        config = self.config
+        self.session = session
         self.size_index = _nearest(REWARD_SIZES, config.reward_size)
         self.pending: float | None = None
         """A human reward set with ``+`` or ``-`` for the next decision, or None."""

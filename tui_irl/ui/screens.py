@@ -7,14 +7,13 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
-from textual.message import Message
 from textual.screen import ModalScreen
 from textual.widgets import Footer, Static
 
 from tui_irl.analysis.metrics import SessionMetrics
 from tui_irl.term import metric_rows
 
-KEYS = (
+TRAIN_KEYS = (
     ("a, enter", "accept the proposal (human reward +h, or the one set)"),
     ("r", "reject the proposal (human reward −h, or the one set)"),
     ("+, -", "set +h or −h for the next decision (again: clear it)"),
@@ -32,15 +31,19 @@ KEYS = (
 
 
 class HelpScreen(ModalScreen[None]):
-    """Every key of the main screen."""
+    """Every key of the screen below it."""
 
     BINDINGS = [Binding("escape,question_mark,q", "dismiss", "close")]
+
+    def __init__(self, keys: tuple[tuple[str, str], ...] = ()) -> None:
+        super().__init__()
+        self.keys = keys or TRAIN_KEYS
 
     def compose(self) -> ComposeResult:
         table = Table(show_header=False, box=None, padding=(0, 2, 0, 0))
         table.add_column(style="bold", no_wrap=True)
         table.add_column()
-        for key, what in KEYS:
+        for key, what in self.keys:
             table.add_row(key, what)
         note = Text.from_markup("[dim]On the grid: ━▶ solid yellow, a greedy proposal; "
                                 "┄▶ dotted magenta, exploring.[/dim]")
@@ -54,19 +57,16 @@ class HelpScreen(ModalScreen[None]):
         self.dismiss(None)
 
 
-class SummaryScreen(ModalScreen[None]):
-    """The Table 2 metrics when the episode budget is used up; continue or quit."""
+class SummaryScreen(ModalScreen[str]):
+    """The Table 2 metrics when the episode budget is used up.
+
+    Dismissed with ``continue`` or ``quit``.
+    """
 
     BINDINGS = [
         Binding("c", "more", "continue"),
         Binding("q,escape", "quit_app", "quit"),
     ]
-
-    class Continue(Message):
-        """The person wants more episodes."""
-
-    class Quit(Message):
-        """The person is done."""
 
     def __init__(self, metrics: SessionMetrics, title: str, more: int, log: str | None) -> None:
         super().__init__()
@@ -91,7 +91,7 @@ class SummaryScreen(ModalScreen[None]):
         yield Footer(compact=True)
 
     def action_more(self) -> None:
-        self.post_message(self.Continue())
+        self.dismiss("continue")
 
     def action_quit_app(self) -> None:
-        self.post_message(self.Quit())
+        self.dismiss("quit")

@@ -1,0 +1,229 @@
+"""The board every session screen shares: grid, proposal, Q-table, charts, status, footer.
+
+:class:`BoardScreen` lays the board out for the terminal's size, cycles the views of a small
+terminal, toggles the heat map and redraws the charts at a sensible rate; the training and the
+replay screens give it their state (attributes down) and add their own keys.
+"""
+
+from __future__ import annotations
+
+import time
+
+from textual import events
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical, VerticalScroll
+from textual.reactive import reactive
+from textual.screen import Screen
+from textual.widgets import Footer, Static
+
+from tui_irl.core.layout import Layout
+from tui_irl.session.loop import Proposal
+from tui_irl.ui.charts import MeanQChart, RewardChart, StepsChart
+from tui_irl.ui.grid import GridState, GridView
+from tui_irl.ui.panels import ProposalPanel, ProposalState, QTable, StatusBar, StatusState, TableState
+
+CHART_SECONDS = 0.25
+"""Charts redraw at most this often (and only when an episode has ended)..."""
+CHART_SECONDS_RUNNING = 1.0
+"""... and at most this often while the session runs by itself, when episodes end many times a
+second."""
+WIDE = (110, 32)
+"""From this width and height on, the Q-table and all three charts are shown side by side."""
+VIEWS = ("table", "steps", "reward", "meanq")
+LEGEND = (
+    "● robot  G goal  H hazard  ▒ shelf\n"
+    "━▶ greedy   ┄▶ exploring\n"
+    "h: values and greedy arrows"
+)
+
+
+BOARD_BINDINGS = [
+    Binding("h", "heat", "heat", show=False),
+    Binding("v", "view", "view"),
+    Binding("question_mark", "help", "help", key_display="?"),
+]
+"""The keys every board screen has; a subclass lists them after its own (the footer's order)."""
+
+
+class BoardScreen(Screen):
+    """A screen showing one session's state; subclasses say what the state is."""
+
+    heat: reactive[bool] = reactive(False)
+    view: reactive[str] = reactive("table")
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._charts_dirty = True
+        self._chart_episodes = -1
+        self._chart_data: tuple | None = None
+        self._charts_drawn = 0.0
+        self._keys: tuple | None = None
+
+    # --- what a subclass provides ---------------------------------------------------------------
+    moving = False
+    """True while the session moves by itself (auto-run, playback): charts redraw less often."""
+    EXTRA_LINES = 0
+    """Lines :meth:`compose_extra` takes."""
+
+    def compose_extra(self) -> ComposeResult:
+        """Widgets between the board and the status line (the replay's timeline)."""
+        yield from ()
+
+    def chart_data(self) -> tuple:
+        """``(steps, rewards, running mean, mean Q)`` for the charts, as of now."""
+        raise NotImplementedError
+
+    def episodes_done(self) -> int:
+        """Finished episodes (the charts redraw when this changes)."""
+        raise NotImplementedError
+
+    def key_state(self) -> tuple:
+        """What decides which keys apply (the footer is rebuilt only when it changes)."""
+        return (self.has_class("-narrow"),)
+
+    def commands(self) -> list[tuple[str, str, str, tuple]]:
+        """Command palette entries: title, help, action name, arguments."""
+        return [
+            ("Toggle the heat map", "V(s) as colours and the greedy policy as arrows", "heat", ()),
+            ("Next view", "Q-table, steps, reward, mean Q (small terminals)", "view", ()),
+            ("Show the keys", "Every key of this screen", "help", ()),
+        ]
+
+    # --- layout -----------------------------------------------------------------------------------
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="main"):
+            with Vertical(id="left"):
+                yield GridView(id="grid")
+                yield ProposalPanel(id="proposal")
+                yield Static(LEGEND, id="legend")
+            with VerticalScroll(id="middle"):
+                yield QTable(id="qtable")
+            with Vertical(id="right"):
+                yield StepsChart(id="steps", classes="chart")
+                yield RewardChart(id="reward", classes="chart")
+                yield MeanQChart(id="meanq", classes="chart")
+        yield from self.compose_extra()
+        yield StatusBar(id="status")
+        yield Footer(compact=True)
+
+    def on_mount(self) -> None:
+        self._grid = self.query_one(GridView)
+        self._proposal = self.query_one(ProposalPanel)
+        self._table = self.query_one(QTable)
+        self._status = self.query_one(StatusBar)
+        self.set_interval(CHART_SECONDS, self._update_charts)
+        self._apply_size(self.app.size.width, self.app.size.height)
+
+    def on_resize(self, event: events.Resize) -> None:
+        self._apply_size(event.size.width, event.size.height)
+
+    def _apply_size(self, width: int, height: int) -> None:
+        wide = width >= WIDE[0] and height >= WIDE[1]
+        self.set_class(wide, "-wide")
+        self.set_class(not wide, "-narrow")
+        self._show_view()
+        # The grid gets up to 45 % of the width, and the height the proposal panel leaves.
+        self._grid.room = (max(13, int(width * 0.45)), max(5, height - 4 - 7 - self.EXTRA_LINES))
+        self.refresh_status()
+        self._keys = None
+        self._charts_dirty = True
+
+    def _show_view(self) -> None:
+        for name in VIEWS:
+            self.set_class(self.view == name, f"-view-{name}")
+
+    def watch_view(self) -> None:
+        self._show_view()
+        self._charts_dirty = True
+
+    # --- rendering ----------------------------------------------------------------------------------
+    def show_board(self, layout: Layout, robot: int, proposal: Proposal | None, q, *,
+                   changed: tuple[int, int] | None, note: str) -> None:
+        """Hand the board's widgets their state; each repaints only what changed."""
+        values = tuple(q.max(axis=1).tolist()) if self.heat else None
+        policy = None
+        if self.heat:
+            best = q.max(axis=1, keepdims=True)
+            ties = (q == best).sum(axis=1)
+            policy = tuple(None if t == q.shape[1] else int(a) for t, a in zip(ties, q.argmax(axis=1), strict=True))
+        self._grid.state = GridState(layout, layout.cell(robot), proposal.action if proposal else None,
+                                     proposal.explored if proposal else False, values, policy)
+        self._proposal.state = ProposalState(layout, proposal, note)
+        self._table.state = TableState(layout, tuple(map(tuple, q.tolist())),
+                                       proposal.state if proposal else None, changed)
+        self.refresh_status()
+        done = self.episodes_done()
+        if done != self._chart_episodes:
+            self._chart_episodes = done
+            self._charts_dirty = True
+            if not self.moving:  # stepping by hand: the charts show the data of this moment
+                self._chart_data = self.chart_data()
+
+    def status_state(self) -> StatusState:
+        raise NotImplementedError
+
+    def refresh_status(self) -> None:
+        if hasattr(self, "_status"):
+            self._status.state = self.status_state()
+
+    def refresh_keys(self) -> None:
+        """Rebuild the footer only when the set of keys that apply has changed.
+
+        Rebuilding it costs more than a learning step and its redraw together.
+        """
+        keys = (*self.key_state(), type(self.app.screen).__name__)
+        if keys != self._keys:
+            self._keys = keys
+            self.refresh_bindings()
+
+    def _update_charts(self) -> None:
+        if not self._charts_dirty:
+            return
+        if self.moving and time.monotonic() - self._charts_drawn < CHART_SECONDS_RUNNING:
+            return
+        self.refresh_charts()
+
+    def refresh_charts(self) -> None:
+        """Draw the charts that are on screen.
+
+        A timer calls this at most every :data:`CHART_SECONDS`, so plotext's drawing never runs
+        once per step.
+        """
+        self._charts_dirty = False
+        self._charts_drawn = time.monotonic()
+        if self.moving or self._chart_data is None:
+            self._chart_data = self.chart_data()
+        steps, rewards, mean, mean_q = self._chart_data
+        wide = self.has_class("-wide")
+        if wide or self.view == "steps":
+            self.query_one(StepsChart).show((tuple(steps),))
+        if wide or self.view == "reward":
+            self.query_one(RewardChart).show((tuple(rewards), tuple(mean)))
+        if wide or self.view == "meanq":
+            self.query_one(MeanQChart).show((tuple(round(v, 6) for v in mean_q),))
+
+    # --- shared actions -------------------------------------------------------------------------------
+    def action_heat(self) -> None:
+        self.heat = not self.heat
+        self.redraw()
+
+    def redraw(self) -> None:
+        """Show the current state again (after a setting changed)."""
+        raise NotImplementedError
+
+    def action_view(self) -> None:
+        self.view = VIEWS[(VIEWS.index(self.view) + 1) % len(VIEWS)]
+
+    def action_help(self) -> None:
+        from tui_irl.ui.screens import HelpScreen
+
+        self.app.push_screen(HelpScreen(self.help_keys()))
+
+    def help_keys(self) -> tuple[tuple[str, str], ...]:
+        raise NotImplementedError
+
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        if action == "view":
+            return self.has_class("-narrow")
+        return True

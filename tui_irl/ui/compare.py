@@ -1,0 +1,142 @@
+"""The compare screen: pick recorded sessions, see their comparison and charts side by side."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical, VerticalScroll
+from textual.screen import Screen
+from textual.widgets import Footer, SelectionList, Static
+from textual.widgets.selection_list import Selection
+
+from tui_irl.core.env import ACTION_NAMES
+from tui_irl.errors import UserError
+from tui_irl.ui.charts import Chart, binned
+
+
+class GroupsChart(Chart):
+    """One line per group: ``data = (title, [(label, values), ...])``."""
+
+    def draw(self, plt, width: int, title: str, series: tuple) -> None:
+        plt.title(title)
+        for label, values in series:
+            if values:
+                x, y = binned(values, 2 * width)
+                plt.plot(x, y, marker="braille", label=label)
+        plt.xlabel("episode")
+
+
+class GroupsBars(Chart):
+    """Mean Q per action, one bar per group: ``data = ([labels], [[4 means], ...])``."""
+
+    TITLE = "Mean Q per action"
+
+    def draw(self, plt, width: int, labels: tuple, means: tuple) -> None:
+        if labels:
+            plt.multiple_bar([a.title() for a in ACTION_NAMES], [list(m) for m in means], labels=list(labels))
+
+
+class CompareScreen(Screen):
+    """Sessions of a folder to pick from, and their comparison."""
+
+    BINDINGS = [
+        Binding("c", "compare", "compare"),
+        Binding("g", "grouping", "group by"),
+        Binding("a", "all", "all"),
+        Binding("escape,q", "back", "back"),
+    ]
+
+    def __init__(self, folder: str | Path | None = None) -> None:
+        super().__init__()
+        from tui_irl.session.writer import sessions_dir
+
+        self.folder = Path(folder) if folder else sessions_dir()
+        self.by_session = False
+        self._runs: dict[str, object] = {}
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="compare"):
+            yield Static(f"Sessions in {self.folder} — space picks, c compares, g groups by session or "
+                         "by algorithm · mode · teacher", id="compare-help")
+            yield SelectionList[str](id="picks")
+            with Horizontal(id="compare-body"):
+                with VerticalScroll(id="compare-table"):
+                    yield Static("Pick two or more sessions and press c.", id="comparison")
+                with Vertical(id="compare-charts"):
+                    yield GroupsChart(id="c-steps")
+                    yield GroupsChart(id="c-reward")
+                    yield GroupsBars(id="c-meanq")
+        yield Footer(compact=True)
+
+    def on_mount(self) -> None:
+        self.load()
+
+    @work(thread=True, exclusive=True)
+    def load(self) -> None:
+        """Read every log of the folder in a worker; the list arrives as a message."""
+        from tui_irl.analysis.compare import run_from_log
+        from tui_irl.session.log import read_log
+
+        items, problems = [], []
+        for path in sorted(self.folder.glob("*.jsonl")):
+            try:
+                run = run_from_log(read_log(path))
+            except UserError as exc:
+                problems.append(str(exc))
+                continue
+            m, c = run.metrics, run.config
+            label = (f"{path.stem}  {c.algo} · {c.mode} · {c.teacher} · {m.episodes} ep · "
+                     f"{100 * m.success_rate:.0f}% success")
+            items.append((str(path), label, run))
+        self.app.call_from_thread(self._loaded, items, problems)
+
+    def _loaded(self, items, problems) -> None:
+        picks = self.query_one(SelectionList)
+        self._runs = {key: run for key, _, run in items}
+        picks.clear_options()
+        picks.add_options([Selection(label, key) for key, label, _ in items])
+        if not items:
+            self.query_one("#comparison", Static).update(f"No session logs in {self.folder}.")
+        for problem in problems[:3]:
+            self.notify(problem, severity="warning", timeout=8)
+
+    def action_all(self) -> None:
+        self.query_one(SelectionList).select_all()
+
+    def action_grouping(self) -> None:
+        self.by_session = not self.by_session
+        self.action_compare()
+
+    def action_compare(self) -> None:
+        from tui_irl.analysis.compare import DEFAULT_GROUP_BY, compare
+        from tui_irl.analysis.metrics import running_mean
+        from tui_irl.term import comparison_table
+
+        chosen = [self._runs[key] for key in self.query_one(SelectionList).selected if key in self._runs]
+        if not chosen:
+            self.notify("pick sessions first (space)", severity="warning")
+            return
+        groups = compare(chosen, () if self.by_session else DEFAULT_GROUP_BY)
+        self.query_one("#comparison", Static).update(comparison_table(groups, f"{len(chosen)} sessions"))
+
+        def mean_series(values_of):
+            from tui_irl.analysis.figures import curve
+
+            return tuple((g.label, tuple(curve([values_of(r) for r in g.runs])[1].tolist())) for g in groups)
+
+        self.query_one("#c-steps", GroupsChart).show(
+            ("Steps per episode", mean_series(lambda r: r.metrics.steps_per_episode)))
+        self.query_one("#c-reward", GroupsChart).show(
+            ("Reward, running mean", mean_series(lambda r: running_mean(r.metrics.reward_per_episode).tolist())))
+        labels = tuple(g.label for g in groups)
+        means = tuple(tuple(sum(r.metrics.mean_q[a] for r in g.runs) / g.n for a in range(4)) for g in groups)
+        self.query_one("#c-meanq", GroupsBars).show((labels, means))
+
+    def action_back(self) -> None:
+        if len(self.app.screen_stack) > 1:
+            self.app.pop_screen()
+        else:
+            self.app.exit(self.app.exit_status)

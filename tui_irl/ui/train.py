@@ -1,0 +1,249 @@
+"""The training screen: a person (and a teacher) decides on each proposal, live.
+
+The screen renders the controller's state and turns keys into controller calls; it holds no
+learning logic. Auto-run is a timer that makes a batch of teacher decisions per frame, so that
+redraws are coalesced and keys are answered between frames.
+"""
+
+from __future__ import annotations
+
+import time
+
+from textual.binding import Binding
+from textual.reactive import reactive
+
+from tui_irl.errors import UserError
+from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen
+from tui_irl.ui.controller import Controller
+from tui_irl.ui.grid import POLICY_ARROWS
+from tui_irl.ui.panels import StatusState
+from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
+
+FRAME_SECONDS = 1 / 30
+"""Auto-run's frame: decisions are made in batches, one redraw per frame."""
+
+
+class TrainScreen(BoardScreen):
+    """Train a tabular agent with a person in the loop."""
+
+    BINDINGS = [
+        Binding("a,enter", "decide('accept')", "accept", key_display="a"),
+        Binding("r", "decide('reject')", "reject"),
+        Binding("plus", "pending(1)", "+h", key_display="+"),
+        Binding("minus", "pending(-1)", "-h", key_display="-"),
+        Binding("left_square_bracket", "resize(-1)", "h-", key_display="[", show=False),
+        Binding("right_square_bracket", "resize(1)", "h+", key_display="]", show=False),
+        Binding("space", "auto", "auto"),
+        Binding("full_stop", "teacher_step", "step", key_display=".", show=False),
+        Binding("less_than_sign", "speed(-1)", "slower", key_display="<", show=False),
+        Binding("greater_than_sign", "speed(1)", "faster", key_display=">", show=False),
+        Binding("u", "undo", "undo"),
+        Binding("s", "sessions", "sessions", show=False),
+        *BOARD_BINDINGS,
+        Binding("q", "quit_session", "quit"),
+        Binding("ctrl+c", "quit_session", "quit", show=False, priority=True),
+    ]
+
+    running: reactive[bool] = reactive(False)
+
+    def __init__(self, controller: Controller) -> None:
+        super().__init__()
+        self.controller = controller
+        self._credit = 0.0
+        self._last_tick = 0.0
+        self._timer = None
+
+    @property
+    def moving(self) -> bool:  # noqa: D102
+        return self.running
+
+    def on_mount(self) -> None:
+        super().on_mount()
+        self._timer = self.set_interval(FRAME_SECONDS, self._tick, pause=True)
+        self.set_interval(0.5, self.controller.flush)
+        self.redraw()
+
+    # --- what the board shows ---------------------------------------------------------------------
+    def redraw(self) -> None:
+        c = self.controller
+        session = c.session
+        p = c.proposal
+        changed = (c.effect.step.state, c.effect.step.action) if c.effect is not None else None
+        note = "the episode budget is used up" if session.finished else "the session is closed"
+        self.show_board(session.env.layout, p.state if p else session.env.s, p, session.q,
+                        changed=changed, note=note)
+
+    def chart_data(self) -> tuple:
+        return (*self.controller.curves(), self.controller.mean_q())
+
+    def episodes_done(self) -> int:
+        return len(self.controller.session.episodes)
+
+    def status_state(self) -> StatusState:
+        c = self.controller
+        s = c.session
+        cfg = c.config
+        algo = "Q-learning" if cfg.algo == "q" else "SARSA"
+        auto = f"▶ {c.speed}/s" if self.running else f"⏸ {c.speed}/s"
+        budget = s.episodes_target
+        line1 = (f"{algo} · {cfg.mode} · {cfg.teacher} · ep {min(s.episode + 1, budget)}/{budget}"
+                 f" · step {s.step_count} · ε {s.agent.epsilon:.4f} · auto {auto}")
+        pending = "" if c.pending is None else f" (next {c.pending:+g})"
+        effect = "—"
+        if c.effect is not None:
+            st = c.effect.step
+            r, col = s.env.layout.cell(st.state)
+            verb = "vetoed" if not st.executed else st.decision
+            effect = f"{verb} {POLICY_ARROWS[st.action]} ({r},{col}) r {st.reward:+g} ΔQ {c.effect.delta:+.4f}"
+            if c.effect.ended:
+                effect += f" {c.effect.ended}"
+        path = c.log_path
+        # On a narrow terminal the file's name is what fits; its folder is in the summary.
+        log = "no log" if path is None else (f"log {path}" if self.has_class("-wide") else path.name)
+        return StatusState(line1, f"h ±{c.reward_size:g}{pending} · last: {effect} · {log}")
+
+    def help_keys(self) -> tuple[tuple[str, str], ...]:
+        return TRAIN_KEYS
+
+    def key_state(self) -> tuple:
+        c = self.controller
+        return (c.proposal is not None, c.session.can_undo, self.running, self.has_class("-narrow"))
+
+    def commands(self) -> list[tuple[str, str, str, tuple]]:
+        return [
+            ("Accept the proposal", "The agent's action is executed and learned from", "decide", ("accept",)),
+            ("Reject the proposal", "The human reward takes part in the update", "decide", ("reject",)),
+            ("Start or stop auto-run", "The session's teacher decides at the chosen speed", "auto", ()),
+            ("One teacher step", "The teacher decides once", "teacher_step", ()),
+            ("Undo the last step", "Q-table, ε, robot and random state go back", "undo", ()),
+            ("Larger reward size", "h for the next decisions", "resize", (1,)),
+            ("Smaller reward size", "h for the next decisions", "resize", (-1,)),
+            ("Faster auto-run", "More decisions per second", "speed", (1,)),
+            ("Slower auto-run", "Fewer decisions per second", "speed", (-1,)),
+            ("Compare sessions", "Pick recorded sessions and compare them", "sessions", ()),
+            *super().commands(),
+            ("Quit", "Close the log and leave", "quit_session", ()),
+        ]
+
+    # --- keys ---------------------------------------------------------------------------------------
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        """Show and allow only the keys that apply now (the footer follows)."""
+        c = self.controller
+        if action in ("decide", "pending", "teacher_step", "auto"):
+            return c.proposal is not None
+        if action == "undo":
+            return c.session.can_undo and not self.running
+        return super().check_action(action, parameters)
+
+    def _changed(self) -> None:
+        self.redraw()
+        self.refresh_keys()
+        if self.controller.session.finished and not self.controller.session.closed:
+            self._finish()
+
+    def action_decide(self, decision: str) -> None:
+        if self.controller.proposal is None:
+            return
+        self.running = False  # the person takes over
+        self._guard(lambda: self.controller.decide(decision))
+        self._changed()
+
+    def action_teacher_step(self) -> None:
+        if self.controller.proposal is None:
+            return
+        self._guard(self.controller.teacher_step)
+        self._changed()
+
+    def action_pending(self, sign: int) -> None:
+        self.controller.set_pending(sign)
+        self.refresh_status()
+
+    def action_resize(self, step: int) -> None:
+        self.controller.resize_reward(step)
+        self.refresh_status()
+
+    def action_speed(self, step: int) -> None:
+        self.controller.change_speed(step)
+        self.refresh_status()
+
+    def action_auto(self) -> None:
+        self.running = not self.running
+
+    def watch_running(self, running: bool) -> None:
+        if self._timer is None:
+            return
+        if running:
+            self._credit = 0.0
+            self._last_tick = time.perf_counter()
+            self._timer.resume()
+        else:
+            self._timer.pause()
+            self.controller.flush()
+        self.refresh_status()
+        self.refresh_keys()
+
+    def _tick(self) -> None:
+        if not self.running:
+            return
+        now = time.perf_counter()
+        self._credit += (now - self._last_tick) * self.controller.speed
+        self._last_tick = now
+        count = int(self._credit)
+        if count < 1:
+            return
+        self._credit = min(self._credit - count, 1.0)
+        self._guard(lambda: self.controller.run(count))
+        if self.controller.session.finished:
+            self.running = False
+        self._changed()
+
+    def action_undo(self) -> None:
+        if not self.controller.session.can_undo:
+            return
+        self._guard(self.controller.undo)
+        self._changed()
+
+    def action_sessions(self) -> None:
+        from tui_irl.ui.compare import CompareScreen
+
+        self.running = False
+        folder = self.controller.log_path.parent if self.controller.log_path else None
+        self.app.push_screen(CompareScreen(folder))
+
+    def action_quit_session(self) -> None:
+        self.app.close_and_exit(self.controller, "completed" if self.controller.session.finished else "quit")
+
+    # --- the end ----------------------------------------------------------------------------------
+    def _finish(self) -> None:
+        self.running = False
+        metrics = self._guard(self.controller.finish)
+        if metrics is None:
+            return
+        cfg = self.controller.config
+        title = f"Summary: {'Q-learning' if cfg.algo == 'q' else 'SARSA'}, {metrics.episodes} episodes"
+        log = str(self.controller.log_path) if self.controller.log_path else None
+        self.app.push_screen(SummaryScreen(metrics, title, cfg.episodes, log), self._after_summary)
+
+    def _after_summary(self, choice: str | None) -> None:
+        if choice == "continue":
+            self._guard(lambda: self.controller.resume(self.controller.config.episodes))
+            self._changed()
+        else:
+            self.app.close_and_exit(self.controller, "completed")
+
+    def _guard(self, call):
+        """Run a controller call; a user-level failure (a full disk, say) becomes a notice."""
+        try:
+            return call()
+        except UserError as exc:
+            self.running = False
+            self.controller.failure = str(exc)
+            self.notify(str(exc), title="tui-irl", severity="error", timeout=10)
+            self.app.exit_status = 2
+            return None
+
+    def on_unmount(self) -> None:
+        self.app.close_quietly(self.controller, "quit")
+
+
+__all__ = ["HelpScreen", "TrainScreen"]
