@@ -12,13 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_logged
 
 from tui_irl.analysis.compare import ROWS, compare, parse_group_by, run_from_log
 from tui_irl.analysis.export import to_csv, to_json, to_markdown, write_atomic
 from tui_irl.analysis.stats import bootstrap_ci, describe, iqm
 from tui_irl.errors import UserError
 from tui_irl.session import SessionConfig, read_log
+
+from conftest import run_logged
 
 
 def test_iqm_cuts_a_quarter_from_each_end():
@@ -198,3 +199,46 @@ def test_compare_accepts_a_crash_cut_log_with_a_warning(runs, tmp_path):
     done = cli("compare", "cut.jsonl", "--format", "csv", cwd=tmp_path)
     assert done.returncode == 0
     assert "warning" in done.stderr and "incomplete" in done.stderr
+
+
+def test_the_sweep_command(tmp_path):
+    done = cli("sweep", "--algo", "q", "sarsa", "--teacher", "oracle", "noisy:0.2", "--seeds", "20",
+               "--preset", "fast", "--episodes", "15", "--format", "json", "-o", "sweep.json",
+               "--no-progress", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "80 runs: 4 combinations × 20 seeds at" in done.stderr
+    doc = json.loads((tmp_path / "sweep.json").read_text())
+    labels = {g["label"]: g["n"] for g in doc["groups"]}
+    assert labels == {"Q-learning · replace · oracle": 20, "Q-learning · replace · noisy:0.2": 20,
+                      "SARSA · replace · oracle": 20, "SARSA · replace · noisy:0.2": 20}
+    runs = doc["groups"][0]["runs"]
+    assert [r["config"]["seed"] for r in runs] == list(range(20))
+    assert all(len(r["steps_per_episode"]) == 15 for r in runs)
+
+
+def test_a_sweep_with_logs_keeps_a_replayable_log_per_run(tmp_path):
+    from tui_irl.session import verify
+
+    done = cli("sweep", "--teacher", "oracle", "--seeds", "3", "--seed-start", "5", "--episodes", "4",
+               "--logs", "--sessions-dir", "runs", "--format", "csv", "--no-progress", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    logs = sorted((tmp_path / "runs").glob("*.jsonl"))
+    assert [read_log(p).config.seed for p in logs] == [5, 6, 7]
+    assert all(verify(read_log(p)).ok for p in logs)
+    rows = list(csv.DictReader(io.StringIO(done.stdout)))
+    assert {r["source"] for r in rows} == {str(Path("runs") / p.name) for p in logs}
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["sweep", "--seeds", "0"], "--seeds must be at least 1"),
+        (["sweep", "--teacher", "oracle", "wizard"], "unknown teacher 'wizard'"),
+        (["sweep", "--algo", "dqn"], "invalid choice: 'dqn'"),
+        (["sweep", "--seeds", "2", "-o", "x.csv"], "-o needs --format csv, json or md"),
+    ],
+)
+def test_sweep_refuses_bad_input_in_one_line(tmp_path, args, message):
+    done = cli(*args, cwd=tmp_path)
+    assert done.returncode == 2 and message in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr

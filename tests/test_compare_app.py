@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from conftest import run_logged
 from tui_irl.session import SessionConfig
 from tui_irl.ui.app import make_app
 from tui_irl.ui.compare import CompareScreen, GroupsBars, GroupsChart
+
+from conftest import run_logged
 
 
 def screen_text(app) -> str:

@@ -6,10 +6,11 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import run_logged
 
 from tui_irl.errors import LogFormatError
 from tui_irl.session import Session, SessionConfig, open_log, read_log, rebuild, verify
+
+from conftest import run_logged
 
 ALGOS = ["q", "sarsa"]
 MODES = ["replace", "shape", "veto"]

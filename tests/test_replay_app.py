@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-from conftest import run_logged
 
 from tui_irl.session import Session, SessionConfig, open_log, read_log, rebuild, verify
 from tui_irl.ui.app import make_replay_app
@@ -14,6 +13,8 @@ from tui_irl.ui.grid import GridView
 from tui_irl.ui.panels import QTable, StatusBar
 from tui_irl.ui.replay import ReplayScreen, TimelineBar
 from tui_irl.ui.train import TrainScreen
+
+from conftest import run_logged
 
 
 @pytest.fixture

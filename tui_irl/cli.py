@@ -45,39 +45,7 @@ def _parser() -> _Parser:
         description="Train a tabular agent on the warehouse grid. Options left out come from the "
         "preset (default: paper-q, or paper-sarsa with --algo sarsa).",
     )
-    g = train.add_argument_group("agent")
-    g.add_argument("--algo", choices=("q", "sarsa"), help="learning rule (default: the preset's)")
-    g.add_argument("--preset", choices=PRESETS,
-                   help="paper-q / paper-sarsa: the reference study's Table 1; fast: learns in a few dozen episodes")
-    g.add_argument("--episodes", type=int, metavar="N", help="training episodes (Table 1: 100)")
-    g.add_argument("--max-steps", type=int, metavar="N", help="steps before an episode times out (Table 1: 120)")
-    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=float, metavar="A",
-                   help="learning rate (Table 1: 0.001)")
-    g.add_argument("--gamma", "--discount", dest="gamma", type=float, metavar="G",
-                   help="discount factor (Table 1: 0.89)")
-    g.add_argument("--epsilon", type=float, metavar="E",
-                   help="initial exploration rate (Table 1: 0.97 Q, 0.99 SARSA)")
-    g.add_argument("--epsilon-decay", type=float, metavar="D",
-                   help="ε factor per episode (Table 1: 0.99 Q, 0.98 SARSA)")
-    g.add_argument("--epsilon-min", type=float, metavar="E", help="floor of ε (default 0)")
-    g = train.add_argument_group("feedback")
-    g.add_argument("--mode", choices=MODES, help="how a decision enters learning (default: replace)")
-    g.add_argument("--teacher", metavar="SPEC", help=TEACHER_HELP)
-    g.add_argument("--reward-size", type=float, metavar="H",
-                   help="size of a human reward: accept +H, reject -H (default 1)")
-    g = train.add_argument_group("warehouse")
-    g.add_argument("--layout", metavar="NAME|FILE",
-                   help="a built-in layout (paper, shelves-6x6, aisle-5x8) or a layout file")
-    g.add_argument("--size", metavar="N|RxC", help="grid size (Table 1: 4)")
-    g.add_argument("--goal", metavar="R,C", help="the task cell (Table 1: 2,2)")
-    g.add_argument("--hazards", nargs="*", metavar="R,C",
-                   help="hazard cells (Table 1: 1,2 3,2); give none for no hazards")
-    g.add_argument("--shelves", nargs="*", metavar="R,C", help="shelf cells that block movement")
-    g.add_argument("--start", metavar="R,C|random", help="a fixed start cell (default: random each episode)")
-    g.add_argument("--goal-reward", type=float, metavar="R", help="reward for the goal (Table 1: 10)")
-    g.add_argument("--hazard-reward", type=float, metavar="R", help="reward for a hazard (Table 1: -10)")
-    g.add_argument("--step-reward", type=float, metavar="R", help="reward for any other move (default 0)")
-    g.add_argument("--cell-size", type=int, metavar="PX", help="pixels per cell in pictures (Table 1: 100)")
+    _agent_options(train, many=False)
     g = train.add_argument_group("session")
     g.add_argument("--seed", type=int, metavar="N", help="random seed (default: a fresh one, recorded in the log)")
     g.add_argument("--name", help="a label for the session, added to its log file name")
@@ -115,10 +83,77 @@ def _parser() -> _Parser:
     compare.add_argument("--no-charts", action="store_true", help="with --format table: the table only")
     compare.add_argument("--force", action="store_true", help="replace output files that exist")
 
+    sweep = sub.add_parser(
+        "sweep", help="train every algorithm × mode × teacher for many seeds and compare them",
+        description="Train every combination for every seed, headless and vectorised (all seeds "
+        "of a combination advance together in numpy), and compare them as compare does. With "
+        "--logs each run is trained by the one-session loop instead and keeps a log that replays.",
+    )
+    _agent_options(sweep, many=True)
+    g = sweep.add_argument_group("sweep")
+    g.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds per combination (default 10)")
+    g.add_argument("--seed-start", type=int, default=0, metavar="N", help="the first seed (default 0)")
+    g.add_argument("--format", choices=("table", "csv", "json", "md"), default="table",
+                   help="the comparison: table (default), csv, json or md")
+    g.add_argument("-o", "--output", metavar="FILE", help="write the comparison (csv/json/md) to FILE")
+    g.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
+    g.add_argument("--logs", action="store_true", help="keep a session log per run (the one-session loop)")
+    g.add_argument("--sessions-dir", metavar="DIR", help="where --logs go (default: $TUI_IRL_SESSIONS or ./sessions)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument("--no-charts", action="store_true", help="with --format table: the table only")
+    g.add_argument("--force", action="store_true", help="replace output files that exist")
+
     sessions = sub.add_parser("sessions", help="list the recorded sessions",
                               description="List the session logs in the sessions folder.")
     sessions.add_argument("--sessions-dir", metavar="DIR", help="the folder (default: $TUI_IRL_SESSIONS or ./sessions)")
     return top
+
+
+def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
+    """The options of a session's configuration (``many``: algo, mode and teacher take lists)."""
+    g = parser.add_argument_group("agent")
+    if many:
+        g.add_argument("--algo", nargs="+", choices=("q", "sarsa"), default=["q"],
+                       help="learning rules to sweep (default q)")
+    else:
+        g.add_argument("--algo", choices=("q", "sarsa"), help="learning rule (default: the preset's)")
+    g.add_argument("--preset", choices=PRESETS,
+                   help="paper-q / paper-sarsa: the reference study's Table 1; fast: learns in a few dozen episodes")
+    g.add_argument("--episodes", type=int, metavar="N", help="training episodes (Table 1: 100)")
+    g.add_argument("--max-steps", type=int, metavar="N", help="steps before an episode times out (Table 1: 120)")
+    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=float, metavar="A",
+                   help="learning rate (Table 1: 0.001)")
+    g.add_argument("--gamma", "--discount", dest="gamma", type=float, metavar="G",
+                   help="discount factor (Table 1: 0.89)")
+    g.add_argument("--epsilon", type=float, metavar="E",
+                   help="initial exploration rate (Table 1: 0.97 Q, 0.99 SARSA)")
+    g.add_argument("--epsilon-decay", type=float, metavar="D",
+                   help="ε factor per episode (Table 1: 0.99 Q, 0.98 SARSA)")
+    g.add_argument("--epsilon-min", type=float, metavar="E", help="floor of ε (default 0)")
+    g = parser.add_argument_group("feedback")
+    if many:
+        g.add_argument("--mode", nargs="+", choices=MODES, default=["replace"],
+                       help="modes to sweep (default replace)")
+        g.add_argument("--teacher", nargs="+", metavar="SPEC", default=["none"],
+                       help="teachers to sweep (default none); " + TEACHER_HELP)
+    else:
+        g.add_argument("--mode", choices=MODES, help="how a decision enters learning (default: replace)")
+        g.add_argument("--teacher", metavar="SPEC", help=TEACHER_HELP)
+    g.add_argument("--reward-size", type=float, metavar="H",
+                   help="size of a human reward: accept +H, reject -H (default 1)")
+    g = parser.add_argument_group("warehouse")
+    g.add_argument("--layout", metavar="NAME|FILE",
+                   help="a built-in layout (paper, shelves-6x6, aisle-5x8) or a layout file")
+    g.add_argument("--size", metavar="N|RxC", help="grid size (Table 1: 4)")
+    g.add_argument("--goal", metavar="R,C", help="the task cell (Table 1: 2,2)")
+    g.add_argument("--hazards", nargs="*", metavar="R,C",
+                   help="hazard cells (Table 1: 1,2 3,2); give none for no hazards")
+    g.add_argument("--shelves", nargs="*", metavar="R,C", help="shelf cells that block movement")
+    g.add_argument("--start", metavar="R,C|random", help="a fixed start cell (default: random each episode)")
+    g.add_argument("--goal-reward", type=float, metavar="R", help="reward for the goal (Table 1: 10)")
+    g.add_argument("--hazard-reward", type=float, metavar="R", help="reward for a hazard (Table 1: -10)")
+    g.add_argument("--step-reward", type=float, metavar="R", help="reward for any other move (default 0)")
+    g.add_argument("--cell-size", type=int, metavar="PX", help="pixels per cell in pictures (Table 1: 100)")
 
 
 def _with_default_command(argv: list[str]) -> list[str]:
@@ -150,6 +185,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tui_irl.commands import compare
 
             return compare(args)
+        if args.command == "sweep":
+            from tui_irl.commands import sweep
+
+            return sweep(args)
     except UserError as exc:
         print(f"tui-irl: error: {exc}", file=sys.stderr)
         return 2

@@ -30,6 +30,14 @@ def layout_from_args(args: argparse.Namespace) -> Layout:
     return Layout(rows=rows, cols=cols, goal=goal, hazards=hazards, shelves=shelves, start=start)
 
 
+def overrides(args: argparse.Namespace, skip: tuple[str, ...] = ()) -> dict:
+    """The configuration values the options give (those left out come from a preset)."""
+    values = {name: getattr(args, name) for name in _AGENT_OPTIONS
+              if name not in skip and getattr(args, name, None) is not None}
+    values["layout"] = layout_from_args(args)
+    return values
+
+
 def config_from_args(args: argparse.Namespace) -> SessionConfig:
     """The session configuration: the preset's values, overridden by every option given.
 
@@ -37,12 +45,8 @@ def config_from_args(args: argparse.Namespace) -> SessionConfig:
         UserError: for any value that cannot be used.
     """
     values = preset_values(args.preset or default_preset(args.algo))
-    for name in _AGENT_OPTIONS:
-        value = getattr(args, name, None)
-        if value is not None:
-            values[name] = value
+    values.update(overrides(args))
     values["seed"] = args.seed if args.seed is not None else secrets.randbelow(2**31)
-    values["layout"] = layout_from_args(args)
     return SessionConfig(**values)
 
 
@@ -178,13 +182,19 @@ def compare(args: argparse.Namespace) -> int:
     """``tui-irl compare``: the comparison as a table (with charts), CSV, JSON or Markdown."""
     from tui_irl.analysis.compare import compare as make_groups
     from tui_irl.analysis.compare import parse_group_by, run_from_log
-    from tui_irl.analysis.export import to_csv, to_json, to_markdown, write_atomic
 
     group_by = parse_group_by(args.group_by)
     if args.output and args.format == "table":
         raise UserError("-o needs --format csv, json or md")
     runs = [run_from_log(_load(str(p))) for p in log_paths(args.logs)]
     groups = make_groups(runs, group_by, seed=args.seed)
+    return _emit(groups, args, group_by, f"Comparison of {len(runs)} sessions", seed=args.seed)
+
+
+def _emit(groups, args: argparse.Namespace, group_by: tuple[str, ...], title: str, *, seed: int) -> int:
+    """Print or write a comparison as ``--format``, ``-o`` and ``--figures`` ask."""
+    from tui_irl.analysis.export import to_csv, to_json, to_markdown, write_atomic
+
     if args.figures:
         from tui_irl.analysis.figures import write_figures
 
@@ -194,14 +204,14 @@ def compare(args: argparse.Namespace) -> int:
         from tui_irl.term import comparison_table, console
 
         out = console()
-        out.print(comparison_table(groups, f"Comparison of {len(runs)} sessions"))
+        out.print(comparison_table(groups, title))
         if not args.no_charts and not args.figures:
             from tui_irl.termcharts import render_charts
 
             out.file.write(render_charts(groups, width=min(out.width, 120), color=out.is_terminal))
         return 0
     text = {"csv": lambda: to_csv(groups),
-            "json": lambda: to_json(groups, group_by=group_by, seed=args.seed),
+            "json": lambda: to_json(groups, group_by=group_by, seed=seed),
             "md": lambda: to_markdown(groups)}[args.format]()
     if args.output:
         write_atomic(Path(args.output), text.encode(), force=args.force)
@@ -209,3 +219,61 @@ def compare(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(text)
     return 0
+
+
+def sweep(args: argparse.Namespace) -> int:
+    """``tui-irl sweep``: every algorithm × mode × teacher for every seed, then the comparison."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from tui_irl.analysis.compare import DEFAULT_GROUP_BY, compare
+    from tui_irl.analysis.sweep import agent_steps_per_second, combinations
+    from tui_irl.analysis.sweep import sweep as run_sweep
+    from tui_irl.term import console
+
+    if args.seeds < 1:
+        raise UserError(f"--seeds must be at least 1, not {args.seeds}")
+    if args.seed_start < 0:
+        raise UserError(f"--seed-start must be at least 0, not {args.seed_start}")
+    if args.output and args.format == "table":
+        raise UserError("-o needs --format csv, json or md")
+    base = overrides(args, skip=("algo", "mode", "teacher", "name"))
+    configs = combinations(base, args.algo, args.mode, args.teacher,
+                           lambda algo: preset_values(args.preset or default_preset(algo)))
+    seeds = list(range(args.seed_start, args.seed_start + args.seeds))
+    err = console(stderr=True)
+    with Progress(TextColumn("[bold]sweep[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
+                  TimeElapsedColumn(), console=err, transient=True, disable=args.no_progress) as bar:
+        task = bar.add_task("sweep", total=sum(len(seeds) * c.episodes for c in configs))
+        report = lambda n: bar.update(task, completed=n)  # noqa: E731
+        if args.logs:
+            runs = _sweep_with_logs(configs, seeds, args.sessions_dir, report)
+            rate = None
+        else:
+            runs, batches = run_sweep(configs, seeds, progress=report)
+            rate = agent_steps_per_second(batches)
+    where = f" at {rate:,.0f} agent-steps/s" if rate else ", one log per run"
+    err.print(f"{len(runs)} runs: {len(configs)} combinations × {len(seeds)} seeds{where}")
+    groups = compare(runs, DEFAULT_GROUP_BY)
+    return _emit(groups, args, DEFAULT_GROUP_BY, f"Sweep of {len(seeds)} seeds per combination", seed=0)
+
+
+def _sweep_with_logs(configs, seeds, sessions_dir, report):
+    """Each run by the one-session loop, with its own log (which replays and verifies)."""
+    from tui_irl.analysis.compare import run_from_log
+    from tui_irl.session.loop import Session
+    from tui_irl.session.writer import open_log
+
+    runs, done = [], 0
+    for config in configs:
+        for seed in seeds:
+            c = config.replace(seed=seed)
+            writer = open_log(c, sessions_dir)
+            session = Session(c, sink=writer, undo_depth=0)
+            step = session.teacher_step
+            while not session.finished:
+                step()
+            session.close()
+            runs.append(run_from_log(read_log(writer.path)))
+            done += c.episodes
+            report(done)
+    return runs

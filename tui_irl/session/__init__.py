@@ -1,5 +1,6 @@
 """The session layer: the interaction loop, teachers, undo, the log and replay — no UI imports."""
 
+from tui_irl.session.batch import BatchResult, run_batch
 from tui_irl.session.config import MODES, PRESETS, ConfigError, SessionConfig, preset_values
 from tui_irl.session.log import SessionLog, read_log
 from tui_irl.session.loop import Episode, Proposal, Session, SessionError, Step
@@ -8,6 +9,8 @@ from tui_irl.session.teachers import TEACHER_NAMES, Teacher, make_teacher, parse
 from tui_irl.session.writer import LogWriteError, LogWriter, open_log, sessions_dir
 
 __all__ = [
+    "BatchResult",
+    "run_batch",
     "MODES",
     "PRESETS",
     "TEACHER_NAMES",

@@ -139,6 +139,8 @@ class ReplayScreen(BoardScreen):
         self._bar = self.query_one(TimelineBar)
         self._timer = self.set_interval(FRAME_SECONDS, self._tick, pause=True)
         self.redraw()
+        for warning in self.session_log.warnings:  # a log cut off by a crash replays up to the cut
+            self.notify(warning, title="tui-irl", severity="warning", timeout=8)
 
     # --- what the board shows ---------------------------------------------------------------------
     def redraw(self) -> None:
