@@ -242,3 +242,19 @@ def test_sweep_refuses_bad_input_in_one_line(tmp_path, args, message):
     done = cli(*args, cwd=tmp_path)
     assert done.returncode == 2 and message in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+def test_a_log_with_no_finished_episode_is_left_out(runs, tmp_path):
+    from tui_irl.session import Session, open_log
+
+    folder, _ = runs
+    config = SessionConfig(episodes=5, seed=1)
+    writer = open_log(config, tmp_path)
+    session = Session(config, sink=writer)
+    session.feedback("accept")
+    session.close("quit")
+    done = cli("compare", str(writer.path), str(next(folder.glob("*.jsonl"))), "--format", "csv", cwd=tmp_path)
+    assert done.returncode == 0 and "no finished episode; left out" in done.stderr
+    assert writer.path.stem not in done.stdout
+    alone = cli("compare", str(writer.path), cwd=tmp_path)
+    assert alone.returncode == 2 and "none of the logs has a finished episode" in alone.stderr

@@ -30,21 +30,20 @@ async def test_pick_sessions_and_compare_them(sessions):
         await pilot.press("s")  # from the training screen: the sessions of its folder
         assert isinstance(app.screen, CompareScreen)
         picks = app.screen.query_one("SelectionList")
-        await wait_until(pilot, lambda: picks.option_count == 6 + 1)  # six logs and the live one
+        await wait_until(pilot, lambda: picks.option_count == 6)  # not the live one: no episode yet
         await pilot.press("c")  # nothing picked yet
         assert "Pick two or more" in screen_text(app)
         await pilot.press("a", "c")
         await pilot.pause()
         text = screen_text(app)
-        assert "Success rate" in text and "(n=3)" in text and "(n=4)" in text
+        assert "Success rate" in text and text.count("(n=3)") == 2
         steps = app.screen.query_one("#c-steps", GroupsChart)
         labels = [label for label, _ in steps._data[1]]
-        # the live session (teacher none) joins the three logs of its kind
         assert sorted(labels) == ["Q-learning · replace · none", "Q-learning · replace · oracle"]
         assert len(app.screen.query_one("#c-meanq", GroupsBars)._data[0]) == len(labels)
         await pilot.press("g")  # one column per session
         await pilot.pause()
-        assert len(steps._data[1]) == 7
+        assert len(steps._data[1]) == 6
         await pilot.press("escape")
         assert not isinstance(app.screen, CompareScreen)
         await pilot.press("a")  # back to training

@@ -186,7 +186,15 @@ def compare(args: argparse.Namespace) -> int:
     group_by = parse_group_by(args.group_by)
     if args.output and args.format == "table":
         raise UserError("-o needs --format csv, json or md")
-    runs = [run_from_log(_load(str(p))) for p in log_paths(args.logs)]
+    runs = []
+    for p in log_paths(args.logs):
+        run = run_from_log(_load(str(p)))
+        if run.metrics.episodes == 0:  # nothing to measure: it would only pull the means to zero
+            print(f"tui-irl: warning: {p}: no finished episode; left out", file=sys.stderr)
+            continue
+        runs.append(run)
+    if not runs:
+        raise UserError("none of the logs has a finished episode to compare")
     groups = make_groups(runs, group_by, seed=args.seed)
     return _emit(groups, args, group_by, f"Comparison of {len(runs)} sessions", seed=args.seed)
 

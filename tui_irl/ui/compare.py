@@ -87,6 +87,8 @@ class CompareScreen(Screen):
             except UserError as exc:
                 problems.append(str(exc))
                 continue
+            if run.metrics.episodes == 0:  # a session just begun (this one, say): nothing to compare
+                continue
             m, c = run.metrics, run.config
             label = (f"{path.stem}  {c.algo} · {c.mode} · {c.teacher} · {m.episodes} ep · "
                      f"{100 * m.success_rate:.0f}% success")

@@ -179,7 +179,7 @@ class ReplayScreen(BoardScreen):
         rec = tl.waiting(self.position) or (tl.last(self.position).rec if tl.last(self.position) else None)
         where = "" if rec is None else f" · ep {rec['episode'] + 1} · step {rec['step']} · ε {rec['epsilon']:.4f}"
         name = str(self.session_log.path) if self.has_class("-wide") else self.session_log.path.name
-        line1 = f"replay {name} · {algo} · {cfg.mode} · {cfg.teacher}{where} · {play}"
+        line1 = f"replay · {algo} · {cfg.mode} · {cfg.teacher}{where} · {play}"
         last = tl.last(self.position)
         if last is None:
             effect = "the start"
@@ -190,11 +190,11 @@ class ReplayScreen(BoardScreen):
             row, col = self.session_log.config.layout.cell(r["state"])
             verb = "vetoed" if not r["executed"] else r["decision"]
             delta = last.after[r["action"]] - last.before[r["action"]]
-            effect = (f"{verb} {POLICY_ARROWS[r['action']]} ({row},{col}) by {r['who']} r {r['reward']:+g} "
-                      f"ΔQ {delta:+.4f}")
+            who = r["who"].removeprefix("teacher:")
+            effect = f"{verb} {POLICY_ARROWS[r['action']]} ({row},{col}) by {who} r {r['reward']:+g} ΔQ {delta:+.4f}"
             if r["response_ms"] is not None:
                 effect += f" in {r['response_ms']:.0f} ms"
-        return StatusState(line1, f"last: {effect}")
+        return StatusState(line1, f"last: {effect} · {name}")
 
     def help_keys(self) -> tuple[tuple[str, str], ...]:
         return REPLAY_KEYS
