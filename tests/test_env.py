@@ -427,9 +427,15 @@ def test_arrow_points_along_the_action(explored, colour, other, action, side):
     ys, xs = np.nonzero(mask)
     cy = robot[0] * size + (size - 1) / 2
     cx = robot[1] * size + (size - 1) / 2
-    # all arrow pixels are in the robot's cell
-    assert ys.min() >= robot[0] * size and ys.max() < (robot[0] + 1) * size
-    assert xs.min() >= robot[1] * size and xs.max() < (robot[1] + 1) * size
+    # all arrow pixels are in the robot's cell or the next one along the action, beyond the robot
+    dr, dc = {RIGHT: (0, 1), LEFT: (0, -1), UP: (-1, 0), DOWN: (1, 0)}[action]
+    rows = sorted((robot[0], robot[0] + dr))
+    cols = sorted((robot[1], robot[1] + dc))
+    assert ys.min() >= rows[0] * size and ys.max() < (rows[1] + 1) * size
+    assert xs.min() >= cols[0] * size and xs.max() < (cols[1] + 1) * size
+    reach = np.maximum(np.abs(ys - cy), np.abs(xs - cx))
+    assert reach.min() >= 0.3 * size - 1  # it starts at the robot's edge, so both stay visible
+    assert reach.max() > 0.5 * size  # and reaches into the next cell
     # and on the side the action points to, none on the opposite side
     if side == "right":
         assert (xs > cx).all()

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from tui_irl import __version__
 from tui_irl.errors import UserError
 
-SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep")
+SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window")
 MODES = ("replace", "shape", "veto")
 PRESETS = ("paper-q", "paper-sarsa", "fast")
 TEACHER_HELP = (
@@ -53,6 +53,7 @@ def _parser() -> _Parser:
     g.add_argument("--no-log", action="store_true", help="keep no session log")
     g.add_argument("--headless", action="store_true", help="no app: run the teacher to the end and print a summary")
     g.add_argument("--no-progress", action="store_true", help="with --headless: no progress bar")
+    g.add_argument("--window", action="store_true", help="open the pygame window beside the app (w toggles it)")
 
     replay = sub.add_parser(
         "replay", help="replay a recorded session in the app, verify it, or summarise it",
@@ -65,6 +66,19 @@ def _parser() -> _Parser:
     replay.add_argument("--headless", action="store_true",
                         help="print the session's summary (no app; also what happens without a terminal)")
     replay.add_argument("--sessions-dir", metavar="DIR", help="where a branch's log goes (default: as train)")
+    replay.add_argument("--window", action="store_true", help="open the pygame window beside the replay")
+
+    window = sub.add_parser(
+        "window", help="save a picture of a logged state (as the pygame window draws it)",
+        description="Save a PNG of a session's state after a given number of frames (step and undo "
+        "records; default: the end), drawn as the pygame window draws it — for reports.",
+    )
+    window.add_argument("log", metavar="LOG", help="a session log (.jsonl)")
+    window.add_argument("--snapshot", metavar="FILE.png", required=True, help="the PNG file to write")
+    window.add_argument("--frame", type=int, metavar="N", help="the state after N frames (default: the end)")
+    window.add_argument("--cell-size", type=int, metavar="PX", help="pixels per cell (default: the log's, 100)")
+    window.add_argument("--heat", action="store_true", help="draw V(s) as a heat map and the greedy policy")
+    window.add_argument("--force", action="store_true", help="replace the file if it exists")
 
     compare = sub.add_parser(
         "compare", aliases=["export"], help="compare sessions: the study's Table 2 with statistics, files, figures",
@@ -189,6 +203,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tui_irl.commands import sweep
 
             return sweep(args)
+        if args.command == "window":
+            from tui_irl.commands import window_snapshot
+
+            return window_snapshot(args)
     except UserError as exc:
         print(f"tui-irl: error: {exc}", file=sys.stderr)
         return 2

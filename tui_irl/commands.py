@@ -55,6 +55,8 @@ def train(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     if args.no_progress and not args.headless:
         raise UserError("--no-progress goes with --headless")
+    if args.window and args.headless:
+        raise UserError("--window goes with the app, not with --headless")
     if args.headless:
         from tui_irl.headless import train_headless
 
@@ -63,7 +65,7 @@ def train(args: argparse.Namespace) -> int:
         raise UserError("the app needs a terminal; use --headless in scripts")
     from tui_irl.ui.app import make_app
 
-    return _run_app(make_app(config, sessions_dir=args.sessions_dir, log=not args.no_log))
+    return _run_app(make_app(config, sessions_dir=args.sessions_dir, log=not args.no_log, window=args.window))
 
 
 def _run_app(app) -> int:
@@ -107,7 +109,7 @@ def replay(args: argparse.Namespace) -> int:
         return 0
     from tui_irl.ui.app import make_replay_app
 
-    return _run_app(make_replay_app(log, sessions_dir=args.sessions_dir))
+    return _run_app(make_replay_app(log, sessions_dir=args.sessions_dir, window=args.window))
 
 
 def list_sessions(args: argparse.Namespace) -> int:
@@ -285,3 +287,16 @@ def _sweep_with_logs(configs, seeds, sessions_dir, report):
             done += c.episodes
             report(done)
     return runs
+
+
+def window_snapshot(args: argparse.Namespace) -> int:
+    """``tui-irl window --snapshot FILE.png LOG``: a picture of a logged state."""
+    from tui_irl.window.snapshot import snapshot
+
+    if args.cell_size is not None and args.cell_size < 4:
+        raise UserError(f"--cell-size must be at least 4, not {args.cell_size}")
+    log = _load(args.log)
+    width, height = snapshot(log, args.snapshot, frame=args.frame, cell_size=args.cell_size,
+                             heat=args.heat, force=args.force)
+    print(f"wrote {args.snapshot} ({width}x{height})")
+    return 0

@@ -35,20 +35,26 @@ def _heat(value: float, scale: float) -> tuple[int, int, int]:
     return (255, int(255 + 135 * x), int(255 + 135 * x))
 
 
-def _arrow(img: np.ndarray, top: int, left: int, size: int, action: int, colour, width: float):
-    """Draw an arrow from the centre of the cell at (top, left) pointing along ``action``."""
+def _arrow(img: np.ndarray, top: int, left: int, size: int, action: int, colour, width: float,
+           start: float = 0.0, length: float = 0.45) -> None:
+    """Draw an arrow from the centre of the cell at (top, left) along ``action``.
+
+    ``start`` and ``length`` are in cell sizes from the centre; an arrow longer than half a cell
+    reaches into the next cell (clipped at the picture's edge).
+    """
     dr, dc = DIRECTIONS[action]
-    ys, xs = np.mgrid[0:size, 0:size]
+    reach = int(np.ceil(length * size)) + 1
+    cy, cx = top + (size - 1) / 2, left + (size - 1) / 2
+    y0, y1 = max(0, int(cy) - reach), min(img.shape[0], int(cy) + reach + 1)
+    x0, x1 = max(0, int(cx) - reach), min(img.shape[1], int(cx) + reach + 1)
+    ys, xs = np.mgrid[y0:y1, x0:x1]
     # Coordinates relative to the cell centre, rotated so the arrow points along +u.
-    cy = cx = (size - 1) / 2
     u = (ys - cy) * dr + (xs - cx) * dc
     v = (ys - cy) * dc - (xs - cx) * dr
-    length = 0.45 * size
-    head = 0.18 * size
-    shaft = (u >= 0) & (u <= length - head) & (np.abs(v) <= width * size / 2)
-    tip = (u > length - head) & (u <= length) & (np.abs(v) <= (length - u) * 0.75)
-    patch = img[top : top + size, left : left + size]
-    patch[shaft | tip] = colour
+    end, head = length * size, 0.18 * size
+    shaft = (u >= start * size) & (u <= end - head) & (np.abs(v) <= width * size / 2)
+    tip = (u > end - head) & (u <= end) & (np.abs(v) <= (end - u) * 0.75)
+    img[y0:y1, x0:x1][shaft | tip] = colour
 
 
 def draw_frame(
@@ -70,7 +76,8 @@ def draw_frame(
         action: the proposed action, drawn as an arrow from the robot; None for no arrow.
         explored: whether the proposal was exploratory (magenta arrow) or greedy (orange).
         values: optional V(s) per state (length ``rows * cols``), drawn as a heat map.
-        policy: optional greedy action per state, drawn as small grey arrows.
+        policy: optional greedy action per state (None where all actions tie), drawn as small grey
+            arrows.
 
     Returns:
         A ``(rows * cell_size, cols * cell_size, 3)`` uint8 array.
@@ -93,7 +100,7 @@ def draw_frame(
                 cell[pad : size - pad, pad : size - pad] = BLACK
             elif (r, c) in layout.shelves:
                 cell[:] = BROWN
-            elif policy is not None and (r, c) != robot:
+            elif policy is not None and (r, c) != robot and policy[layout.index((r, c))] is not None:
                 _arrow(img, top, left, size, int(policy[layout.index((r, c))]), POLICY, 0.06)
     # Grid lines on top of the cell fills.
     line = max(1, size // 50)
@@ -110,5 +117,7 @@ def draw_frame(
         disc = (ys - centre) ** 2 + (xs - centre) ** 2 <= (0.3 * size) ** 2
         img[top : top + size, left : left + size][disc] = BLUE
         if action is not None:
-            _arrow(img, top, left, size, int(action), MAGENTA if explored else ORANGE, 0.12)
+            # From the edge of the robot into the next cell: where the action would take it.
+            _arrow(img, top, left, size, int(action), MAGENTA if explored else ORANGE, 0.12,
+                   start=0.3, length=0.8)
     return img

@@ -16,12 +16,15 @@ import sys
 from functools import partial
 from pathlib import Path
 
+from textual import on
 from textual.app import App, SystemCommand
+from textual.message import Message
 from textual.screen import Screen
 
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.controller import Controller
+from tui_irl.window.client import WindowClient, unavailable
 
 SWITCH_INTERVAL = 0.001
 """How often Python hands the GIL between the event loop and a chart being drawn in a thread
@@ -35,13 +38,24 @@ class IRLApp(App[int]):
     TITLE = "tui-irl"
     ENABLE_COMMAND_PALETTE = True
 
-    def __init__(self, first) -> None:
+    class WindowMessage(Message):
+        """Something the pygame window said (posted from its reader thread)."""
+
+        def __init__(self, data: dict) -> None:
+            super().__init__()
+            self.data = data
+
+    def __init__(self, first, *, window: bool = False) -> None:
         super().__init__()
         self._first = first
         self.controllers: list[Controller] = []
         """Every session trained in this run of the app (the last one is the live one)."""
         self.exit_status = 0
         self._switch_interval = sys.getswitchinterval()
+        self.window: WindowClient | None = None
+        """The pygame window, while it is open."""
+        self._window_at_start = window
+        self._window_state: dict | None = None
 
     @property
     def controller(self) -> Controller | None:
@@ -62,6 +76,8 @@ class IRLApp(App[int]):
         # app: keep it out of the collector's full sweeps, which would otherwise stall a frame.
         gc.collect()
         gc.freeze()
+        if self._window_at_start:
+            self.call_after_refresh(self.toggle_window)
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGHUP):
             try:
@@ -87,7 +103,59 @@ class IRLApp(App[int]):
         self.close_quietly(controller, reason)
         self.exit(self.exit_status)
 
+    # --- the pygame window ------------------------------------------------------------------------
+    def toggle_window(self) -> None:
+        """Open the pygame window, or close it if it is open; a notice says why it cannot open."""
+        if self.window is not None:
+            window, self.window = self.window, None
+            window.close()
+            self.notify("the pygame window is closed; w opens it again", timeout=4)
+            return
+        reason = unavailable()
+        if reason is not None:
+            self.notify(f"{reason}; the session goes on in the terminal", severity="warning", timeout=8)
+            return
+        window = WindowClient(lambda data: self.post_message(self.WindowMessage(data)))
+        try:
+            window.open()
+        except OSError as exc:
+            self.notify(f"the pygame window cannot start: {exc.strerror or exc}", severity="warning")
+            return
+        self.window = window
+        if self._window_state is not None:
+            window.show(self._window_state)
+
+    def window_show(self, state: dict) -> None:
+        """Give the window (if open) the state to draw; it is kept for when it opens."""
+        self._window_state = state
+        if self.window is not None:
+            self.window.show(state)
+
+    @on(WindowMessage)
+    def _window_said(self, message: WindowMessage) -> None:
+        data = message.data
+        kind = data.get("type")
+        if kind == "decide":
+            screen = self.screen
+            handler = getattr(screen, "window_decision", None)
+            if handler is not None:
+                handler(data["decision"])
+            return
+        if kind in ("closed", "error", "gone") and self.window is not None:
+            self.window.close()
+            self.window = None
+            if kind == "closed":
+                text, severity = "the pygame window was closed; w opens it again", "information"
+            elif kind == "error":
+                text, severity = f"{data.get('message', 'the pygame window failed')}; the session goes on", "warning"
+            else:
+                text, severity = "the pygame window stopped; the session goes on (w opens it again)", "warning"
+            self.notify(text, severity=severity, timeout=8)
+
     def on_unmount(self) -> None:
+        if self.window is not None:
+            self.window.close()
+            self.window = None
         sys.setswitchinterval(self._switch_interval)
         gc.unfreeze()
         for c in self.controllers:
@@ -104,7 +172,8 @@ class IRLApp(App[int]):
             yield SystemCommand(title, help_text, partial(getattr(screen, f"action_{name}"), *args))
 
 
-def make_app(config: SessionConfig, *, sessions_dir: str | Path | None = None, log: bool = True) -> IRLApp:
+def make_app(config: SessionConfig, *, sessions_dir: str | Path | None = None, log: bool = True,
+             window: bool = False) -> IRLApp:
     """The app training one session (tests use this factory as the command line does).
 
     Raises:
@@ -113,13 +182,13 @@ def make_app(config: SessionConfig, *, sessions_dir: str | Path | None = None, l
     from tui_irl.ui.train import TrainScreen
 
     controller = Controller(config, sessions_dir=sessions_dir, log=log)
-    app = IRLApp(lambda: TrainScreen(controller))
+    app = IRLApp(lambda: TrainScreen(controller), window=window)
     app.controllers.append(controller)
     return app
 
 
-def make_replay_app(log, *, sessions_dir: str | Path | None = None) -> IRLApp:
+def make_replay_app(log, *, sessions_dir: str | Path | None = None, window: bool = False) -> IRLApp:
     """The app replaying a recorded session (a :class:`~tui_irl.session.log.SessionLog`)."""
     from tui_irl.ui.replay import ReplayScreen
 
-    return IRLApp(lambda: ReplayScreen(log, sessions_dir=sessions_dir))
+    return IRLApp(lambda: ReplayScreen(log, sessions_dir=sessions_dir), window=window)

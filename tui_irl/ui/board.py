@@ -22,6 +22,7 @@ from tui_irl.session.loop import Proposal
 from tui_irl.ui.charts import MeanQChart, RewardChart, StepsChart
 from tui_irl.ui.grid import GridState, GridView
 from tui_irl.ui.panels import ProposalPanel, ProposalState, QTable, StatusBar, StatusState, TableState
+from tui_irl.window.protocol import state_message
 
 CHART_SECONDS = 0.25
 """Charts redraw at most this often (and only when an episode has ended)..."""
@@ -39,6 +40,7 @@ LEGEND = (
 
 
 BOARD_BINDINGS = [
+    Binding("w", "window", "window", show=False),
     Binding("h", "heat", "heat", show=False),
     Binding("v", "view", "view"),
     Binding("question_mark", "help", "help", key_display="?"),
@@ -86,6 +88,7 @@ class BoardScreen(Screen):
         """Command palette entries: title, help, action name, arguments."""
         return [
             ("Toggle the heat map", "V(s) as colours and the greedy policy as arrows", "heat", ()),
+            ("Open or close the pygame window", "The study's view of the grid, with its own keys", "window", ()),
             ("Next view", "Q-table, steps, reward, mean Q (small terminals)", "view", ()),
             ("Show the keys", "Every key of this screen", "help", ()),
         ]
@@ -150,6 +153,10 @@ class BoardScreen(Screen):
         self._grid.state = GridState(layout, layout.cell(robot), proposal.action if proposal else None,
                                      proposal.explored if proposal else False, values, policy)
         self._proposal.state = ProposalState(layout, proposal, note)
+        title, cell_size = self.window_info()
+        self.app.window_show(state_message(layout, layout.cell(robot), proposal.action if proposal else None,
+                                           proposal.explored if proposal else False, values=values,
+                                           policy=policy, title=title, cell_size=cell_size))
         self._table.state = TableState(layout, tuple(map(tuple, q.tolist())),
                                        proposal.state if proposal else None, changed)
         self.refresh_status()
@@ -162,6 +169,14 @@ class BoardScreen(Screen):
 
     def status_state(self) -> StatusState:
         raise NotImplementedError
+
+    def window_info(self) -> tuple[str, int]:
+        """The pygame window's title and cell size."""
+        return "tui-irl", 100
+
+    def window_decision(self, decision: str) -> None:
+        """A decision key pressed in the pygame window."""
+        self.notify("this screen takes no decisions", severity="warning", timeout=3)
 
     def refresh_status(self) -> None:
         if hasattr(self, "_status"):
@@ -211,6 +226,10 @@ class BoardScreen(Screen):
     def redraw(self) -> None:
         """Show the current state again (after a setting changed)."""
         raise NotImplementedError
+
+    def action_window(self) -> None:
+        self.app.toggle_window()
+        self.redraw()
 
     def action_view(self) -> None:
         self.view = VIEWS[(VIEWS.index(self.view) + 1) % len(VIEWS)]

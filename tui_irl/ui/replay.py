@@ -40,6 +40,7 @@ REPLAY_KEYS = (
     ("g", "jump to the start of an episode"),
     ("b", "branch: train live from this step, into a new log"),
     ("h", "show or hide the value heat map and greedy arrows"),
+    ("w", "open or close the pygame window"),
     ("v", "next view on a small terminal: Q-table or a chart"),
     ("ctrl+p", "the command palette"),
     ("?", "this help (escape closes it)"),
@@ -198,6 +199,9 @@ class ReplayScreen(BoardScreen):
 
     def help_keys(self) -> tuple[tuple[str, str], ...]:
         return REPLAY_KEYS
+
+    def window_info(self) -> tuple[str, int]:
+        return f"tui-irl replay — {self.session_log.path.name}", self.session_log.config.cell_size
 
     def key_state(self) -> tuple:
         return (self.position == 0, self.position == len(self.timeline), self.playing, self.has_class("-narrow"))

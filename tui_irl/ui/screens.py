@@ -23,6 +23,8 @@ TRAIN_KEYS = (
     ("<, >", "slower or faster auto-run"),
     ("u", "undo the last step (Q-table, ε, robot, random state)"),
     ("h", "show or hide the value heat map and greedy arrows"),
+    ("w", "open or close the pygame window (a, enter, r there too)"),
+    ("s", "compare recorded sessions"),
     ("v", "next view on a small terminal: Q-table or a chart"),
     ("ctrl+p", "the command palette: every command of the session"),
     ("?", "this help (escape closes it)"),

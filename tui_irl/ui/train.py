@@ -105,6 +105,16 @@ class TrainScreen(BoardScreen):
     def help_keys(self) -> tuple[tuple[str, str], ...]:
         return TRAIN_KEYS
 
+    def window_info(self) -> tuple[str, int]:
+        c = self.controller
+        name = c.log_path.name if c.log_path else "no log"
+        algo = "Q-learning" if c.config.algo == "q" else "SARSA"
+        return f"tui-irl — {algo} — {name}", c.config.cell_size
+
+    def window_decision(self, decision: str) -> None:
+        """The pygame window's accept and reject: the same call as the terminal's keys."""
+        self.action_decide(decision)
+
     def key_state(self) -> tuple:
         c = self.controller
         return (c.proposal is not None, c.session.can_undo, self.running, self.has_class("-narrow"))
