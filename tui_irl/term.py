@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from rich.console import Console
 from rich.table import Table
 
@@ -49,7 +47,7 @@ def summary_table(m: SessionMetrics, title: str) -> Table:
     return table
 
 
-def session_title(config, path: Path | None = None) -> str:
+def session_title(config) -> str:
     """A one-line description of a session's configuration."""
     algo = "Q-learning" if config.algo == "q" else "SARSA"
     text = f"{algo}, mode {config.mode}, teacher {config.teacher}, seed {config.seed}"

@@ -11,8 +11,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from tui_irl.analysis.metrics import SessionMetrics, running_mean, session_metrics
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import MemoryLog, read_log
@@ -195,19 +193,6 @@ class Controller:
             self.writer.flush()
 
     # --- derived views ----------------------------------------------------------------------------
-    def values(self) -> np.ndarray:
-        """V(s) = max_a Q(s, a) of every state."""
-        return self.session.q.max(axis=1)
-
-    def policy(self) -> list[int | None]:
-        """The greedy action of every state, None where all actions tie."""
-        q = self.session.q
-        out: list[int | None] = []
-        for row in q:
-            best = row.max()
-            out.append(None if np.all(row == best) else int(row.argmax()))
-        return out
-
     def curves(self) -> tuple[list[int], list[float], list[float]]:
         """Steps per episode, total reward per episode and its running mean (Figs. 5 and 6)."""
         episodes = self.session.episodes
