@@ -55,7 +55,6 @@ class IRLApp(App[int]):
         self.window: WindowClient | None = None
         """The pygame window, while it is open."""
         self._window_at_start = window
-        self._window_state: dict | None = None
 
     @property
     def controller(self) -> Controller | None:
@@ -122,14 +121,9 @@ class IRLApp(App[int]):
             self.notify(f"the pygame window cannot start: {exc.strerror or exc}", severity="warning")
             return
         self.window = window
-        if self._window_state is not None:
-            window.show(self._window_state)
-
-    def window_show(self, state: dict) -> None:
-        """Give the window (if open) the state to draw; it is kept for when it opens."""
-        self._window_state = state
-        if self.window is not None:
-            self.window.show(state)
+        redraw = getattr(self.main_screen if self.screen.is_modal else self.screen, "redraw", None)
+        if redraw is not None:  # the board sends the window its first picture
+            redraw()
 
     @on(WindowMessage)
     def _window_said(self, message: WindowMessage) -> None:

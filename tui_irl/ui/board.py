@@ -153,10 +153,12 @@ class BoardScreen(Screen):
         self._grid.state = GridState(layout, layout.cell(robot), proposal.action if proposal else None,
                                      proposal.explored if proposal else False, values, policy)
         self._proposal.state = ProposalState(layout, proposal, note)
-        title, cell_size = self.window_info()
-        self.app.window_show(state_message(layout, layout.cell(robot), proposal.action if proposal else None,
-                                           proposal.explored if proposal else False, values=values,
-                                           policy=policy, title=title, cell_size=cell_size))
+        if self.app.window is not None:  # the pygame window mirrors the board
+            title, cell_size = self.window_info()
+            self.app.window.show(state_message(
+                layout, layout.cell(robot), proposal.action if proposal else None,
+                proposal.explored if proposal else False, values=values, policy=policy, title=title,
+                cell_size=cell_size))
         self._table.state = TableState(layout, tuple(map(tuple, q.tolist())),
                                        proposal.state if proposal else None, changed)
         self.refresh_status()
@@ -229,7 +231,6 @@ class BoardScreen(Screen):
 
     def action_window(self) -> None:
         self.app.toggle_window()
-        self.redraw()
 
     def action_view(self) -> None:
         self.view = VIEWS[(VIEWS.index(self.view) + 1) % len(VIEWS)]
