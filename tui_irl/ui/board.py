@@ -48,6 +48,32 @@ BOARD_BINDINGS = [
 """The keys every board screen has; a subclass lists them after its own (the footer's order)."""
 
 
+class Pace:
+    """How many things a frame should do to keep up a rate.
+
+    Credit is earned with time and spent in whole units; at most one unit is carried over, so a
+    stalled frame does not cause a burst.
+    """
+
+    def __init__(self) -> None:
+        self._credit = 0.0
+        self._last = 0.0
+
+    def start(self) -> None:
+        self._credit = 0.0
+        self._last = time.perf_counter()
+
+    def due(self, per_second: float) -> int:
+        """The whole units due since the last call, at ``per_second``."""
+        now = time.perf_counter()
+        self._credit += (now - self._last) * per_second
+        self._last = now
+        count = int(self._credit)
+        if count:
+            self._credit = min(self._credit - count, 1.0)
+        return count
+
+
 class BoardScreen(Screen):
     """A screen showing one session's state; subclasses say what the state is."""
 

@@ -9,7 +9,6 @@ and training goes on live from there.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from rich.style import Style
@@ -24,7 +23,7 @@ from tui_irl.errors import UserError
 from tui_irl.session.log import SessionLog
 from tui_irl.session.loop import Proposal
 from tui_irl.session.timeline import Timeline
-from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen
+from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen, Pace
 from tui_irl.ui.controller import SPEEDS, Controller
 from tui_irl.ui.grid import POLICY_ARROWS
 from tui_irl.ui.lines import DiffLines, merge
@@ -119,8 +118,7 @@ class ReplayScreen(BoardScreen):
         self.position = 0
         self.sessions_dir = sessions_dir
         self.speed_index = SPEEDS.index(10)
-        self._credit = 0.0
-        self._last_tick = 0.0
+        self._pace = Pace()
         self._timer = None
         self._total_episodes = max((f.n_episodes for f in self.timeline.frames), default=0)
 
@@ -256,8 +254,7 @@ class ReplayScreen(BoardScreen):
         if self._timer is None:
             return
         if playing:
-            self._credit = 0.0
-            self._last_tick = time.perf_counter()
+            self._pace.start()
             self._timer.resume()
         else:
             self._timer.pause()
@@ -266,13 +263,9 @@ class ReplayScreen(BoardScreen):
         self.refresh_keys()
 
     def _tick(self) -> None:
-        now = time.perf_counter()
-        self._credit += (now - self._last_tick) * self.speed
-        self._last_tick = now
-        count = int(self._credit)
+        count = self._pace.due(self.speed)
         if count < 1:
             return
-        self._credit = min(self._credit - count, 1.0)
         target = self.position + count
         if target >= len(self.timeline):
             target = len(self.timeline)

@@ -7,13 +7,11 @@ redraws are coalesced and keys are answered between frames.
 
 from __future__ import annotations
 
-import time
-
 from textual.binding import Binding
 from textual.reactive import reactive
 
 from tui_irl.errors import UserError
-from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen
+from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen, Pace
 from tui_irl.ui.controller import Controller
 from tui_irl.ui.grid import POLICY_ARROWS
 from tui_irl.ui.panels import StatusState
@@ -49,8 +47,7 @@ class TrainScreen(BoardScreen):
     def __init__(self, controller: Controller) -> None:
         super().__init__()
         self.controller = controller
-        self._credit = 0.0
-        self._last_tick = 0.0
+        self._pace = Pace()
         self._timer = None
 
     @property
@@ -183,8 +180,7 @@ class TrainScreen(BoardScreen):
         if self._timer is None:
             return
         if running:
-            self._credit = 0.0
-            self._last_tick = time.perf_counter()
+            self._pace.start()
             self._timer.resume()
         else:
             self._timer.pause()
@@ -195,13 +191,9 @@ class TrainScreen(BoardScreen):
     def _tick(self) -> None:
         if not self.running:
             return
-        now = time.perf_counter()
-        self._credit += (now - self._last_tick) * self.controller.speed
-        self._last_tick = now
-        count = int(self._credit)
+        count = self._pace.due(self.controller.speed)
         if count < 1:
             return
-        self._credit = min(self._credit - count, 1.0)
         self._guard(lambda: self.controller.run(count))
         if self.controller.session.finished:
             self.running = False
