@@ -29,6 +29,15 @@ def run_logged(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> P
     return writer.path
 
 
+async def run_until(pilot, condition, limit: float = 20.0) -> None:
+    """Let the app run until ``condition()`` holds (failing after ``limit`` seconds)."""
+    waited = 0.0
+    while not condition() and waited < limit:
+        await pilot.pause(0.05)
+        waited += 0.05
+    assert condition(), "the app did not get there in time"
+
+
 @pytest.fixture
 def sessions(tmp_path: Path) -> Path:
     """An empty sessions folder."""

@@ -11,6 +11,8 @@ from tui_irl.ui.grid import GridView
 from tui_irl.ui.panels import StatusBar
 from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
 
+from conftest import run_until
+
 TEACHERS = ["none", "oracle", "noisy:0.2", "probabilistic:0.5", "early:20", "importance:2", "mistake:2@10"]
 
 
@@ -37,14 +39,6 @@ def footer_keys(app) -> set[str]:
     """The actions the footer offers now (the bindings that are shown and apply)."""
     return {b.action.split("(")[0] for (_, b, enabled, _) in app.active_bindings.values()
             if enabled and b.show}
-
-
-async def run_until(pilot, condition, limit: float = 20.0) -> None:
-    waited = 0.0
-    while not condition() and waited < limit:
-        await pilot.pause(0.05)
-        waited += 0.05
-    assert condition(), "the app did not get there in time"
 
 
 @pytest.mark.asyncio

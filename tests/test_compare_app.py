@@ -6,19 +6,11 @@ from tui_irl.session import SessionConfig
 from tui_irl.ui.app import make_app
 from tui_irl.ui.compare import CompareScreen, GroupsBars, GroupsChart
 
-from conftest import run_logged
+from conftest import run_logged, run_until
 
 
 def screen_text(app) -> str:
     return "\n".join(strip.text for strip in app.screen._compositor.render_strips())
-
-
-async def wait_until(pilot, condition, limit: float = 20.0) -> None:
-    waited = 0.0
-    while not condition() and waited < limit:
-        await pilot.pause(0.05)
-        waited += 0.05
-    assert condition()
 
 
 async def test_pick_sessions_and_compare_them(sessions):
@@ -30,7 +22,7 @@ async def test_pick_sessions_and_compare_them(sessions):
         await pilot.press("s")  # from the training screen: the sessions of its folder
         assert isinstance(app.screen, CompareScreen)
         picks = app.screen.query_one("SelectionList")
-        await wait_until(pilot, lambda: picks.option_count == 6)  # not the live one: no episode yet
+        await run_until(pilot, lambda: picks.option_count == 6)  # not the live one: no episode yet
         await pilot.press("c")  # nothing picked yet
         assert "Pick two or more" in screen_text(app)
         await pilot.press("a", "c")

@@ -17,7 +17,7 @@ from tui_irl.window.client import WindowClient, unavailable
 from tui_irl.window.protocol import state_message
 from tui_irl.window.snapshot import png_bytes, read_png
 
-from conftest import run_logged
+from conftest import run_logged, run_until
 
 os.environ["SDL_VIDEODRIVER"] = "dummy"
 
@@ -83,14 +83,6 @@ def test_the_window_process_draws_what_it_is_sent(tmp_path):
 
 def notices(app) -> list[str]:
     return [n.message for n in app._notifications]
-
-
-async def run_until(pilot, condition, limit: float = 20.0) -> None:
-    waited = 0.0
-    while not condition() and waited < limit:
-        await pilot.pause(0.05)
-        waited += 0.05
-    assert condition(), "the app did not get there in time"
 
 
 async def test_the_windows_keys_decide_through_the_same_call(sessions):
