@@ -27,8 +27,6 @@ from tui_irl.analysis.compare import ROWS, Group, metric_value
 from tui_irl.analysis.stats import BOOTSTRAP_RESAMPLES, Stat
 from tui_irl.errors import UserError
 
-FORMATS = ("table", "csv", "json", "md")
-
 
 def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
     """Write ``data`` to ``path`` all at once: a reader sees the old file or the whole new one.

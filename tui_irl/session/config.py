@@ -176,12 +176,6 @@ PRESETS: dict[str, dict] = {
 (4×4 grid, goal (2,2), hazards (1,2) and (3,2), ±10); ``fast`` learns the same task in a few
 dozen episodes."""
 
-PRESET_HELP = {
-    "paper-q": "Table 1, Q-learning: α 0.001, γ 0.89, ε 0.97 decaying ×0.99 per episode",
-    "paper-sarsa": "Table 1, SARSA: α 0.001, γ 0.89, ε 0.99 decaying ×0.98 per episode",
-    "fast": "Q-learning that learns in a few dozen episodes: α 0.5, γ 0.9, ε 0.5 ×0.95, min 0.02",
-}
-
 
 def preset_values(name: str) -> dict:
     """The field values of preset ``name``.
