@@ -232,7 +232,7 @@ def test_a_sweep_with_logs_keeps_a_replayable_log_per_run(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["sweep", "--seeds", "0"], "--seeds must be at least 1"),
+        (["sweep", "--seeds", "0"], "--seeds: must be at least 1, not 0"),
         (["sweep", "--teacher", "oracle", "wizard"], "unknown teacher 'wizard'"),
         (["sweep", "--algo", "dqn"], "invalid choice: 'dqn'"),
         (["sweep", "--seeds", "2", "-o", "x.csv"], "-o needs --format csv, json or md"),

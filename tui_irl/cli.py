@@ -14,6 +14,8 @@ from collections.abc import Sequence
 
 from tui_irl import __version__
 from tui_irl.errors import UserError
+from tui_irl.options import Parser as _Parser
+from tui_irl.options import number, refuse_empty_text
 
 SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window")
 MODES = ("replace", "shape", "veto")
@@ -22,13 +24,6 @@ TEACHER_HELP = (
     "simulated teacher NAME[:PARAM][@BUDGET]: none (plain RL), oracle, noisy:P, probabilistic:P, "
     "early:N, importance:T, mistake:T; @BUDGET caps the feedback it gives (default: none)"
 )
-
-
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line and exit status 2."""
-
-    def error(self, message: str) -> None:  # noqa: D102
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _parser() -> _Parser:
@@ -47,7 +42,8 @@ def _parser() -> _Parser:
     )
     _agent_options(train, many=False)
     g = train.add_argument_group("session")
-    g.add_argument("--seed", type=int, metavar="N", help="random seed (default: a fresh one, recorded in the log)")
+    g.add_argument("--seed", type=number("seed"), metavar="N",
+                   help="random seed (default: a fresh one, recorded in the log)")
     g.add_argument("--name", help="a label for the session, added to its log file name")
     g.add_argument("--sessions-dir", metavar="DIR", help="where logs go (default: $TUI_IRL_SESSIONS or ./sessions)")
     g.add_argument("--no-log", action="store_true", help="keep no session log")
@@ -75,8 +71,10 @@ def _parser() -> _Parser:
     )
     window.add_argument("log", metavar="LOG", help="a session log (.jsonl)")
     window.add_argument("--snapshot", metavar="FILE.png", required=True, help="the PNG file to write")
-    window.add_argument("--frame", type=int, metavar="N", help="the state after N frames (default: the end)")
-    window.add_argument("--cell-size", type=int, metavar="PX", help="pixels per cell (default: the log's, 100)")
+    window.add_argument("--frame", type=number("frame"), metavar="N",
+                        help="the state after N frames (default: the end)")
+    window.add_argument("--cell-size", type=number("cell_size"), metavar="PX",
+                        help="pixels per cell (default: the log's, 100)")
     window.add_argument("--heat", action="store_true", help="draw V(s) as a heat map and the greedy policy")
     window.add_argument("--force", action="store_true", help="replace the file if it exists")
 
@@ -93,7 +91,8 @@ def _parser() -> _Parser:
     compare.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
     compare.add_argument("--group-by", metavar="FIELDS",
                          help="comma-separated configuration fields (default algo,mode,teacher), or session")
-    compare.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    compare.add_argument("--seed", type=number("bootstrap_seed"), metavar="N", default=0,
+                         help="seed of the bootstrap (default 0)")
     compare.add_argument("--no-charts", action="store_true", help="with --format table: the table only")
     compare.add_argument("--force", action="store_true", help="replace output files that exist")
 
@@ -105,8 +104,8 @@ def _parser() -> _Parser:
     )
     _agent_options(sweep, many=True)
     g = sweep.add_argument_group("sweep")
-    g.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds per combination (default 10)")
-    g.add_argument("--seed-start", type=int, default=0, metavar="N", help="the first seed (default 0)")
+    g.add_argument("--seeds", type=number("seeds"), default=10, metavar="N", help="seeds per combination (default 10)")
+    g.add_argument("--seed-start", type=number("seed_start"), default=0, metavar="N", help="the first seed (default 0)")
     g.add_argument("--format", choices=("table", "csv", "json", "md"), default="table",
                    help="the comparison: table (default), csv, json or md")
     g.add_argument("-o", "--output", metavar="FILE", help="write the comparison (csv/json/md) to FILE")
@@ -120,7 +119,7 @@ def _parser() -> _Parser:
     sessions = sub.add_parser("sessions", help="list the recorded sessions",
                               description="List the session logs in the sessions folder.")
     sessions.add_argument("--sessions-dir", metavar="DIR", help="the folder (default: $TUI_IRL_SESSIONS or ./sessions)")
-    return top
+    return refuse_empty_text(top)
 
 
 def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
@@ -133,17 +132,18 @@ def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
         g.add_argument("--algo", choices=("q", "sarsa"), help="learning rule (default: the preset's)")
     g.add_argument("--preset", choices=PRESETS,
                    help="paper-q / paper-sarsa: the reference study's Table 1; fast: learns in a few dozen episodes")
-    g.add_argument("--episodes", type=int, metavar="N", help="training episodes (Table 1: 100)")
-    g.add_argument("--max-steps", type=int, metavar="N", help="steps before an episode times out (Table 1: 120)")
-    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=float, metavar="A",
+    g.add_argument("--episodes", type=number("episodes"), metavar="N", help="training episodes (Table 1: 100)")
+    g.add_argument("--max-steps", type=number("max_steps"), metavar="N",
+                   help="steps before an episode times out (Table 1: 120)")
+    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=number("alpha"), metavar="A",
                    help="learning rate (Table 1: 0.001)")
-    g.add_argument("--gamma", "--discount", dest="gamma", type=float, metavar="G",
+    g.add_argument("--gamma", "--discount", dest="gamma", type=number("gamma"), metavar="G",
                    help="discount factor (Table 1: 0.89)")
-    g.add_argument("--epsilon", type=float, metavar="E",
+    g.add_argument("--epsilon", type=number("epsilon"), metavar="E",
                    help="initial exploration rate (Table 1: 0.97 Q, 0.99 SARSA)")
-    g.add_argument("--epsilon-decay", type=float, metavar="D",
+    g.add_argument("--epsilon-decay", type=number("epsilon_decay"), metavar="D",
                    help="ε factor per episode (Table 1: 0.99 Q, 0.98 SARSA)")
-    g.add_argument("--epsilon-min", type=float, metavar="E", help="floor of ε (default 0)")
+    g.add_argument("--epsilon-min", type=number("epsilon_min"), metavar="E", help="floor of ε (default 0)")
     g = parser.add_argument_group("feedback")
     if many:
         g.add_argument("--mode", nargs="+", choices=MODES, default=["replace"],
@@ -153,7 +153,7 @@ def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
     else:
         g.add_argument("--mode", choices=MODES, help="how a decision enters learning (default: replace)")
         g.add_argument("--teacher", metavar="SPEC", help=TEACHER_HELP)
-    g.add_argument("--reward-size", type=float, metavar="H",
+    g.add_argument("--reward-size", type=number("reward_size"), metavar="H",
                    help="size of a human reward: accept +H, reject -H (default 1)")
     g = parser.add_argument_group("warehouse")
     g.add_argument("--layout", metavar="NAME|FILE",
@@ -164,10 +164,13 @@ def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
                    help="hazard cells (Table 1: 1,2 3,2); give none for no hazards")
     g.add_argument("--shelves", nargs="*", metavar="R,C", help="shelf cells that block movement")
     g.add_argument("--start", metavar="R,C|random", help="a fixed start cell (default: random each episode)")
-    g.add_argument("--goal-reward", type=float, metavar="R", help="reward for the goal (Table 1: 10)")
-    g.add_argument("--hazard-reward", type=float, metavar="R", help="reward for a hazard (Table 1: -10)")
-    g.add_argument("--step-reward", type=float, metavar="R", help="reward for any other move (default 0)")
-    g.add_argument("--cell-size", type=int, metavar="PX", help="pixels per cell in pictures (Table 1: 100)")
+    g.add_argument("--goal-reward", type=number("goal_reward"), metavar="R", help="reward for the goal (Table 1: 10)")
+    g.add_argument("--hazard-reward", type=number("hazard_reward"), metavar="R",
+                   help="reward for a hazard (Table 1: -10)")
+    g.add_argument("--step-reward", type=number("step_reward"), metavar="R",
+                   help="reward for any other move (default 0)")
+    g.add_argument("--cell-size", type=number("cell_size"), metavar="PX",
+                   help="pixels per cell in pictures (Table 1: 100)")
 
 
 def _with_default_command(argv: list[str]) -> list[str]:

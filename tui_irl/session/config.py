@@ -8,16 +8,21 @@ session log, so a log alone is enough to rebuild (replay) its session.
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from dataclasses import dataclass, field
 
 from tui_irl.core.agents import AGENTS
 from tui_irl.core.layout import Layout, LayoutError
 from tui_irl.errors import UserError
+from tui_irl.limits import BoundsError, check
 
 MODES = ("replace", "shape", "veto")
 """Feedback modes: how an accept or reject enters learning (see the README's "Feedback modes")."""
+
+
+_NUMBERS = ("episodes", "max_steps", "seed", "cell_size", "alpha", "gamma", "epsilon", "epsilon_decay",
+            "epsilon_min", "reward_size", "goal_reward", "hazard_reward", "step_reward")
+"""The numeric fields, checked against :data:`tui_irl.limits.BOUNDS`."""
 
 
 class ConfigError(UserError):
@@ -80,19 +85,11 @@ class SessionConfig:
             raise ConfigError(f"algorithm must be one of {', '.join(AGENTS)}, not {self.algo!r}")
         if self.mode not in MODES:
             raise ConfigError(f"mode must be one of {', '.join(MODES)}, not {self.mode!r}")
-        _whole("episodes", self.episodes, 1)
-        _whole("max_steps", self.max_steps, 1)
-        _whole("seed", self.seed, 0)
-        _whole("cell_size", self.cell_size, 4)
-        _unit("alpha", self.alpha, low_open=True)
-        _unit("gamma", self.gamma)
-        _unit("epsilon", self.epsilon)
-        _unit("epsilon_decay", self.epsilon_decay, low_open=True)
-        _unit("epsilon_min", self.epsilon_min)
-        for name in ("reward_size", "goal_reward", "hazard_reward", "step_reward"):
-            _finite(name, getattr(self, name))
-        if self.reward_size < 0:
-            raise ConfigError(f"reward_size must not be negative, not {self.reward_size!r}")
+        for name in _NUMBERS:  # the bounds every option is checked against, too
+            try:
+                check(name, getattr(self, name))
+            except BoundsError as exc:
+                raise ConfigError(str(exc)) from None
         if not isinstance(self.layout, Layout):
             raise ConfigError("layout must be a Layout")
         if self.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", self.name):
@@ -137,25 +134,6 @@ class SessionConfig:
             return cls(**values)
         except TypeError as exc:  # a wrong type that validation's comparisons tripped over
             raise ConfigError(str(exc)) from None
-
-
-def _whole(name: str, value: object, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{name} must be a whole number, not {value!r}")
-    if value < low:
-        raise ConfigError(f"{name} must be at least {low}, not {value}")
-
-
-def _finite(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a finite number, not {value!r}")
-
-
-def _unit(name: str, value: object, *, low_open: bool = False) -> None:
-    _finite(name, value)
-    ok = (0 < value if low_open else 0 <= value) and value <= 1
-    if not ok:
-        raise ConfigError(f"{name} must be in {'(' if low_open else '['}0, 1], not {value!r}")
 
 
 PRESETS: dict[str, dict] = {

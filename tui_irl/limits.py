@@ -1,0 +1,163 @@
+"""The bounds of every number tui-irl accepts, and the one rule that checks them.
+
+Every numeric option of every subcommand (through :mod:`tui_irl.options`) and every field of a
+session's configuration (through :class:`~tui_irl.session.config.SessionConfig`, so also a log's
+header) is checked here, so that the commands agree and a value that passes cannot overflow an
+int64 counter or a float total later on. The bounds are listed in the README ("Reliability").
+
+Standard library only: the command line imports it before anything heavy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
+
+MAX_SEED = 2**63 - 1
+"""The largest seed: seeds are stored in int64 arrays by sweeps."""
+MAX_COUNT = 10**9
+"""The largest number of episodes, of steps per episode: their product stays below 2**63."""
+MAX_REWARD = 1e6
+"""The largest size of any reward: totals over MAX_COUNT² steps stay far from float overflow."""
+MIN_CELL_SIZE, MAX_CELL_SIZE = 4, 1000
+"""Pixels per cell side in the window and in pictures."""
+MAX_SWEEP_SEEDS = 1_000_000
+"""The most seeds per combination a sweep takes (its memory is checked as well)."""
+
+MAX_LAYOUT_BYTES = 1 << 20
+"""The largest layout file read (a 64 × 64 grid takes 8 kB)."""
+MAX_LOG_BYTES = 1 << 30
+"""The largest session log read (about 3 million steps)."""
+MAX_PICTURE_PIXELS = 50_000_000
+"""The largest picture ``window --snapshot`` draws (about 150 MB of pixels; a 64 × 64 grid at
+the default 100 pixels per cell is 41 megapixels)."""
+MAX_SWEEP_BYTES = 4 << 30
+"""The most memory a sweep may be estimated to need (see :func:`tui_irl.analysis.sweep.sweep_bytes`)."""
+
+
+class BoundsError(ValueError):
+    """A number outside its bounds, or text that is not a number; the message says which."""
+
+
+@dataclass(frozen=True)
+class Whole:
+    """A whole number in ``[low, high]``."""
+
+    low: int
+    high: int
+
+    def check(self, value: object) -> int:
+        """``value`` if it is a whole number within the bounds.
+
+        Raises:
+            BoundsError: saying what is allowed.
+        """
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise BoundsError(f"must be a whole number, not {value!r}")
+        if value < self.low:
+            raise BoundsError(f"must be at least {self.low}, not {value}")
+        if value > self.high:
+            raise BoundsError(f"must be at most {self.high}, not {value}")
+        return value
+
+    def parse(self, text: str) -> int:
+        """A whole number from text: ``120``, ``1_000`` or ``1e6`` (if it is whole), checked."""
+        try:
+            return self.check(int(text))
+        except ValueError as exc:
+            if isinstance(exc, BoundsError):
+                raise
+        try:
+            exact = Decimal(text.strip().replace("_", ""))
+        except InvalidOperation:
+            raise BoundsError(f"must be a whole number, not {text!r}") from None
+        if not exact.is_finite() or exact != exact.to_integral_value():
+            raise BoundsError(f"must be a whole number, not {text!r}")
+        if exact.adjusted() > 30:  # beyond every bound: no need to build a huge int
+            raise BoundsError(f"must be at most {self.high}, not {text}")
+        return self.check(int(exact))
+
+
+@dataclass(frozen=True)
+class Number:
+    """A finite number in ``[low, high]`` (``(low, high]`` with ``low_open``)."""
+
+    low: float
+    high: float
+    low_open: bool = False
+
+    def check(self, value: object) -> float:
+        """``value`` if it is a finite number within the bounds.
+
+        Raises:
+            BoundsError: saying what is allowed.
+        """
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise BoundsError(f"must be a finite number, not {value!r}")
+        if not math.isfinite(value):
+            raise BoundsError(f"must be a finite number, not {value!r}")
+        ok = (self.low < value if self.low_open else self.low <= value) and value <= self.high
+        if not ok:
+            raise BoundsError(f"must be in {'(' if self.low_open else '['}{_num(self.low)}, "
+                              f"{_num(self.high)}], not {value!r}")
+        return value
+
+    def parse(self, text: str) -> float:
+        """A number from text (``0.5``, ``-1e3``), checked."""
+        try:
+            value = float(text)
+        except ValueError:
+            raise BoundsError(f"must be a number, not {text!r}") from None
+        return self.check(value)
+
+
+def _num(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() else str(x)
+
+
+UNIT = Number(0.0, 1.0)
+REWARD = Number(-MAX_REWARD, MAX_REWARD)
+SEED = Whole(0, MAX_SEED)
+
+BOUNDS: dict[str, Whole | Number] = {
+    "episodes": Whole(1, MAX_COUNT),
+    "max_steps": Whole(1, MAX_COUNT),
+    "seed": SEED,
+    "cell_size": Whole(MIN_CELL_SIZE, MAX_CELL_SIZE),
+    "alpha": Number(0.0, 1.0, low_open=True),
+    "gamma": UNIT,
+    "epsilon": UNIT,
+    "epsilon_decay": Number(0.0, 1.0, low_open=True),
+    "epsilon_min": UNIT,
+    "reward_size": Number(0.0, MAX_REWARD),
+    "goal_reward": REWARD,
+    "hazard_reward": REWARD,
+    "step_reward": REWARD,
+    # Options that are not configuration fields:
+    "seeds": Whole(1, MAX_SWEEP_SEEDS),
+    "seed_start": SEED,
+    "frame": Whole(0, MAX_SEED),
+    "bootstrap_seed": SEED,
+}
+"""The bounds of every number, by configuration field or option name."""
+
+
+def check(name: str, value: object) -> object:
+    """``value`` if it is within the bounds of ``name``.
+
+    Raises:
+        BoundsError: ``"<name> must be ..., not ..."``.
+    """
+    try:
+        return BOUNDS[name].check(value)
+    except BoundsError as exc:
+        raise BoundsError(f"{name} {exc}") from None
+
+
+def describe(name: str) -> str:
+    """The bounds of ``name`` as text, for help and documentation."""
+    b = BOUNDS[name]
+    if isinstance(b, Whole):
+        return f"a whole number from {b.low} to {b.high}"
+    return f"a number in {'(' if b.low_open else '['}{_num(b.low)}, {_num(b.high)}]"
