@@ -238,17 +238,18 @@ def sweep(args: argparse.Namespace) -> int:
     from tui_irl.analysis.compare import DEFAULT_GROUP_BY, compare
     from tui_irl.analysis.sweep import agent_steps_per_second, combinations
     from tui_irl.analysis.sweep import sweep as run_sweep
+    from tui_irl.limits import MAX_SEED
     from tui_irl.term import console
 
-    if args.seeds < 1:
-        raise UserError(f"--seeds must be at least 1, not {args.seeds}")
-    if args.seed_start < 0:
-        raise UserError(f"--seed-start must be at least 0, not {args.seed_start}")
+    if args.seed_start + args.seeds - 1 > MAX_SEED:
+        raise UserError(f"--seed-start {args.seed_start} with --seeds {args.seeds} goes past the largest "
+                        f"seed, {MAX_SEED}")
     if args.output and args.format == "table":
         raise UserError("-o needs --format csv, json or md")
     base = overrides(args, skip=("algo", "mode", "teacher", "name"))
     configs = combinations(base, args.algo, args.mode, args.teacher,
                            lambda algo: preset_values(args.preset or default_preset(algo)))
+    _check_sweep_memory(configs, args.seeds)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
     err = console(stderr=True)
     with Progress(TextColumn("[bold]sweep[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
@@ -265,6 +266,18 @@ def sweep(args: argparse.Namespace) -> int:
     err.print(f"{len(runs)} runs: {len(configs)} combinations × {len(seeds)} seeds{where}")
     groups = compare(runs, DEFAULT_GROUP_BY)
     return _emit(groups, args, DEFAULT_GROUP_BY, f"Sweep of {len(seeds)} seeds per combination", seed=0)
+
+
+def _check_sweep_memory(configs, n_seeds: int) -> None:
+    """Refuse a sweep whose memory would exceed :data:`~tui_irl.limits.MAX_SWEEP_BYTES`."""
+    from tui_irl.analysis.sweep import sweep_bytes
+    from tui_irl.limits import MAX_SWEEP_BYTES
+
+    need = sweep_bytes(configs, n_seeds)
+    if need > MAX_SWEEP_BYTES:
+        raise UserError(f"a sweep of {len(configs)} combinations × {n_seeds} seeds × {configs[0].episodes} "
+                        f"episodes would need about {need / 2**30:.1f} GiB of memory, more than the "
+                        f"{MAX_SWEEP_BYTES / 2**30:.0f} GiB limit; use fewer seeds or episodes")
 
 
 def _sweep_with_logs(configs, seeds, sessions_dir, report):
@@ -293,8 +306,6 @@ def window_snapshot(args: argparse.Namespace) -> int:
     """``tui-irl window --snapshot FILE.png LOG``: a picture of a logged state."""
     from tui_irl.window.snapshot import snapshot
 
-    if args.cell_size is not None and args.cell_size < 4:
-        raise UserError(f"--cell-size must be at least 4, not {args.cell_size}")
     log = _load(args.log)
     width, height = snapshot(log, args.snapshot, frame=args.frame, cell_size=args.cell_size,
                              heat=args.heat, force=args.force)

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from tui_irl.core.env import WarehouseEnv
-from tui_irl.core.planning import Plan, value_iteration
+from tui_irl.core.planning import Plan, value_iteration, walk_limit
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import SessionLog
 
@@ -139,9 +139,10 @@ def policy_quality(q: np.ndarray, env: WarehouseEnv, plan: Plan) -> PolicyQualit
     first = q.argmax(axis=1)
     goal = env.layout.index(env.layout.goal)
     wins = 0
+    steps = walk_limit(env.max_steps, env.n_states)
     for start in free:
         s = start
-        for _ in range(env.max_steps):
+        for _ in range(steps):
             s, _, done = env.transition(s, int(first[s]))
             if done:
                 break

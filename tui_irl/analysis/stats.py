@@ -8,6 +8,9 @@ import numpy as np
 
 BOOTSTRAP_RESAMPLES = 10_000
 """Resamples of the percentile bootstrap."""
+BOOTSTRAP_BLOCK = 1 << 22
+"""Resampled values drawn at once (32 MiB of indices): the bootstrap's memory is bounded whatever
+the number of runs. Up to 419 runs, all 10,000 resamples come from one draw."""
 IQM_MIN_RUNS = 5
 """The interquartile mean is given from this many runs on."""
 
@@ -54,7 +57,9 @@ def bootstrap_ci(values, *, seed: int = 0, resamples: int = BOOTSTRAP_RESAMPLES,
     if x.size == 1:
         return float(x[0]), float(x[0])
     rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
+    rows = max(1, BOOTSTRAP_BLOCK // x.size)
+    means = np.concatenate([x[rng.integers(0, x.size, size=(min(rows, resamples - i), x.size))].mean(axis=1)
+                            for i in range(0, resamples, rows)])
     alpha = (1.0 - level) / 2
     lo, hi = np.quantile(means, [alpha, 1.0 - alpha])
     return float(lo), float(hi)

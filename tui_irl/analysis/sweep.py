@@ -36,6 +36,17 @@ def combinations(base: dict, algos: Sequence[str], modes: Sequence[str], teacher
     return configs
 
 
+SWEEP_BYTES_PER_EPISODE = 300
+SWEEP_BYTES_PER_RUN = 24_576
+"""Memory a sweep takes per run and per episode of a run, measured (with ``/usr/bin/time``) at
+2,000 and 8,000 seeds of 100 and 1,000 episodes, rounded up."""
+
+
+def sweep_bytes(configs: Sequence[SessionConfig], n_seeds: int) -> int:
+    """An upper estimate of the memory a sweep of ``configs`` × ``n_seeds`` seeds takes."""
+    return sum(n_seeds * (SWEEP_BYTES_PER_EPISODE * c.episodes + SWEEP_BYTES_PER_RUN) for c in configs)
+
+
 def runs_from_batch(result: BatchResult) -> list[Run]:
     """One run per agent, with the metrics its session's log would give."""
     config = result.config

@@ -20,7 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from tui_irl.core.files import UnreadableFile, read_regular
 from tui_irl.errors import UserError
+from tui_irl.limits import MAX_LAYOUT_BYTES
 
 Cell = tuple[int, int]
 
@@ -234,17 +236,16 @@ class Layout:
 
     @classmethod
     def from_file(cls, path: str | Path) -> Layout:
-        """Read a layout file.
+        """Read a layout file (a regular file of at most :data:`~tui_irl.limits.MAX_LAYOUT_BYTES`).
 
         Raises:
             LayoutError: if the file cannot be read or parsed.
         """
         p = Path(path)
         try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = getattr(exc, "strerror", None) or str(exc)
-            raise LayoutError(f"cannot read layout file {p}: {reason}") from None
+            text = read_regular(p, MAX_LAYOUT_BYTES).decode("utf-8")
+        except (UnreadableFile, UnicodeDecodeError) as exc:
+            raise LayoutError(f"cannot read layout file {p}: {exc}") from None
         return cls.from_text(text, source=str(p))
 
 

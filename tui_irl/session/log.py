@@ -20,15 +20,13 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tui_irl.core.files import UnreadableFile, read_regular
 from tui_irl.errors import LogFormatError
+from tui_irl.limits import MAX_LOG_BYTES
 from tui_irl.session.config import ConfigError, SessionConfig
 
 SCHEMA = 1
 TOOL = "tui-irl"
-
-
-def _reason(exc: OSError) -> str:
-    return exc.strerror or str(exc)
 
 
 _NUM = (int, float)
@@ -108,11 +106,9 @@ def read_log(path: str | Path) -> SessionLog:
     """
     p = Path(path)
     try:
-        data = p.read_bytes()
-    except IsADirectoryError:
-        raise LogFormatError(f"{p}: is a folder, not a session log") from None
-    except OSError as exc:
-        raise LogFormatError(f"{p}: cannot read: {_reason(exc)}") from None
+        data = read_regular(p, MAX_LOG_BYTES)  # not /dev/zero, a FIFO or a folder; not too big
+    except UnreadableFile as exc:
+        raise LogFormatError(f"{p}: cannot read: {exc}") from None
     if not data.strip():
         raise LogFormatError(f"{p}: empty file, not a tui-irl session log")
     lines = data.split(b"\n")

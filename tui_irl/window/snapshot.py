@@ -11,6 +11,7 @@ import numpy as np
 from tui_irl.analysis.export import write_atomic
 from tui_irl.core.draw import draw_frame
 from tui_irl.errors import UserError
+from tui_irl.limits import MAX_PICTURE_PIXELS
 from tui_irl.session.log import SessionLog
 from tui_irl.session.timeline import Timeline
 
@@ -56,21 +57,27 @@ def snapshot(log: SessionLog, path: str | Path, *, frame: int | None = None, cel
         The picture's size, ``(width, height)``.
 
     Raises:
-        UserError: if the frame is out of range or the file exists (without ``force``).
+        UserError: if the frame is out of range, the picture would be larger than
+            :data:`~tui_irl.limits.MAX_PICTURE_PIXELS` or the file exists (without ``force``).
     """
+    layout = log.config.layout
+    size = cell_size or log.config.cell_size
+    pixels = layout.rows * size * layout.cols * size
+    if pixels > MAX_PICTURE_PIXELS:
+        raise UserError(f"a {layout.cols * size}x{layout.rows * size} picture is {pixels / 1e6:.0f} megapixels, "
+                        f"more than the {MAX_PICTURE_PIXELS / 1e6:.0f} megapixel limit; give a smaller --cell-size")
     tl = Timeline(log)
     position = len(tl) if frame is None else frame
     if not 0 <= position <= len(tl):
         raise UserError(f"--frame must be between 0 and {len(tl)} for {log.path}, not {frame}")
     q = tl.q_at(position)
     rec = tl.waiting(position)
-    layout = log.config.layout
     values = policy = None
     if heat:
         values = q.max(axis=1)
         ties = (q == values[:, None]).sum(axis=1)
         policy = [None if t == q.shape[1] else int(a) for t, a in zip(ties, q.argmax(axis=1), strict=True)]
-    image = draw_frame(layout, layout.cell(tl.robot(position)), cell_size=cell_size or log.config.cell_size,
+    image = draw_frame(layout, layout.cell(tl.robot(position)), cell_size=size,
                        action=rec["action"] if rec else None, explored=bool(rec and rec["explored"]),
                        values=values, policy=policy)
     write_atomic(Path(path), png_bytes(image), force=force)
