@@ -211,7 +211,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return window_snapshot(args)
     except UserError as exc:
-        print(f"tui-irl: error: {exc}", file=sys.stderr)
+        from tui_irl.textsafe import shown
+
+        print(f"tui-irl: error: {shown(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tui-irl: interrupted", file=sys.stderr)

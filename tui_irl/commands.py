@@ -11,6 +11,7 @@ from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig, default_preset, preset_values
 from tui_irl.session.log import read_log
+from tui_irl.textsafe import shown
 
 _AGENT_OPTIONS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
                   "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
@@ -38,6 +39,18 @@ def overrides(args: argparse.Namespace, skip: tuple[str, ...] = ()) -> dict:
     return values
 
 
+def warn_unreachable(layout: Layout, shown_cells: int = 12) -> None:
+    """Warn (on stderr) if the goal cannot be reached from some free cells, naming them."""
+    cells = layout.unreachable_cells()
+    if not cells:
+        return
+    names = ", ".join(f"({r},{c})" for r, c in cells[:shown_cells])
+    more = f" and {len(cells) - shown_cells} more" if len(cells) > shown_cells else ""
+    what = "cell" if len(cells) == 1 else "cells"
+    print(f"tui-irl: warning: the goal ({layout.goal[0]},{layout.goal[1]}) cannot be reached from "
+          f"{len(cells)} free {what}: {names}{more}", file=sys.stderr)
+
+
 def config_from_args(args: argparse.Namespace) -> SessionConfig:
     """The session configuration: the preset's values, overridden by every option given.
 
@@ -57,6 +70,7 @@ def train(args: argparse.Namespace) -> int:
         raise UserError("--no-progress goes with --headless")
     if args.window and args.headless:
         raise UserError("--window goes with the app, not with --headless")
+    warn_unreachable(config.layout)
     if args.headless:
         from tui_irl.headless import train_headless
 
@@ -73,17 +87,17 @@ def _run_app(app) -> int:
     status = app.run()
     failed = [c.failure for c in app.controllers if c.failure]
     for failure in failed:
-        print(f"tui-irl: error: {failure}", file=sys.stderr)
+        print(f"tui-irl: error: {shown(failure)}", file=sys.stderr)
     for c in app.controllers:
         if c.log_path is not None:
-            print(f"session log: {c.log_path}")
+            print(f"session log: {shown(c.log_path)}")
     return 2 if failed else (status or 0)
 
 
 def _load(path: str):
     log = read_log(path)
     for warning in log.warnings:
-        print(f"tui-irl: warning: {warning}", file=sys.stderr)
+        print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
     return log
 
 
@@ -95,11 +109,11 @@ def replay(args: argparse.Namespace) -> int:
 
         report = verify(log)
         if report.ok:
-            print(f"{log.path}: identical — {report.steps} steps, {report.episodes} episode "
+            print(f"{shown(log.path)}: identical — {report.steps} steps, {report.episodes} episode "
                   f"summaries and {report.undos} undos replayed bit for bit")
             return 0
         where = f"{log.path}:{report.line}" if report.line else str(log.path)
-        print(f"{where}: differs at {report.message}")
+        print(f"{shown(where)}: differs at {shown(report.message)}")
         return 1
     if args.headless or not (sys.stdout.isatty() and sys.stdin.isatty()):
         from tui_irl.analysis.metrics import session_metrics
@@ -116,10 +130,11 @@ def list_sessions(args: argparse.Namespace) -> int:
     """``tui-irl sessions``: a table of the logs in the sessions folder."""
     from rich import box
     from rich.table import Table
+    from rich.text import Text
 
     from tui_irl.errors import LogFormatError
     from tui_irl.session.writer import sessions_dir
-    from tui_irl.term import console
+    from tui_irl.term import console, plain
 
     folder = sessions_dir(args.sessions_dir)
     if not folder.is_dir():
@@ -131,7 +146,7 @@ def list_sessions(args: argparse.Namespace) -> int:
         try:
             log = read_log(path)
         except LogFormatError as exc:
-            print(f"tui-irl: error: {exc}", file=sys.stderr)
+            print(f"tui-irl: error: {shown(exc)}", file=sys.stderr)
             broken += 1
             continue
         episodes = log.episodes
@@ -139,10 +154,10 @@ def list_sessions(args: argparse.Namespace) -> int:
         end = log.end
         state = end["reason"] if end else ("cut off" if log.warnings else "open")
         cfg = log.config
-        rows.append((path.stem, cfg.algo, cfg.mode, cfg.teacher, str(len(episodes)),
-                     f"{100 * goals / len(episodes):.0f}%" if episodes else "—", state))
+        rows.append((shown(path.stem), cfg.algo, cfg.mode, shown(cfg.teacher), str(len(episodes)),
+                     f"{100 * goals / len(episodes):.0f}%" if episodes else "—", shown(state)))
     headers = ("log", "algo", "mode", "teacher", "episodes", "success", "end")
-    table = Table(title=f"Sessions in {folder} (.jsonl files)", title_justify="left",
+    table = Table(title=plain(f"Sessions in {folder} (.jsonl files)"), title_justify="left",
                   header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
     for i, name in enumerate(headers):
         width = max([len(name)] + [len(r[i]) for r in rows])
@@ -152,12 +167,12 @@ def list_sessions(args: argparse.Namespace) -> int:
             table.add_column(name, justify="right" if i in (4, 5) else "left", no_wrap=True,
                              min_width=width)
     for row in rows:
-        table.add_row(*row)
+        table.add_row(*(Text(cell) for cell in row))  # already shown(): text, never markup
     out = console()
     if files:
         out.print(table)
     else:
-        out.print(f"no session logs in {folder}")
+        out.print(plain(f"no session logs in {folder}"))
     return 2 if broken else 0
 
 
@@ -192,7 +207,7 @@ def compare(args: argparse.Namespace) -> int:
     for p in log_paths(args.logs):
         run = run_from_log(_load(str(p)))
         if run.metrics.episodes == 0:  # nothing to measure: it would only pull the means to zero
-            print(f"tui-irl: warning: {p}: no finished episode; left out", file=sys.stderr)
+            print(f"tui-irl: warning: {shown(p)}: no finished episode; left out", file=sys.stderr)
             continue
         runs.append(run)
     if not runs:
@@ -209,7 +224,7 @@ def _emit(groups, args: argparse.Namespace, group_by: tuple[str, ...], title: st
         from tui_irl.analysis.figures import write_figures
 
         written = write_figures(groups, args.figures, force=args.force)
-        print(f"figures: {len(written)} files in {args.figures}", file=sys.stderr)
+        print(f"figures: {len(written)} files in {shown(args.figures)}", file=sys.stderr)
     if args.format == "table":
         from tui_irl.term import comparison_table, console
 
@@ -225,7 +240,7 @@ def _emit(groups, args: argparse.Namespace, group_by: tuple[str, ...], title: st
             "md": lambda: to_markdown(groups)}[args.format]()
     if args.output:
         write_atomic(Path(args.output), text.encode(), force=args.force)
-        print(f"wrote {args.output}", file=sys.stderr)
+        print(f"wrote {shown(args.output)}", file=sys.stderr)
     else:
         sys.stdout.write(text)
     return 0
@@ -250,6 +265,7 @@ def sweep(args: argparse.Namespace) -> int:
     configs = combinations(base, args.algo, args.mode, args.teacher,
                            lambda algo: preset_values(args.preset or default_preset(algo)))
     _check_sweep_memory(configs, args.seeds)
+    warn_unreachable(configs[0].layout)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
     err = console(stderr=True)
     with Progress(TextColumn("[bold]sweep[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
@@ -309,5 +325,5 @@ def window_snapshot(args: argparse.Namespace) -> int:
     log = _load(args.log)
     width, height = snapshot(log, args.snapshot, frame=args.frame, cell_size=args.cell_size,
                              heat=args.heat, force=args.force)
-    print(f"wrote {args.snapshot} ({width}x{height})")
+    print(f"wrote {shown(args.snapshot)} ({width}x{height})")
     return 0

@@ -12,7 +12,7 @@ from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import MemoryLog, read_log
 from tui_irl.session.loop import Session
 from tui_irl.session.writer import LogWriter, open_log
-from tui_irl.term import console, session_title, summary_table
+from tui_irl.term import console, plain, session_title, summary_table
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """Ctrl-C, kill and a closed terminal stop a run at the next step boundary."""
@@ -66,6 +66,6 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
     metrics = session_metrics(memory.log() if memory is not None else read_log(writer.path))
     out.print(summary_table(metrics, session_title(config)))
     if writer is not None:
-        out.print(f"session log: {writer.path}")
+        out.print(plain(f"session log: {writer.path}"))
     return status
 

@@ -4,8 +4,15 @@ from __future__ import annotations
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from tui_irl.analysis.metrics import SessionMetrics
+from tui_irl.textsafe import shown
+
+
+def plain(value: object) -> Text:
+    """Text from outside (a log, a layout, a file name) for rich: controls escaped, no markup."""
+    return Text(shown(value))
 
 
 def pct(x: float) -> str:
@@ -37,8 +44,11 @@ def metric_rows(m: SessionMetrics) -> list[tuple[str, str]]:
 
 
 def summary_table(m: SessionMetrics, title: str) -> Table:
-    """The session summary: the study's Table 2 metrics, then human effort and policy quality."""
-    table = Table(title=title, title_justify="left", show_header=True, header_style="bold")
+    """The session summary: the study's Table 2 metrics, then human effort and policy quality.
+
+    ``title`` is shown as text (it names a log and its configuration), never read as markup.
+    """
+    table = Table(title=plain(title), title_justify="left", show_header=True, header_style="bold")
     table.add_column("Metric")
     table.add_column("Value", justify="right")
     rows = metric_rows(m)
@@ -62,14 +72,17 @@ def console(stderr: bool = False) -> Console:
 
 
 def comparison_table(groups, title: str = "Comparison") -> Table:
-    """The comparison, one column per group: mean ± std [95 % CI], and the IQM from 5 runs."""
+    """The comparison, one column per group: mean ± std [95 % CI], and the IQM from 5 runs.
+
+    Group labels come from the logs: they are shown as text, never read as markup.
+    """
     from tui_irl.analysis.compare import ROWS
     from tui_irl.analysis.export import cell, iqm_cell
 
-    table = Table(title=title, title_justify="left", header_style="bold")
+    table = Table(title=plain(title), title_justify="left", header_style="bold")
     table.add_column("Metric")
     for g in groups:
-        table.add_column(f"{g.label}\n(n={g.n})", justify="right")
+        table.add_column(Text(f"{shown(g.label)}\n(n={g.n})"), justify="right")
     for i, (name, label, kind) in enumerate(ROWS):
         table.add_row(label, *(cell(g.stats[name], kind, "\n") for g in groups), end_section=i == 3)
     if any(g.n >= 5 for g in groups):

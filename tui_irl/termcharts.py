@@ -10,6 +10,7 @@ from tui_irl.analysis.compare import TABLE2_ROWS, Group
 from tui_irl.analysis.figures import curve
 from tui_irl.analysis.metrics import running_mean
 from tui_irl.core.env import ACTION_NAMES
+from tui_irl.textsafe import shown
 
 
 def render_charts(groups: list[Group], width: int = 100, height: int = 15, color: bool = True) -> str:
@@ -25,7 +26,7 @@ def render_charts(groups: list[Group], width: int = 100, height: int = 15, color
         if not color:
             plt.theme("clear")
 
-    labels = [f"{g.label} (n={g.n})" for g in groups]
+    labels = [f"{shown(g.label)} (n={g.n})" for g in groups]  # from the logs: no control characters
     for title, series_of in (
         ("Steps per episode", lambda r: r.metrics.steps_per_episode),
         ("Average total reward per episode (running mean of 10)",
