@@ -128,6 +128,25 @@ class Layout:
             (r, c) for r in range(self.rows) for c in range(self.cols) if (r, c) not in blocked
         )
 
+    def unreachable_cells(self) -> tuple[Cell, ...]:
+        """Free cells from which no path reaches the goal, in row-major order.
+
+        A path moves up, down, left or right through free cells (shelves block, hazards end the
+        episode). From such a cell the goal reward can never be earned: a layout with any is
+        legal, but worth a warning.
+        """
+        blocked = {*self.hazards, *self.shelves}
+        reached = {self.goal}
+        frontier = [self.goal]
+        while frontier:
+            r, c = frontier.pop()
+            for nxt in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if (nxt not in reached and nxt not in blocked
+                        and 0 <= nxt[0] < self.rows and 0 <= nxt[1] < self.cols):
+                    reached.add(nxt)
+                    frontier.append(nxt)
+        return tuple(cell for cell in self.free_cells if cell not in reached)
+
     def kind(self, cell: Cell) -> str:
         """The text-format character of ``cell`` (``.``, ``G``, ``H``, ``X`` or ``S``)."""
         if cell == self.goal:
