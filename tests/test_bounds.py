@@ -1,0 +1,232 @@
+"""Every numeric option of every subcommand at its bounds, and the work those bounds keep finite.
+
+Real processes (``sys.executable -m tui_irl``). A refused value ends with exit status 2 and one
+line naming the option; an accepted value passes every check and the run reaches a later, known
+point (the "sentinel": a missing terminal, a missing file), which also ends with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tui_irl.session import read_log, verify
+
+MAX_SEED = 2**63 - 1
+OK = None
+
+
+def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
+    def cap_memory():  # a run that would eat all memory fails fast instead
+        resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+
+    env = {k: v for k, v in os.environ.items() if k != "TUI_IRL_SESSIONS"}
+    env["COLUMNS"] = "200"
+    return subprocess.run([sys.executable, "-m", "tui_irl", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout, preexec_fn=cap_memory)
+
+
+def one_line_error(done: subprocess.CompletedProcess, message: str) -> None:
+    assert done.returncode == 2, (done.returncode, done.stdout[-500:], done.stderr[-2000:])
+    assert message in done.stderr, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert "Traceback" not in done.stderr
+
+
+# --- the bounds table ------------------------------------------------------------------------
+
+def whole_cases(low: int, high: int) -> list[tuple[str, str | None]]:
+    cases = {str(low): OK, str(high): OK, str(low - 1): "must be at least", str(high + 1): "must be at most",
+             "1.5": "must be a whole number", "inf": "must be a whole number", "nan": "must be a whole number",
+             "1e20": "must be at most", str(2**63): "must be at most", str(2**64): "must be at most"}
+    cases.setdefault("-1", "must be at least" if low > -1 else OK)
+    return list(cases.items())
+
+
+def number_cases(low: float, high: float, *, low_open: bool = False) -> list[tuple[str, str | None]]:
+    cases = {repr(float(low)): "must be in" if low_open else OK, repr(float(high)): OK,
+             "inf": "must be a finite number", "-inf": "must be a finite number", "nan": "must be a finite number",
+             "1e308": "must be in", "-1e308": "must be in", str(2**64): "must be in", "x": "must be a number"}
+    cases.setdefault("-1", "must be in" if low > -1 else OK)
+    return list(cases.items())
+
+
+UNIT = number_cases(0, 1)
+OPEN_UNIT = number_cases(0, 1, low_open=True)
+REWARD = number_cases(-1e6, 1e6)
+AGENT = {
+    "--episodes": whole_cases(1, 10**9),
+    "--max-steps": whole_cases(1, 10**9),
+    "--cell-size": whole_cases(4, 1000),
+    "--alpha": OPEN_UNIT,
+    "--gamma": UNIT,
+    "--epsilon": UNIT,
+    "--epsilon-decay": OPEN_UNIT,
+    "--epsilon-min": UNIT,
+    "--reward-size": number_cases(0, 1e6),
+    "--goal-reward": REWARD,
+    "--hazard-reward": REWARD,
+    "--step-reward": REWARD,
+}
+SEED = whole_cases(0, MAX_SEED)
+
+
+def edges(cases: list[tuple[str, str | None]]) -> list[tuple[str, str | None]]:
+    """The upper bound, nan, 2**64 and -1: enough for the options sweep shares with train."""
+    keep = {cases[1][0], "nan", str(2**64), "-1"}
+    return [case for case in cases if case[0] in keep]
+
+
+# Each subcommand: the words before the option, the words after, and what an accepted value leads to.
+COMMANDS = {
+    "train": ([], [], "the app needs a terminal", {**AGENT, "--seed": SEED}),
+    "sweep": (["-o", "x.csv"], [], "-o needs --format csv, json or md",
+              {**{option: edges(cases) for option, cases in AGENT.items()}, "--seeds": whole_cases(1, 10**6), "--seed-start": SEED}),
+    "compare": ([], ["missing.jsonl"], "missing.jsonl: cannot read", {"--seed": SEED}),
+    "window": (["--snapshot", "x.png"], ["missing.jsonl"], "missing.jsonl: cannot read",
+               {"--frame": whole_cases(0, MAX_SEED), "--cell-size": whole_cases(4, 1000)}),
+}
+TABLE = [(command, option, value, expect)
+         for command, (_, _, _, options) in COMMANDS.items()
+         for option, cases in options.items()
+         for value, expect in cases]
+# The last seed a sweep may start from leaves room for its 10 seeds.
+TABLE = [(c, o, v, "goes past the largest seed" if (c, o, v) == ("sweep", "--seed-start", str(MAX_SEED)) else e)
+         for c, o, v, e in TABLE]
+
+
+@pytest.mark.parametrize(("command", "option", "value", "expect"), TABLE,
+                         ids=[f"{c} {o} {v}" for c, o, v, _ in TABLE])
+def test_every_numeric_option_at_its_bounds(tmp_path, command, option, value, expect):
+    before, after, sentinel, _ = COMMANDS[command]
+    done = cli(command, *before, option, value, *after, cwd=tmp_path)
+    if expect is OK:
+        one_line_error(done, sentinel)  # every check passed; the run got to its known stop
+    else:
+        one_line_error(done, f"argument {option}" if "past" not in expect else expect)
+        assert expect in done.stderr
+    assert not (tmp_path / "sessions").exists()
+
+
+def test_the_table_covers_every_numeric_option():
+    """Every option with a number type is in the table (an option added later must join it)."""
+    from tui_irl.cli import _parser
+
+    top = _parser()
+    (sub,) = [a for a in top._actions if a.choices and "train" in a.choices]
+    found = set()
+    for name, parser in sub.choices.items():
+        for action in parser._actions:
+            if getattr(action.type, "__module__", "") == "tui_irl.options" and action.type.__name__ != "text":
+                found.add((name if name != "export" else "compare", action.option_strings[0]))
+    covered = {(c, o) for c, o, _, _ in TABLE}
+    assert found and found <= covered, found - covered
+    assert len(TABLE) >= 200
+
+
+@pytest.mark.parametrize("form", [["--hazard-reward", "-1e3", "--step-reward", "-1E-2"],
+                                  ["--hazard-reward=-1e3", "--step-reward=-1E-2"]], ids=["space", "equals"])
+def test_negative_numbers_with_exponents_are_values(tmp_path, form):
+    done = cli("train", "--headless", "--no-progress", "--episodes", "3", "--seed", "2", *form, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    (path,) = (tmp_path / "sessions").glob("*.jsonl")
+    config = json.loads(path.read_text().splitlines()[0])["config"]
+    assert (config["hazard_reward"], config["step_reward"]) == (-1000.0, -0.01)
+
+
+def test_seeds_have_one_rule_in_every_command(tmp_path):
+    done = cli("train", "--headless", "--no-progress", "--episodes", "2", "--seed", str(MAX_SEED), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    (path,) = (tmp_path / "sessions").glob("*.jsonl")
+    log = read_log(path)
+    assert log.config.seed == MAX_SEED and verify(log).ok
+    one_line_error(cli("train", "--headless", "--seed", str(2**64 + 1), cwd=tmp_path),
+                   "argument --seed: must be at most 9223372036854775807")
+    assert cli("compare", "--seed", str(MAX_SEED), str(path), "--no-charts", cwd=tmp_path).returncode == 0
+    swept = cli("sweep", "--no-progress", "--episodes", "2", "--seed-start", str(MAX_SEED - 2), "--seeds", "3",
+                "--format", "json", cwd=tmp_path)
+    assert swept.returncode == 0, swept.stderr
+    assert json.loads(swept.stdout)["groups"][0]["n"] == 3
+    one_line_error(cli("sweep", "--seed-start", str(MAX_SEED - 1), "--seeds", "3", cwd=tmp_path),
+                   "goes past the largest seed")
+
+
+def test_the_largest_rewards_keep_every_line_readable(tmp_path):
+    """With every reward at its bound and nothing discounted, totals stay finite and the log reads."""
+    done = cli("train", "--headless", "--no-progress", "--episodes", "40", "--seed", "5", "--teacher", "oracle",
+               "--mode", "shape", "--gamma", "1", "--alpha", "1", "--reward-size", "1e6", "--goal-reward", "1e6",
+               "--hazard-reward", "-1e6", "--step-reward", "-1e6", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    (path,) = (tmp_path / "sessions").glob("*.jsonl")
+
+    def no_constant(name):
+        raise AssertionError(f"the log holds {name}")
+
+    for line in path.read_text().splitlines():
+        json.loads(line, parse_constant=no_constant)
+    assert cli("replay", "--verify", str(path), cwd=tmp_path).returncode == 0
+
+
+def test_the_greedy_walk_is_capped_by_the_number_of_states(tmp_path):
+    """A billion steps per episode: the summary's greedy walk stops once it must be looping."""
+    done = cli("train", "--headless", "--no-progress", "--no-log", "--episodes", "1", "--seed", "3",
+               "--max-steps", "1000000000", cwd=tmp_path, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "Greedy: success from all starts" in done.stdout
+
+
+def _log_with(tmp_path: Path, **config) -> Path:
+    assert cli("train", "--headless", "--no-progress", "--episodes", "2", "--seed", "1", cwd=tmp_path).returncode == 0
+    (path,) = (tmp_path / "sessions").glob("*.jsonl")
+    lines = path.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["config"].update(config)
+    lines[0] = json.dumps(header)
+    out = tmp_path / "edited.jsonl"
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def test_a_header_with_a_huge_step_limit_is_refused_quickly(tmp_path):
+    path = _log_with(tmp_path, max_steps=10**18)
+    for args in (["replay", "--headless", str(path)], ["compare", str(path)]):
+        one_line_error(cli(*args, cwd=tmp_path, timeout=60), "max_steps must be at most 1000000000")
+
+
+def test_a_header_with_the_largest_step_limit_is_summarised_quickly(tmp_path):
+    path = _log_with(tmp_path, max_steps=10**9)
+    done = cli("replay", "--headless", str(path), cwd=tmp_path, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "Greedy: optimal cells" in done.stdout
+    assert cli("compare", str(path), "--no-charts", cwd=tmp_path, timeout=60).returncode == 0
+
+
+def test_a_sweep_too_large_for_memory_is_refused(tmp_path):
+    one_line_error(cli("sweep", "--seeds", "1000000000", cwd=tmp_path), "argument --seeds: must be at most 1000000")
+    for args in (["--seeds", "1000000"], ["--seeds", "10", "--episodes", "1000000000"]):
+        done = cli("sweep", *args, cwd=tmp_path, timeout=60)
+        one_line_error(done, "GiB of memory, more than the 4 GiB limit")
+
+
+def test_a_picture_too_large_for_memory_is_refused(tmp_path):
+    one_line_error(cli("window", "--snapshot", "x.png", "--cell-size", "100000", "missing.jsonl", cwd=tmp_path),
+                   "argument --cell-size: must be at most 1000")
+    assert cli("train", "--headless", "--no-progress", "--episodes", "1", "--seed", "1", "--size", "64",
+               "--goal", "3,3", "--hazards", cwd=tmp_path).returncode == 0
+    (path,) = (tmp_path / "sessions").glob("*.jsonl")
+    one_line_error(cli("window", "--snapshot", "x.png", "--cell-size", "1000", str(path), cwd=tmp_path),
+                   "a 64000x64000 picture is 4096 megapixels, more than the 50 megapixel limit")
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_header_with_a_huge_cell_size_is_refused(tmp_path):
+    path = _log_with(tmp_path, cell_size=100000)
+    one_line_error(cli("window", "--snapshot", "x.png", str(path), cwd=tmp_path, timeout=60),
+                   "cell_size must be at most 1000")
+    assert not (tmp_path / "x.png").exists()
