@@ -38,6 +38,14 @@ BAD = [
     ("teacher", "noisy:1.5", "teacher"),
     # An infinite count must be refused like any other bad count, not crash with OverflowError.
     ("teacher", "early:inf", "teacher"),
+    # The bounds every option shares: nothing that passes can overflow later.
+    ("episodes", 10**18, "episodes must be at most 1000000000"),
+    ("max_steps", 10**9 + 1, "max_steps must be at most 1000000000"),
+    ("seed", 2**63, "seed must be at most 9223372036854775807"),
+    ("cell_size", 100_000, "cell_size must be at most 1000"),
+    ("reward_size", 1e308, "reward_size must be in [0, 1000000]"),
+    ("goal_reward", 1e308, "goal_reward must be in [-1000000, 1000000]"),
+    ("step_reward", -1e7, "step_reward"),
 ]
 
 
@@ -160,3 +168,10 @@ def test_default_config_is_paper_q_on_the_studys_warehouse():
     assert (config.goal_reward, config.hazard_reward, config.step_reward) == (10.0, -10.0, 0.0)
     assert config.layout == load_layout("paper")
     assert config.teacher == "none" and config.mode == "replace"
+
+
+def test_every_bound_is_accepted_at_its_limit():
+    config = SessionConfig(episodes=10**9, max_steps=10**9, seed=2**63 - 1, cell_size=1000, reward_size=1e6,
+                           goal_reward=1e6, hazard_reward=-1e6, step_reward=-1e6, alpha=1, epsilon_decay=1,
+                           gamma=0, epsilon=0, epsilon_min=1)
+    assert SessionConfig.from_dict(json.loads(json.dumps(config.to_dict()))) == config

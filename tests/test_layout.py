@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -428,3 +429,19 @@ def test_missing_name_lists_builtins():
     assert "no-such-layout" in message
     for name in ("paper", "shelves-6x6", "aisle-5x8"):
         assert name in message
+
+
+def test_layout_files_must_be_regular_and_small(tmp_path):
+    """Read without blocking or filling memory: a FIFO, a device and a big file are refused."""
+    fifo = tmp_path / "pipe.txt"
+    os.mkfifo(fifo)
+    with pytest.raises(LayoutError, match=r"pipe\.txt: it is a FIFO \(named pipe\), not a regular file"):
+        Layout.from_file(fifo)
+    with pytest.raises(LayoutError, match="/dev/zero: it is a device, not a regular file"):
+        load_layout("/dev/zero")
+    big = tmp_path / "big.txt"
+    big.write_bytes(b"G .\n" + b"#" * (1 << 20))
+    with pytest.raises(LayoutError, match="larger than the 1 MiB limit"):
+        Layout.from_file(big)
+    big.write_bytes(b"G .\n" + b"#" * ((1 << 20) - 5) + b"\n")  # exactly the limit: read
+    assert Layout.from_file(big).goal == (0, 0)
