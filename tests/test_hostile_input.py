@@ -78,6 +78,9 @@ HOSTILE_VIEWS = [
     (["compare", "{log}", "--group-by", "preset", "--no-charts"], (SHOWN,)),
     (["compare", "{log}", "--group-by", "session"], (NAME,)),
     (["sessions"], (NAME, SHOWN)),  # the name and the end record's reason
+    (["compare", "{log}", "--group-by", "preset", "--format", "md"], (SHOWN,)),
+    (["compare", "{log}", "--group-by", "preset", "--format", "csv"], (SHOWN,)),
+    (["compare", "{log}", "--group-by", "preset", "--format", "json"], ("[/x]\\u001b[2J",)),
 ]
 
 
@@ -184,3 +187,20 @@ def test_training_on_a_layout_with_unreachable_cells_warns_naming_them(tmp_path)
     swept = cli("sweep", "--no-progress", "--seeds", "2", "--episodes", "2", "--layout", str(layout), "--format",
                 "json", cwd=tmp_path)
     assert swept.returncode == 0 and b"cannot be reached from 5 free cells" in swept.stderr
+
+
+# --- the bounded reader -----------------------------------------------------------------------
+
+def test_the_reader_takes_a_regular_file_up_to_its_limit_and_no_more(tmp_path):
+    from tui_irl.core.files import UnreadableFile, read_regular
+
+    path = tmp_path / "data"
+    path.write_bytes(b"x" * 100)
+    assert read_regular(path, 100) == b"x" * 100
+    with pytest.raises(UnreadableFile, match="it is larger than the 99 bytes limit"):
+        read_regular(path, 99)
+    os.mkfifo(tmp_path / "pipe")
+    for target, message in ((tmp_path / "pipe", "it is a FIFO"), ("/dev/zero", "it is a device"),
+                            (tmp_path, "it is a folder"), (tmp_path / "missing", "No such file")):
+        with pytest.raises(UnreadableFile, match=message):
+            read_regular(target, 1 << 30)

@@ -11,7 +11,7 @@ from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig, default_preset, preset_values
 from tui_irl.session.log import read_log
-from tui_irl.textsafe import shown
+from tui_irl.textsafe import shown, shown_lines
 
 _AGENT_OPTIONS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
                   "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
@@ -242,7 +242,7 @@ def _emit(groups, args: argparse.Namespace, group_by: tuple[str, ...], title: st
         write_atomic(Path(args.output), text.encode(), force=args.force)
         print(f"wrote {shown(args.output)}", file=sys.stderr)
     else:
-        sys.stdout.write(text)
+        sys.stdout.write(shown_lines(text))  # labels come from the logs (JSON escapes its own)
     return 0
 
 

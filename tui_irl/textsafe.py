@@ -39,3 +39,8 @@ def shown(value: object) -> str:
     """
     text = value if isinstance(value, str) else str(value)
     return _UNSAFE.sub(_escape, text)
+
+
+def shown_lines(text: str) -> str:
+    """:func:`shown` for each line of ``text``: the line breaks stay, every other control goes."""
+    return "\n".join(shown(line) for line in text.split("\n"))
