@@ -120,11 +120,14 @@ def test_the_table_covers_every_numeric_option():
 
     top = _parser()
     (sub,) = [a for a in top._actions if a.choices and "train" in a.choices]
-    found = set()
+    found, unchecked = set(), []
     for name, parser in sub.choices.items():
         for action in parser._actions:
+            if action.type in (int, float):  # a number must go through the one rule: options.number
+                unchecked.append((name, action.option_strings))
             if getattr(action.type, "__module__", "") == "tui_irl.options" and action.type.__name__ != "text":
                 found.add((name if name != "export" else "compare", action.option_strings[0]))
+    assert unchecked == [], "use tui_irl.options.number (and a bound in tui_irl.limits) for these"
     covered = {(c, o) for c, o, _, _ in TABLE}
     assert found and found <= covered, found - covered
     assert len(TABLE) >= 200
@@ -230,3 +233,15 @@ def test_a_header_with_a_huge_cell_size_is_refused(tmp_path):
     one_line_error(cli("window", "--snapshot", "x.png", str(path), cwd=tmp_path, timeout=60),
                    "cell_size must be at most 1000")
     assert not (tmp_path / "x.png").exists()
+
+
+def test_a_human_reward_past_the_reward_bound_is_refused_by_the_session():
+    """Through the Python API too, no reward can drive a total or a Q-value to infinity."""
+    from tui_irl.session import Session, SessionConfig
+
+    session = Session(SessionConfig(seed=1, episodes=2, gamma=1.0, alpha=1.0))
+    session.propose()
+    with pytest.raises(ValueError, match=r"human reward must be in \[-1000000, 1000000\], not 1e\+308"):
+        session.feedback("reject", 1e308)
+    session.feedback("reject", -1e6)  # the bound itself is a reward like any other
+    assert session.step_count == 1

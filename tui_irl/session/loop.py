@@ -42,6 +42,7 @@ from tui_irl.core.env import WarehouseEnv
 from tui_irl.core.planning import Plan, value_iteration
 from tui_irl.core.rng import UniformStream
 from tui_irl.errors import UserError
+from tui_irl.limits import MAX_REWARD
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.teachers import ACCEPT, REJECT, Teacher, make_teacher, needs_plan, parse_teacher
 
@@ -59,6 +60,8 @@ def _finite_reward(value: object) -> float:
         raise ValueError(f"human reward must be a number, not {value!r}") from None
     if x - x != 0.0:
         raise ValueError(f"human reward must be a finite number, not {value!r}")
+    if abs(x) > MAX_REWARD:  # the bound of every reward: totals and Q-values stay finite
+        raise ValueError(f"human reward must be in [-{MAX_REWARD:.0f}, {MAX_REWARD:.0f}], not {value!r}")
     return x
 
 
