@@ -204,3 +204,13 @@ def test_the_reader_takes_a_regular_file_up_to_its_limit_and_no_more(tmp_path):
                             (tmp_path, "it is a folder"), (tmp_path / "missing", "No such file")):
         with pytest.raises(UnreadableFile, match=message):
             read_regular(target, 1 << 30)
+
+
+def test_a_file_name_that_is_not_utf8_is_shown_by_its_bytes(tmp_path):
+    folder = tmp_path / "sessions"
+    folder.mkdir()
+    (folder / b"bad\xff\x1b.jsonl".decode("utf-8", "surrogateescape")).write_bytes(b"garbage\n")
+    for args in (["sessions"], ["compare", "sessions"]):
+        done = cli(*args, cwd=tmp_path)
+        assert done.returncode == 2 and b"Traceback" not in done.stderr and b"\x1b" not in done.stderr
+        assert "sessions/bad\\xff\\x1b.jsonl:1: not a tui-irl session log" in done.stderr.decode()
