@@ -20,7 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from tui_irl.core.files import UnreadableFile, read_regular
 from tui_irl.errors import UserError
+from tui_irl.limits import MAX_LAYOUT_BYTES
 
 Cell = tuple[int, int]
 
@@ -125,6 +127,25 @@ class Layout:
         return tuple(
             (r, c) for r in range(self.rows) for c in range(self.cols) if (r, c) not in blocked
         )
+
+    def unreachable_cells(self) -> tuple[Cell, ...]:
+        """Free cells from which no path reaches the goal, in row-major order.
+
+        A path moves up, down, left or right through free cells (shelves block, hazards end the
+        episode). From such a cell the goal reward can never be earned: a layout with any is
+        legal, but worth a warning.
+        """
+        blocked = {*self.hazards, *self.shelves}
+        reached = {self.goal}
+        frontier = [self.goal]
+        while frontier:
+            r, c = frontier.pop()
+            for nxt in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if (nxt not in reached and nxt not in blocked
+                        and 0 <= nxt[0] < self.rows and 0 <= nxt[1] < self.cols):
+                    reached.add(nxt)
+                    frontier.append(nxt)
+        return tuple(cell for cell in self.free_cells if cell not in reached)
 
     def kind(self, cell: Cell) -> str:
         """The text-format character of ``cell`` (``.``, ``G``, ``H``, ``X`` or ``S``)."""
@@ -234,17 +255,16 @@ class Layout:
 
     @classmethod
     def from_file(cls, path: str | Path) -> Layout:
-        """Read a layout file.
+        """Read a layout file (a regular file of at most :data:`~tui_irl.limits.MAX_LAYOUT_BYTES`).
 
         Raises:
             LayoutError: if the file cannot be read or parsed.
         """
         p = Path(path)
         try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = getattr(exc, "strerror", None) or str(exc)
-            raise LayoutError(f"cannot read layout file {p}: {reason}") from None
+            text = read_regular(p, MAX_LAYOUT_BYTES).decode("utf-8")
+        except (UnreadableFile, UnicodeDecodeError) as exc:
+            raise LayoutError(f"cannot read layout file {p}: {exc}") from None
         return cls.from_text(text, source=str(p))
 
 
