@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from tui_irl import __version__
 from tui_irl.errors import UserError
 
-SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window")
+SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window", "study")
 MODES = ("replace", "shape", "veto")
 PRESETS = ("paper-q", "paper-sarsa", "fast")
 TEACHER_HELP = (
@@ -120,6 +120,10 @@ def _parser() -> _Parser:
     sessions = sub.add_parser("sessions", help="list the recorded sessions",
                               description="List the session logs in the sessions folder.")
     sessions.add_argument("--sessions-dir", metavar="DIR", help="the folder (default: $TUI_IRL_SESSIONS or ./sessions)")
+
+    from tui_irl.study_cli import add_study_parser
+
+    add_study_parser(sub, _Parser, TEACHER_HELP)
     return top
 
 
@@ -203,6 +207,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tui_irl.commands import sweep
 
             return sweep(args)
+        if args.command == "study":
+            from tui_irl.study_cli import study
+
+            return study(args)
         if args.command == "window":
             from tui_irl.commands import window_snapshot
 

@@ -188,14 +188,27 @@ def _model(config: SessionConfig) -> tuple[WarehouseEnv, np.ndarray, np.ndarray,
     return env, nxt, rew, code
 
 
+def _accept_table(config: SessionConfig, env: WarehouseEnv) -> np.ndarray:
+    """``model``'s accept probability of every ``s * 4 + a`` (see :mod:`.model_teacher`)."""
+    from tui_irl.session.model_teacher import fit_model
+
+    spec = parse_teacher(config.teacher)
+    plan = value_iteration(env, config.gamma)
+    return fit_model(spec.path).accept_table(plan.optimal, config.layout).ravel()
+
+
 def _teacher_table(config: SessionConfig, env: WarehouseEnv) -> np.ndarray | None:
     """The teacher's verdict on every ``s * 4 + a``: +1 accept, −1 reject, 0 silent.
 
     This is before noise, chance, the ``early`` limit and the budget; None for ``none``.
+    ``model`` judges every proposal (its +1 is turned into a reject by chance, as
+    :func:`_accept_table` says).
     """
     spec = parse_teacher(config.teacher)
     if spec.name == "none":
         return None
+    if spec.name == "model":
+        return np.ones(env.n_states * env.n_actions, np.int8)
     plan = value_iteration(env, config.gamma)
     optimal = plan.optimal.ravel()
     verdict = np.where(optimal, 1, -1).astype(np.int8)
@@ -266,6 +279,10 @@ class _Tables:
         self.discount = tile(config.gamma * (code == TIMEOUT), config.gamma).reshape(-1)
         """γ where a move bootstraps, 0 where it ends the episode."""
         self.sign = None if verdict is None else tile(verdict, 0).reshape(-1)
+        self.accept32 = None
+        """``model``: the accept probability · 2³² by flat ``(a, g)`` entry."""
+        if parse_teacher(config.teacher).name == "model":
+            self.accept32 = tile(_accept_table(config, env) * _TWO32, 0.0).reshape(-1)
         free = np.asarray(env.free_states, dtype=np.int64)
         if env.layout.start is not None:
             starts = np.full((n_agents, e + 1), env.layout.index(env.layout.start), dtype=np.int64)
@@ -324,7 +341,7 @@ def run_batch(
     sarsa, shape = config.algo == "sarsa", config.mode == "shape"
     veto = config.mode == "veto" and teacher  # without a teacher nothing is ever rejected
     alpha, h = float(config.alpha), float(config.reward_size)
-    chance = name in ("noisy", "probabilistic")
+    chance = name in ("noisy", "probabilistic", "model")
     p32 = float(param) * _TWO32 if chance else 0.0
     rows = 5 + 5 * sarsa + chance  # random rows per step: proposal, SARSA's next action, teacher
 
@@ -378,6 +395,8 @@ def run_batch(
                 sign = np.where(bits[-1] < p32, -sign, sign)
             elif name == "probabilistic":
                 sign = np.where(bits[-1] < p32, sign, 0)
+            elif name == "model":
+                sign = np.where(bits[-1] < tab.accept32.take(qi), sign, -sign)
             elif name == "early" and k1 > param:  # this decision's index, k1 - 1, is >= N
                 sign = np.zeros_like(sign)
             if budget is not None:

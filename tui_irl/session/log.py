@@ -81,6 +81,29 @@ class SessionLog:
         """``{"log": ..., "step": ...}`` for a branched session."""
         return self.header.get("parent")
 
+    @property
+    def study(self) -> dict | None:
+        """``{name, participant, condition, position, protocol_sha256}`` for a study's session."""
+        return self.header.get("study")
+
+
+STUDY_FIELDS = {"name": (str,), "participant": (str,), "condition": (str,), "position": (int,),
+                "protocol_sha256": (str,)}
+"""The optional header object ``study`` (a session of a study; ``condition`` is ``"practice"``
+for the practice session, whose ``position`` is 0)."""
+
+
+def _check_study(header: dict, where: str) -> None:
+    study = header.get("study")
+    if study is None:
+        return
+    if not isinstance(study, dict):
+        raise LogFormatError(f"{where}: header field 'study' must be an object, not {study!r}")
+    for key, types in STUDY_FIELDS.items():
+        value = study.get(key)
+        if not isinstance(value, types) or isinstance(value, bool):
+            raise LogFormatError(f"{where}: header study field {key!r} is missing or not {_TYPE_NAMES[types[0]]}")
+
 
 def _check_record(rec: object, where: str) -> dict:
     if not isinstance(rec, dict):
@@ -143,6 +166,7 @@ def read_log(path: str | Path) -> SessionLog:
                     f"{where}: unknown log schema {rec.get('schema')!r} (this tui-irl reads schema {SCHEMA})"
                 )
             header = _check_record(rec, where)
+            _check_study(header, where)
             continue
         _check_record(rec, where)
         if rec["type"] == "header":

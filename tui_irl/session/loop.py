@@ -205,7 +205,7 @@ class Session:
         spec = parse_teacher(config.teacher)
         self._plan: Plan | None = None
         self.teacher: Teacher = make_teacher(
-            spec, self.plan if needs_plan(spec) else None, self.rng, config.reward_size
+            spec, self.plan if needs_plan(spec) else None, self.rng, config.reward_size, layout=config.layout
         )
         self.stream = UniformStream(self.rng) if buffered_rng else None
         # What the hot path checks before each decision (a full dummy list without a stream).

@@ -10,6 +10,7 @@ A teacher spec is ``NAME[:PARAM][@BUDGET]``:
 ``early:N``        the oracle for the session's first N decisions, then silent
 ``importance:T``   the oracle where Q*'s spread ``max Q*(s,·) − min Q*(s,·)`` exceeds T
 ``mistake:T``      like ``importance:T``, but speaks only to reject a non-optimal action
+``model:PATH``     a person, fitted to their recorded decisions (:mod:`.model_teacher`)
 =================  ============================================================================
 
 ``early``, ``importance`` and ``mistake`` are the advising strategies of Torrey & Taylor (2013),
@@ -46,9 +47,13 @@ class TeacherSpec:
     name: str
     param: float | None = None
     budget: int | None = None
+    path: str | None = None
+    """``model``'s logs: a file, a folder or a glob."""
 
     def __str__(self) -> str:
         text = self.name
+        if self.path is not None:
+            text += f":{self.path}"
         if self.param is not None:
             p = self.param
             short = f"{p:g}"
@@ -67,6 +72,7 @@ _PARAMS = {
     "early": "count",
     "importance": "threshold",
     "mistake": "threshold",
+    "model": "path",
 }
 TEACHER_NAMES = tuple(_PARAMS)
 
@@ -82,7 +88,7 @@ def parse_teacher(spec: str) -> TeacherSpec:
     if not isinstance(spec, str):
         raise TeacherSpecError(f"teacher must be a string like 'noisy:0.2', not {spec!r}")
     m = _SPEC.match(spec.strip())
-    forms = "none, oracle, noisy:P, probabilistic:P, early:N, importance:T, mistake:T"
+    forms = "none, oracle, noisy:P, probabilistic:P, early:N, importance:T, mistake:T, model:PATH"
     if not m or m["name"] not in _PARAMS:
         raise TeacherSpecError(f"unknown teacher {spec!r} (choose from {forms}; add @BUDGET)")
     name, param_text, budget_text = m["name"], m["param"], m["budget"]
@@ -91,9 +97,12 @@ def parse_teacher(spec: str) -> TeacherSpec:
     if kind is None and param_text is not None:
         raise TeacherSpecError(f"teacher {name!r} takes no parameter (got {spec!r})")
     if kind is not None:
-        if param_text is None:
-            example = {"probability": "0.2", "count": "200", "threshold": "2"}[kind]
+        if param_text is None or not param_text.strip():
+            example = {"probability": "0.2", "count": "200", "threshold": "2", "path": "sessions/"}[kind]
             raise TeacherSpecError(f"teacher {name!r} needs a {kind}, as in {name}:{example}")
+    if kind == "path":
+        return TeacherSpec(name, None, _budget(name, budget_text), path=param_text.strip())
+    if kind is not None:
         try:
             param = float(param_text)
         except ValueError:
@@ -104,6 +113,10 @@ def parse_teacher(spec: str) -> TeacherSpec:
             raise TeacherSpecError(f"teacher {name!r}: count must be a whole number ≥ 0, not {param_text}")
         if kind == "threshold" and not (np.isfinite(param) and param >= 0):
             raise TeacherSpecError(f"teacher {name!r}: threshold must be a finite number ≥ 0, not {param_text}")
+    return TeacherSpec(name, param, _budget(name, budget_text))
+
+
+def _budget(name: str, budget_text: str | None) -> int | None:
     budget: int | None = None
     if budget_text is not None:
         if name == "none":
@@ -114,7 +127,21 @@ def parse_teacher(spec: str) -> TeacherSpec:
             budget = -1
         if budget < 0:
             raise TeacherSpecError(f"advice budget must be a whole number ≥ 0, not {budget_text!r}")
-    return TeacherSpec(name, param, budget)
+    return budget
+
+
+def load_teacher_spec(spec: str) -> TeacherSpec:
+    """Parse a spec and, for ``model:PATH``, fit the model now (to fail early on a bad path).
+
+    Raises:
+        UserError: for a bad spec, or logs that cannot be fitted.
+    """
+    parsed = parse_teacher(spec)
+    if parsed.name == "model":
+        from tui_irl.session.model_teacher import fit_model
+
+        fit_model(parsed.path)
+    return parsed
 
 
 class Teacher:
@@ -241,8 +268,9 @@ def needs_plan(spec: TeacherSpec) -> bool:
     return spec.name != "none"
 
 
-def make_teacher(spec: str | TeacherSpec, plan: Plan | None, rng: np.random.Generator, reward_size: float) -> Teacher:
-    """Build the teacher a spec names.
+def make_teacher(spec: str | TeacherSpec, plan: Plan | None, rng: np.random.Generator, reward_size: float,
+                 *, layout=None) -> Teacher:
+    """Build the teacher a spec names (``layout``: the session's, for ``model``'s per-state rates).
 
     Raises:
         TeacherSpecError: if the spec is bad.
@@ -251,4 +279,8 @@ def make_teacher(spec: str | TeacherSpec, plan: Plan | None, rng: np.random.Gene
     parsed = spec if isinstance(spec, TeacherSpec) else parse_teacher(spec)
     if needs_plan(parsed) and plan is None:
         raise ValueError(f"teacher {parsed} needs a plan (value iteration) of the environment")
+    if parsed.name == "model":
+        from tui_irl.session.model_teacher import ModelTeacher
+
+        return ModelTeacher(parsed, plan, rng, reward_size, layout=layout)
     return TEACHERS[parsed.name](parsed, plan, rng, reward_size)

@@ -65,12 +65,16 @@ class LogWriter:
         path: the file to create.
         config: the session's configuration.
         parent: for a branched session, ``{"log": path, "step": n}`` of where it came from.
+        study: for a session of a study, ``{name, participant, condition, position,
+            protocol_sha256}`` (see :mod:`tui_irl.session.study`); written into the header only
+            when given.
 
     Raises:
         LogWriteError: if the file exists or cannot be created, or the writer cannot start.
     """
 
-    def __init__(self, path: str | Path, config: SessionConfig, *, parent: dict | None = None) -> None:
+    def __init__(self, path: str | Path, config: SessionConfig, *, parent: dict | None = None,
+                 study: dict | None = None) -> None:
         self.path = Path(path)
         try:
             fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, 0o644)
@@ -86,6 +90,8 @@ class LogWriter:
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z"),
             "seed": config.seed, "config": config.to_dict(), "parent": parent,
         }
+        if study is not None:
+            header["study"] = study
         self._start(fd, json_line(header))
 
     def _start(self, fd: int, first_line: str) -> None:
@@ -325,13 +331,17 @@ def new_log_path(folder: Path, config: SessionConfig, *, now: _dt.datetime | Non
     return path
 
 
-def open_log(config: SessionConfig, folder: str | Path | None = None, *, parent: dict | None = None) -> LogWriter:
-    """Create a new log for ``config`` in the sessions folder, retrying if a name is taken."""
+def open_log(config: SessionConfig, folder: str | Path | None = None, *, parent: dict | None = None,
+             study: dict | None = None) -> LogWriter:
+    """Create a new log for ``config`` in the sessions folder, retrying if a name is taken.
+
+    ``parent`` and ``study`` go into the header as :class:`LogWriter` describes.
+    """
     base = sessions_dir(folder)
     for _ in range(100):
         path = new_log_path(base, config)
         try:
-            return LogWriter(path, config, parent=parent)
+            return LogWriter(path, config, parent=parent, study=study)
         except LogWriteError:
             if not path.exists():
                 raise

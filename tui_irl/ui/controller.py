@@ -46,12 +46,14 @@ class Controller:
         config: the session's configuration.
         sessions_dir: where the log goes (None: the default sessions folder).
         log: False keeps the records in memory only.
+        study: the header's ``study`` object for a session of a study (see
+            :mod:`tui_irl.session.study`).
     """
 
     def __init__(self, config: SessionConfig, *, sessions_dir: str | Path | None = None,
-                 log: bool = True) -> None:
+                 log: bool = True, study: dict | None = None) -> None:
         self.config = config
-        self.writer: LogWriter | None = open_log(config, sessions_dir) if log else None
+        self.writer: LogWriter | None = open_log(config, sessions_dir, study=study) if log else None
         self.memory = None if log else MemoryLog(config)
         self._start(Session(config, sink=self.writer or self.memory))
 

@@ -1,0 +1,171 @@
+"""A teacher fitted to a person: ``model:PATH`` plays back how someone judged proposals.
+
+From recorded human decisions (``who == "human"`` steps of the logs PATH names: a log, a folder
+of logs, or a glob) the model estimates how often the person accepted an **optimal** proposal
+and how often a **non-optimal** one (optimal by value iteration on each log's own environment).
+Each rate is the posterior mean under a Beta(1, 1) prior, ``(accepts + 1) / (decisions + 2)``:
+
+* per state, where the person made at least :data:`MIN_DECISIONS` decisions of that kind there
+  (only in sessions on the layout the fitted logs used);
+* pooled over all states (and all logs) otherwise.
+
+As a teacher it judges every proposal, like a person: it accepts with the fitted probability
+of the proposal's kind and state, and rejects otherwise (one uniform draw from the session's
+generator per decision). ``@BUDGET`` caps its feedback as for the other teachers. The fit is
+deterministic, so a session with this teacher replays exactly as long as the logs it was
+fitted on are unchanged.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from tui_irl.core.env import WarehouseEnv
+from tui_irl.core.layout import Layout
+from tui_irl.core.planning import value_iteration
+from tui_irl.errors import UserError
+from tui_irl.session.teachers import Teacher, TeacherSpec
+
+MIN_DECISIONS = 5
+"""Decisions of a kind (optimal / non-optimal proposal) a state needs for its own estimate."""
+
+
+def layout_key(layout: Layout) -> str:
+    """A layout as a comparable string."""
+    return json.dumps(layout.to_dict(), sort_keys=True)
+
+
+@dataclass(frozen=True)
+class HumanModel:
+    """Accept counts of a person's recorded decisions.
+
+    ``counts`` is ``(n_states, 4)``: accepted optimal, optimal, accepted non-optimal, non-optimal
+    proposals per state, on the layout :attr:`layout` (the first log's; logs on other layouts
+    count in the pooled rates only).
+    """
+
+    sources: tuple[str, ...]
+    layout: str
+    counts: np.ndarray
+    pooled: tuple[int, int, int, int]
+    decisions: int = field(default=0)
+
+    @staticmethod
+    def rate(accepts, n):
+        """The Beta(1, 1) posterior mean of an accept probability."""
+        return (np.asarray(accepts, float) + 1.0) / (np.asarray(n, float) + 2.0)
+
+    @property
+    def pooled_rates(self) -> tuple[float, float]:
+        """Accept rates of optimal and of non-optimal proposals, pooled."""
+        a_opt, n_opt, a_non, n_non = self.pooled
+        return float(self.rate(a_opt, n_opt)), float(self.rate(a_non, n_non))
+
+    def accept_table(self, optimal: np.ndarray, layout: Layout | None) -> np.ndarray:
+        """The accept probability of every ``(state, action)`` of an environment.
+
+        Args:
+            optimal: the environment's ``(n_states, 4)`` optimal-action table.
+            layout: its layout; per-state rates apply only if it is the fitted one.
+        """
+        p_opt, p_non = self.pooled_rates
+        n_states = optimal.shape[0]
+        opt = np.full(n_states, p_opt)
+        non = np.full(n_states, p_non)
+        if layout is not None and layout_key(layout) == self.layout and self.counts.shape[0] == n_states:
+            c = self.counts
+            own = c[:, 1] >= MIN_DECISIONS
+            opt[own] = self.rate(c[own, 0], c[own, 1])
+            own = c[:, 3] >= MIN_DECISIONS
+            non[own] = self.rate(c[own, 2], c[own, 3])
+        return np.where(optimal, opt[:, None], non[:, None])
+
+
+def model_paths(spec: str) -> list[Path]:
+    """The logs ``spec`` names: a file, a folder (its ``.jsonl`` files, recursively) or a glob.
+
+    Raises:
+        UserError: if it names no log.
+    """
+    p = Path(spec)
+    if p.is_dir():
+        found = sorted(p.rglob("*.jsonl"))
+    elif p.is_file():
+        found = [p]
+    else:
+        found = sorted(Path(x) for x in glob.glob(spec, recursive=True) if Path(x).is_file())
+    if not found:
+        raise UserError(f"teacher model:{spec}: no session logs there (a log, a folder of logs, or a glob)")
+    return found
+
+
+def fit_model(spec: str) -> HumanModel:
+    """Fit the model to the human decisions in the logs ``spec`` names.
+
+    Raises:
+        UserError: if a log cannot be read or none holds a human decision.
+    """
+    paths = model_paths(spec)
+    return _fit(tuple(str(p) for p in paths), tuple(p.stat().st_mtime_ns for p in paths))
+
+
+@lru_cache(maxsize=16)
+def _fit(paths: tuple[str, ...], _mtimes: tuple[int, ...]) -> HumanModel:
+    from tui_irl.session.log import read_log
+
+    pooled = np.zeros(4, np.int64)
+    counts: np.ndarray | None = None
+    first_layout: str | None = None
+    plans: dict[str, np.ndarray] = {}
+    used = []
+    for path in paths:
+        log = read_log(path)
+        human = [s for s in log.steps if s["who"] == "human"]
+        if not human:
+            continue
+        c = log.config
+        key = json.dumps([layout_key(c.layout), c.gamma, c.goal_reward, c.hazard_reward, c.step_reward])
+        if key not in plans:
+            env = WarehouseEnv(layout=c.layout, max_steps=c.max_steps, goal_reward=c.goal_reward,
+                               hazard_reward=c.hazard_reward, step_reward=c.step_reward,
+                               rng=np.random.default_rng(0))
+            plans[key] = value_iteration(env, c.gamma).optimal
+        optimal = plans[key]
+        states = np.array([s["state"] for s in human])
+        actions = np.array([s["action"] for s in human])
+        accepted = np.array([s["decision"] == "accept" for s in human])
+        is_opt = optimal[states, actions]
+        here = np.zeros((optimal.shape[0], 4), np.int64)
+        np.add.at(here[:, 0], states[is_opt], accepted[is_opt])
+        np.add.at(here[:, 1], states[is_opt], 1)
+        np.add.at(here[:, 2], states[~is_opt], accepted[~is_opt])
+        np.add.at(here[:, 3], states[~is_opt], 1)
+        pooled += here.sum(axis=0)
+        if first_layout is None:
+            first_layout, counts = layout_key(c.layout), here
+        elif layout_key(c.layout) == first_layout:
+            counts = counts + here
+        used.append(path)
+    if counts is None:
+        raise UserError(f"teacher model: none of the {len(paths)} logs holds a human decision to fit")
+    return HumanModel(sources=tuple(used), layout=first_layout, counts=counts,
+                      pooled=tuple(int(x) for x in pooled), decisions=int(pooled[1] + pooled[3]))
+
+
+class ModelTeacher(Teacher):
+    """Accepts with the fitted person's probability for the proposal's kind and state."""
+
+    def __init__(self, spec: TeacherSpec, plan, rng, reward_size: float, *, layout: Layout | None = None) -> None:
+        super().__init__(spec, plan, rng, reward_size)
+        self.model = fit_model(spec.path)
+        self.table = self.model.accept_table(plan.optimal, layout)
+        """Accept probability by ``(state, action)``."""
+
+    def _judge(self, proposal):
+        return self.uniform() < self.table[proposal.state, proposal.action]

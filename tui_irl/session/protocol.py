@@ -1,0 +1,421 @@
+"""A study's protocol: a TOML file read, validated and turned into session configurations.
+
+::
+
+    [study]
+    name = "q-vs-sarsa"
+    order = "latin"            # fixed | latin | random (seeded by the participant id)
+    instructions = "instructions.md"   # text, or a path to a .md/.txt file
+    consent = "consent.md"     # optional: shown first; nothing is recorded until accepted
+    [study.practice]           # optional: kept but not analysed
+    preset = "fast"
+    episodes = 3
+    [[conditions]]
+    name = "iq"
+    preset = "paper-q"         # and any train option: algo, mode, teacher, episodes, layout, ...
+    [[questions]]              # optional: asked after each condition
+    text = "How well did the robot learn what you wanted?"
+    scale = [1, 7]
+
+Every mistake is a :class:`ProtocolError` whose message starts with ``file:line:`` (the line of
+the key at fault, or of its table). Paths inside the protocol (instructions, consent, layout
+files) are relative to the protocol file. The protocol's hash (:attr:`Protocol.sha256`) covers
+the file and the text files it names, so changing any of them is detected.
+
+Orders: :func:`condition_order` gives a participant's order — ``fixed`` as written; ``latin``
+a row of the balanced Latin square (:func:`balanced_latin_square`) chosen by the participant's
+index (order of arrival); ``random`` a permutation seeded by the participant id.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tui_irl.core.layout import Layout, LayoutError, load_layout, parse_cell, parse_size
+from tui_irl.errors import UserError
+from tui_irl.session.config import PRESETS, SessionConfig, preset_values
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+ORDERS = ("fixed", "latin", "random")
+PRACTICE = "practice"
+"""The condition name of the practice session (in the log header and the progress file)."""
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+"""Names of studies, conditions and participants (they become folder and file names)."""
+SESSION_KEYS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
+                "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
+                "step_reward", "cell_size")
+LAYOUT_KEYS = ("layout", "size", "goal", "hazards", "shelves", "start")
+CONDITION_KEYS = ("name", "preset", *SESSION_KEYS, *LAYOUT_KEYS)
+_STUDY_KEYS = ("name", "order", "instructions", "consent", "practice")
+_QUESTION_KEYS = ("text", "scale")
+
+
+class ProtocolError(UserError):
+    """A protocol file that cannot be used; the message names ``file:line``."""
+
+
+@dataclass(frozen=True)
+class Question:
+    """One questionnaire item, answered on a whole-number scale after each condition."""
+
+    text: str
+    low: int = 1
+    high: int = 7
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One condition (or the practice): its name and the configuration it trains with."""
+
+    name: str
+    values: dict
+    """The :class:`SessionConfig` field values (preset applied, layout built), seed aside."""
+
+    def config(self, seed: int, *, teacher: str | None = None) -> SessionConfig:
+        """The session configuration of this condition with ``seed`` (and another teacher)."""
+        values = dict(self.values, seed=seed, name=self.name)
+        if teacher is not None:
+            values["teacher"] = teacher
+        return SessionConfig(**values)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A validated protocol."""
+
+    path: Path
+    name: str
+    order: str
+    instructions: str
+    consent: str | None
+    practice: Condition | None
+    conditions: tuple[Condition, ...]
+    questions: tuple[Question, ...] = ()
+    sha256: str = ""
+    """SHA-256 of the protocol file's bytes and those of the text files it names."""
+    sources: tuple[Path, ...] = field(default=())
+    """The files the hash covers (the protocol first)."""
+
+    @property
+    def condition_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.conditions)
+
+    def condition(self, name: str) -> Condition:
+        """The condition (or ``"practice"``) called ``name``."""
+        if name == PRACTICE and self.practice is not None:
+            return self.practice
+        for c in self.conditions:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+
+class _Lines:
+    """Finds the line of a table or key in the protocol's text (tomllib gives no positions)."""
+
+    def __init__(self, path: Path, text: str) -> None:
+        self.path = path
+        self.lines = text.splitlines()
+
+    def _table_line(self, table: str, index: int | None) -> int | None:
+        head = re.compile(rf"^\s*\[\[\s*{re.escape(table)}\s*\]\]" if index is not None
+                          else rf"^\s*\[\s*{re.escape(table)}\s*\]")
+        seen = -1
+        for n, line in enumerate(self.lines, start=1):
+            if head.match(line):
+                seen += 1
+                if index is None or seen == index:
+                    return n
+        return None
+
+    def line(self, table: str | None, index: int | None = None, key: str | None = None) -> int:
+        start = self._table_line(table, index) if table else 0
+        if start is None:
+            return 1
+        if key is None:
+            return max(start, 1)
+        pattern = re.compile(rf"^\s*(\"{re.escape(key)}\"|{re.escape(key)})\s*=")
+        for n in range(start + 1 if start else 1, len(self.lines) + 1):
+            text = self.lines[n - 1]
+            if n > start + 1 and start and re.match(r"^\s*\[", text):
+                break
+            if not start and re.match(r"^\s*\[", text):
+                break
+            if pattern.match(text):
+                return n
+        return max(start, 1)
+
+    def error(self, message: str, table: str | None, index: int | None = None, key: str | None = None) -> ProtocolError:
+        return ProtocolError(f"{self.path}:{self.line(table, index, key)}: {message}")
+
+
+def _read_text_file(base: Path, value: str, what: str, lines: _Lines, table: str, key: str,
+                    sources: list[Path]) -> str:
+    """``value`` itself, or the text of the .md/.txt file it names (relative to ``base``)."""
+    if not value.strip():
+        raise lines.error(f"{what} must not be empty", table, key=key)
+    if "\n" in value or not value.lower().endswith((".md", ".txt")):
+        return value
+    path = (base / value) if not Path(value).is_absolute() else Path(value)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise lines.error(f"{what} file {value!r} cannot be read: {exc.strerror or exc}", table, key=key) from None
+    except UnicodeDecodeError:
+        raise lines.error(f"{what} file {value!r} is not UTF-8 text", table, key=key) from None
+    if not text.strip():
+        raise lines.error(f"{what} file {value!r} is empty", table, key=key)
+    sources.append(path)
+    return text
+
+
+def _cell_value(value: object, what: str) -> tuple[int, int]:
+    if isinstance(value, str):
+        return parse_cell(value, what)
+    if (isinstance(value, list) and len(value) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+        return (value[0], value[1])
+    raise LayoutError(f"{what} must be \"ROW,COL\" or [ROW, COL], not {value!r}")
+
+
+def _layout(raw: dict, base: Path, sources: list[Path]) -> Layout:
+    """The layout a condition's keys describe (as the train options do)."""
+    spec = raw.get("layout")
+    if spec is None:
+        layout = Layout()
+    else:
+        if not isinstance(spec, str):
+            raise LayoutError(f"layout must be a layout name or file, not {spec!r}")
+        candidate = base / spec
+        if candidate.is_file():
+            sources.append(candidate)
+            spec = str(candidate)
+        layout = load_layout(spec)
+    rows, cols = layout.rows, layout.cols
+    if "size" in raw:
+        size = raw["size"]
+        if isinstance(size, int) and not isinstance(size, bool):
+            size = str(size)
+        if not isinstance(size, str):
+            raise LayoutError(f"size must be 4 or \"5x7\", not {size!r}")
+        rows, cols = parse_size(size)
+    lists = {}
+    for key, what in (("hazards", "hazard"), ("shelves", "shelf")):
+        if key in raw:
+            if not isinstance(raw[key], list):
+                raise LayoutError(f"{key} must be a list of cells, not {raw[key]!r}")
+            lists[key] = tuple(_cell_value(v, what) for v in raw[key])
+    start = layout.start
+    if "start" in raw:
+        start = None if raw["start"] == "random" else _cell_value(raw["start"], "start")
+    return Layout(rows=rows, cols=cols,
+                  goal=_cell_value(raw["goal"], "goal") if "goal" in raw else layout.goal,
+                  hazards=lists.get("hazards", layout.hazards), shelves=lists.get("shelves", layout.shelves),
+                  start=start)
+
+
+def _condition(raw: object, lines: _Lines, table: str, index: int | None, base: Path,
+               sources: list[Path], name: str | None = None) -> Condition:
+    if not isinstance(raw, dict):
+        raise lines.error(f"[{table}] must be a table", table, index)
+    allowed = CONDITION_KEYS if name is None else tuple(k for k in CONDITION_KEYS if k != "name")
+    for key in raw:
+        if key not in allowed:
+            raise lines.error(f"unknown key {key!r} in [{table}] (allowed: {', '.join(allowed)})", table, index, key)
+    if name is None:
+        name = raw.get("name")
+        if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+            raise lines.error(f"every condition needs a name of 1-64 letters, digits, '.', '_' or '-', not {name!r}",
+                              table, index, "name" if "name" in raw else None)
+        if name == PRACTICE:
+            raise lines.error("'practice' is reserved for [study.practice]", table, index, "name")
+    preset = raw.get("preset")
+    if preset is not None and preset not in PRESETS:
+        raise lines.error(f"unknown preset {preset!r} (choose from {', '.join(PRESETS)})", table, index, "preset")
+    algo = raw.get("algo")
+    values = preset_values(preset or ("paper-sarsa" if algo == "sarsa" else "paper-q"))
+    for key in SESSION_KEYS:
+        if key in raw:
+            value = raw[key]
+            if key in ("alpha", "gamma", "epsilon", "epsilon_decay", "epsilon_min", "reward_size", "goal_reward",
+                       "hazard_reward", "step_reward") and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            values[key] = value
+    try:
+        values["layout"] = _layout(raw, base, sources)
+    except LayoutError as exc:
+        given = [k for k in LAYOUT_KEYS if k in raw]
+        key = next((k for k in given if k in str(exc)), given[0] if given else None)
+        raise lines.error(f"condition {name!r}: {exc}", table, index, key) from None
+    try:
+        config = SessionConfig(**values, name=name)
+    except UserError as exc:
+        text = str(exc)
+        key = next((k for k in SESSION_KEYS if k in raw and text.startswith((k, f"teacher {k}"))), None)
+        if key is None:
+            key = next((k for k in SESSION_KEYS if k in raw and k.replace("_", " ") in text or k in text), None)
+        raise lines.error(f"condition {name!r}: {text}", table, index, key) from None
+    except TypeError as exc:
+        raise lines.error(f"condition {name!r}: {exc}", table, index) from None
+    values = config.to_dict()
+    values["layout"] = config.layout
+    del values["seed"], values["name"]
+    return Condition(name=name, values=values)
+
+
+def load_protocol(path: str | Path) -> Protocol:
+    """Read and validate a protocol file.
+
+    Raises:
+        ProtocolError: ``file:line: what is wrong``.
+    """
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except IsADirectoryError:
+        raise ProtocolError(f"{p}: is a folder, not a protocol file") from None
+    except OSError as exc:
+        raise ProtocolError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+        raw = tomllib.loads(text)
+    except UnicodeDecodeError:
+        raise ProtocolError(f"{p}:1: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"\(at line (\d+), column \d+\)", str(exc))
+        line = m.group(1) if m else "1"
+        reason = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc)) or "invalid TOML"
+        raise ProtocolError(f"{p}:{line}: not valid TOML ({reason})") from None
+    lines = _Lines(p, text)
+    base = p.parent
+    sources: list[Path] = [p]
+    for key in raw:
+        if key not in ("study", "conditions", "questions"):
+            line = lines.line(key, 0 if isinstance(raw[key], list) else None) if isinstance(raw[key], dict | list) \
+                else lines.line(None, key=key)
+            raise ProtocolError(f"{p}:{line}: unknown table {key!r} (a protocol has [study], [[conditions]], "
+                                "[[questions]])")
+    study = raw.get("study")
+    if not isinstance(study, dict):
+        raise ProtocolError(f"{p}:1: a protocol needs a [study] table with name and instructions")
+    for key in study:
+        if key not in _STUDY_KEYS:
+            raise lines.error(f"unknown key {key!r} in [study] (allowed: {', '.join(_STUDY_KEYS)})", "study", key=key)
+    name = study.get("name")
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        raise lines.error(f"[study] name must be 1-64 letters, digits, '.', '_' or '-', not {name!r}", "study",
+                          key="name" if "name" in study else None)
+    order = study.get("order", "fixed")
+    if order not in ORDERS:
+        raise lines.error(f"order must be one of {', '.join(ORDERS)}, not {order!r}", "study", key="order")
+    instructions = study.get("instructions")
+    if not isinstance(instructions, str):
+        raise lines.error("[study] needs instructions (text, or a .md file)", "study",
+                          key="instructions" if "instructions" in study else None)
+    instructions = _read_text_file(base, instructions, "instructions", lines, "study", "instructions", sources)
+    consent = study.get("consent")
+    if consent is not None:
+        if not isinstance(consent, str):
+            raise lines.error("consent must be text or a .md file", "study", key="consent")
+        consent = _read_text_file(base, consent, "consent", lines, "study", "consent", sources)
+    practice = None
+    if "practice" in study:
+        practice = _condition(study["practice"], lines, "study.practice", None, base, sources, name=PRACTICE)
+    conditions_raw = raw.get("conditions")
+    if not isinstance(conditions_raw, list) or not conditions_raw:
+        raise ProtocolError(f"{p}:1: a protocol needs at least one [[conditions]] table")
+    conditions = []
+    for i, c in enumerate(conditions_raw):
+        cond = _condition(c, lines, "conditions", i, base, sources)
+        if any(cond.name == other.name for other in conditions):
+            raise lines.error(f"condition name {cond.name!r} is used twice", "conditions", i, "name")
+        conditions.append(cond)
+    questions = []
+    for i, q in enumerate(raw.get("questions", [])):
+        if not isinstance(q, dict):
+            raise lines.error("[[questions]] must be tables", "questions", i)
+        for key in q:
+            if key not in _QUESTION_KEYS:
+                raise lines.error(f"unknown key {key!r} in [[questions]] (allowed: text, scale)", "questions", i, key)
+        qtext = q.get("text")
+        if not isinstance(qtext, str) or not qtext.strip():
+            raise lines.error("every question needs a text", "questions", i, "text" if "text" in q else None)
+        scale = q.get("scale", [1, 7])
+        if (not isinstance(scale, list) or len(scale) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) for v in scale)
+                or not 0 <= scale[0] < scale[1] <= 9):
+            raise lines.error(f"scale must be [LOW, HIGH], whole numbers with 0 <= LOW < HIGH <= 9 (one key "
+                              f"each), not {scale!r}", "questions", i, "scale")
+        questions.append(Question(qtext.strip(), scale[0], scale[1]))
+    digest = hashlib.sha256()
+    for source in sources:
+        digest.update(hashlib.sha256(source.read_bytes() if source != p else data).digest())
+    return Protocol(path=p, name=name, order=order, instructions=instructions.strip(),
+                    consent=consent.strip() if consent else None, practice=practice,
+                    conditions=tuple(conditions), questions=tuple(questions),
+                    sha256=digest.hexdigest(), sources=tuple(sources))
+
+
+def balanced_latin_square(k: int) -> list[list[int]]:
+    """The rows of a balanced Latin square of ``k`` conditions (Williams' design).
+
+    For even ``k``, ``k`` rows: every condition comes at every position once and follows every
+    other condition once. For odd ``k`` no ``k``-row square balances the carry-over, so the
+    standard construction adds the ``k`` rows reversed: ``2k`` rows in which every condition is
+    at every position twice and follows every other twice. Either way, any ``k`` consecutive rows
+    starting at a multiple of ``k`` put every condition first once.
+    """
+    if k < 1:
+        raise ValueError("a Latin square needs at least one condition")
+    first = [0]
+    lo, hi = 1, k - 1
+    while len(first) < k:
+        first.append(lo)
+        lo += 1
+        if len(first) < k:
+            first.append(hi)
+            hi -= 1
+    rows = [[(c + i) % k for c in first] for i in range(k)]
+    if k % 2:
+        rows += [row[::-1] for row in rows]
+    return rows
+
+
+def _id_seed(participant: str) -> int:
+    return int.from_bytes(hashlib.sha256(participant.encode()).digest()[:8], "little")
+
+
+def condition_order(protocol: Protocol, participant: str, index: int) -> list[str]:
+    """The order in which ``participant`` (the ``index``-th to arrive, from 0) does the conditions."""
+    names = list(protocol.condition_names)
+    if protocol.order == "fixed":
+        return names
+    if protocol.order == "latin":
+        rows = balanced_latin_square(len(names))
+        return [names[i] for i in rows[index % len(rows)]]
+    rng = np.random.default_rng(_id_seed(participant))
+    return [names[i] for i in rng.permutation(len(names))]
+
+
+__all__ = [
+    "NAME_RE",
+    "ORDERS",
+    "PRACTICE",
+    "Condition",
+    "Protocol",
+    "ProtocolError",
+    "Question",
+    "balanced_latin_square",
+    "condition_order",
+    "load_protocol",
+]

@@ -1,0 +1,227 @@
+"""``tui-irl study run|status|report``: running participants through a protocol, and its report.
+
+:func:`add_study_parser` adds the subcommand to the command line's parser; :func:`study`
+runs it. The study model is :mod:`tui_irl.session.study`, the report
+:mod:`tui_irl.analysis.study_report`, the participant's screens :mod:`tui_irl.ui.study`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import secrets
+import signal
+import sys
+from pathlib import Path
+
+from tui_irl.errors import UserError
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
+    """Add ``study`` with its three actions to the subparsers ``sub``."""
+    study = sub.add_parser(
+        "study", help="human-subject studies: run participants through a protocol, status, report",
+        description="Run a study: participants do every condition of a protocol (TOML) in a "
+        "counterbalanced order, with a questionnaire after each; see the README's 'Running a study'.",
+    )
+    actions = study.add_subparsers(dest="study_command", metavar="ACTION", parser_class=parser_class, required=True)
+    run = actions.add_parser("run", help="run one participant (in the app, or --headless with a teacher)",
+                             description="Run a participant through the protocol: consent, instructions, "
+                             "practice, the conditions in this participant's order with a questionnaire after "
+                             "each. A participant who stopped half-way resumes at the first unfinished condition.")
+    run.add_argument("protocol", metavar="PROTOCOL", help="the protocol file (.toml)")
+    run.add_argument("--participant", required=True, metavar="ID", help="the participant's id (letters, digits, . _ -)")
+    run.add_argument("--studies-dir", metavar="DIR", help="where studies go (default: $TUI_IRL_STUDIES or ./studies)")
+    run.add_argument("--headless", action="store_true",
+                     help="a simulated participant: no app, the teacher decides, questionnaires stay empty")
+    run.add_argument("--teacher", metavar="SPEC", help="with --headless: the simulated teacher of every condition "
+                     "(default: each condition's own); " + teacher_help + "; model:PATH plays a recorded person")
+    run.add_argument("--seed", type=int, metavar="N",
+                     help="seed of the first session; the session at position i gets N+i (default: fresh seeds)")
+    run.add_argument("--force", action="store_true",
+                     help="go on although the protocol changed after participants started")
+    run.add_argument("--no-progress", action="store_true", help="with --headless: no progress bar")
+
+    status = actions.add_parser("status", help="who has done which condition",
+                                description="Per participant: which conditions are done, interrupted, to do.")
+    status.add_argument("folder", metavar="STUDY_DIR", help="a study's folder (STUDIES_DIR/<study name>)")
+
+    report = actions.add_parser(
+        "report", help="the study's report: conditions compared within participants",
+        description="Per condition, the Table 2 metrics and human effort across participants (mean, sd, a "
+        "95 %% t-interval); paired comparisons of every pair of conditions (mean difference with its interval, "
+        "Wilcoxon signed-rank and paired t p-values, Cohen's d_z); order effects; questionnaire answers. "
+        "Interrupted and practice sessions are listed, not analysed.")
+    report.add_argument("folder", metavar="STUDY_DIR", help="a study's folder (STUDIES_DIR/<study name>)")
+    report.add_argument("--format", choices=("table", "csv", "json", "md"), default="table",
+                        help="table (the terminal; default), csv, json or md")
+    report.add_argument("-o", "--output", metavar="FILE", help="write csv/json/md to FILE (default: stdout)")
+    report.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
+    report.add_argument("--force", action="store_true", help="replace output files that exist")
+
+
+def study(args: argparse.Namespace) -> int:
+    """Run ``tui-irl study ACTION``."""
+    if args.study_command == "run":
+        return run(args)
+    if args.study_command == "status":
+        return status(args)
+    return report(args)
+
+
+def _open(args: argparse.Namespace):
+    from tui_irl.session.study import Study, load_protocol
+
+    protocol = load_protocol(args.protocol)
+    if args.seed is not None and args.seed < 0:
+        raise UserError(f"--seed must be at least 0, not {args.seed}")
+    if args.teacher is not None:
+        if not args.headless:
+            raise UserError("--teacher needs --headless (in the app the participant decides)")
+        from tui_irl.session.teachers import load_teacher_spec
+
+        load_teacher_spec(args.teacher)  # a bad spec or model path fails before anything is recorded
+    return protocol, Study(protocol, args.studies_dir, force=args.force)
+
+
+def seed_for(args: argparse.Namespace, entry: dict) -> int:
+    """The seed of an entry's session: ``--seed`` plus its position, else a fresh one."""
+    return args.seed + entry["position"] if args.seed is not None else secrets.randbelow(2**31)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``tui-irl study run``: one participant, headless or in the app."""
+    protocol, study_ = _open(args)
+    if not args.headless and not (sys.stdout.isatty() and sys.stdin.isatty()):
+        raise UserError("a participant needs a terminal; use --headless for a simulated participant")
+    with study_.participant(args.participant) as person:
+        for log in person.recovered:
+            print(f"tui-irl: {args.participant}: {log} was interrupted; it is kept, left out of the "
+                  "analysis, and its condition runs again", file=sys.stderr)
+        if person.finished:
+            print(f"participant {args.participant} has finished study {protocol.name} already; nothing new "
+                  f"is recorded (see tui-irl study status {study_.folder})")
+            return 0
+        if args.headless:
+            return _run_headless(args, person)
+        from tui_irl.ui.study import run_study_app
+
+        return run_study_app(person, lambda entry: seed_for(args, entry))
+
+
+def _run_headless(args: argparse.Namespace, person) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from tui_irl.session.log import read_log
+    from tui_irl.session.loop import Session
+    from tui_irl.session.writer import open_log
+    from tui_irl.term import console
+
+    person.begin(simulated=True)
+    err = console(stderr=True)
+    stop: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum)) for sig in STOP_SIGNALS}
+    try:
+        while (item := person.next_item()) is not None:
+            kind, entry = item
+            if kind == "questions":  # a simulated participant answers nothing
+                person.answer(entry, [None] * len(person.study.protocol.questions))
+                continue
+            seed = seed_for(args, entry)
+            config, header = person.start(entry, seed=seed, teacher=args.teacher)
+            writer = open_log(config, person.folder, study=header)
+            person.running(entry, writer.path)
+            session = Session(config, sink=writer, undo_depth=0)
+            position, k = person.progress(entry)
+            label = "practice" if position == 0 else f"condition {position} of {k}"
+            with Progress(TextColumn(f"[bold]{label}[/] {entry['condition']}"), BarColumn(), MofNCompleteColumn(),
+                          TextColumn("episodes"), console=err, transient=True, disable=args.no_progress) as bar:
+                task = bar.add_task("run", total=config.episodes)
+                step = session.teacher_step
+                while not session.finished and not stop:
+                    step()
+                    bar.update(task, completed=len(session.episodes))
+            if stop:
+                session.close("interrupted")
+                person.interrupt(entry)
+                err.print(f"interrupted in {label}; the log is kept and set aside, and `study run` resumes here")
+                return 128 + stop[0]
+            session.close("completed")
+            person.complete(entry, seed)
+            episodes = read_log(writer.path).episodes
+            success = sum(e["outcome"] == "goal" for e in episodes) / max(1, len(episodes))
+            print(f"{person.id}: {label}: {entry['condition']}: {len(episodes)} episodes, success "
+                  f"{100 * success:.0f} %, log {writer.path}")
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    print(f"participant {person.id} finished study {person.study.protocol.name} "
+          f"(order: {', '.join(person.order)})")
+    return 0
+
+
+def status(args: argparse.Namespace) -> int:
+    """``tui-irl study status``: per participant, done / interrupted / to do."""
+    from rich import box
+    from rich.table import Table
+
+    from tui_irl.session.study import study_status
+    from tui_irl.term import console
+
+    rows = study_status(args.folder)
+    out = console()
+    if not rows:
+        out.print(f"no participants in {args.folder} yet")
+        return 0
+    names: list[str] = []
+    for r in rows:
+        names += [c for c in r["conditions"] if c not in names]
+    practice = any(r["practice"] is not None for r in rows)
+    table = Table(title=f"Study {Path(args.folder).name}: {len(rows)} participants", title_justify="left",
+                  header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
+    for col in ("#", "participant", "order", *(["practice"] if practice else []), *names, "interrupted", "state"):
+        table.add_column(col, no_wrap=col != "order")
+    for r in rows:
+        state = "running now" if r["running"] else ("finished" if r["finished"] else "unfinished")
+        cells = [str(r["index"] + 1), r["participant"], " → ".join(r["order"])]
+        if practice:
+            cells.append(r["practice"] or "—")
+        cells += [r["conditions"].get(n, "—") for n in names]
+        cells += [str(r["interrupted"]), state]
+        table.add_row(*cells)
+    out.print(table)
+    done = sum(1 for r in rows if r["finished"])
+    out.print(f"{done} of {len(rows)} finished")
+    return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    """``tui-irl study report``: the study's report as a table, CSV, JSON or Markdown."""
+    from tui_irl.analysis.export import write_atomic
+    from tui_irl.analysis.study_report import build_report, to_csv, to_json, to_markdown
+
+    if args.output and args.format == "table":
+        raise UserError("-o needs --format csv, json or md")
+    rep = build_report(args.folder)
+    for warning in rep.warnings:
+        print(f"tui-irl: warning: {warning}", file=sys.stderr)
+    if args.figures:
+        from tui_irl.analysis.study_report import write_figures
+
+        written = write_figures(rep, args.figures, force=args.force)
+        print(f"figures: {len(written)} files in {args.figures}", file=sys.stderr)
+    if args.format == "table":
+        from tui_irl.term import console
+
+        out = console()
+        for table in report_tables(rep):
+            out.print(table)
+        return 0
+    text = {"csv": to_csv, "json": to_json, "md": to_markdown}[args.format](rep)
+    if args.output:
+        write_atomic(Path(args.output), text.encode(), force=args.force)
+        print(f"wrote {args.output}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0
