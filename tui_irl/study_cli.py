@@ -196,6 +196,28 @@ def status(args: argparse.Namespace) -> int:
     return 0
 
 
+def report_tables(rep) -> list:
+    """The report's sections as rich tables (every string shown as text)."""
+    from rich import box
+    from rich.table import Table
+    from rich.text import Text
+
+    from tui_irl.analysis.study_report import sections
+
+    tables = []
+    for title, headers, rows in sections(rep):
+        table = Table(title=Text(title), title_justify="left", header_style="bold", box=box.SIMPLE_HEAD,
+                      pad_edge=False)
+        for i, h in enumerate(headers):
+            table.add_column(Text(h), justify="left" if i == 0 else "right", overflow="fold")
+        for r in rows:
+            table.add_row(*(Text(cell) for cell in r))
+        if not rows:
+            table.add_row(*(Text("—") for _ in headers))
+        tables.append(table)
+    return tables
+
+
 def report(args: argparse.Namespace) -> int:
     """``tui-irl study report``: the study's report as a table, CSV, JSON or Markdown."""
     from tui_irl.analysis.export import write_atomic
