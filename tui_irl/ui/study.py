@@ -1,0 +1,272 @@
+"""A participant's study in the app: consent, instructions, practice, conditions, questions, thanks.
+
+The screens show what the study model (:mod:`tui_irl.session.study`) says comes next and pass
+the participant's keys back to it; they hold no study logic. Each condition is trained on the
+ordinary training screen, which ends when its episode budget is used up (no summary, no
+"continue": the next screen of the study follows). ``q`` leaves at any point; a condition left
+half-way, or cut off by a closed terminal, is set aside as interrupted and run again next time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical, VerticalScroll
+from textual.screen import Screen
+from textual.widgets import Footer, Static
+
+from tui_irl.session.study import Participant
+from tui_irl.ui.app import IRLApp
+from tui_irl.ui.controller import Controller
+from tui_irl.ui.train import TrainScreen
+
+
+class StudyPage(Screen[object]):
+    """A page of text with a title and the keys that go on."""
+
+    DEFAULT_CSS = """
+    StudyPage { align: center middle; }
+    StudyPage > #page { width: 90%; max-width: 100; height: auto; max-height: 90%; border: round $accent;
+                    padding: 1 2; }
+    StudyPage #page-text { height: auto; max-height: 16; }
+    StudyPage #page-keys { margin-top: 1; }
+    """
+
+    def __init__(self, title: str, text: str, keys: str) -> None:
+        super().__init__()
+        self.title_text = title
+        self.body = text
+        self.keys_text = keys
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="page") as box:
+            box.border_title = self.title_text
+            with VerticalScroll(id="page-text"):
+                yield Static(Text(self.body), id="body")
+            yield Static(Text.from_markup(self.keys_text), id="page-keys")
+        yield Footer(compact=True)
+
+    def action_leave(self) -> None:
+        self.dismiss(None)
+
+
+class ConsentScreen(StudyPage):
+    """The consent text; ``y`` agrees (dismissed with True), ``n`` leaves (False)."""
+
+    BINDINGS = [Binding("y", "agree", "I agree"), Binding("n,q,escape", "decline", "leave")]
+
+    def __init__(self, text: str) -> None:
+        super().__init__("Consent", text, "[bold]y[/] I agree and go on · [bold]n[/] leave (nothing is recorded)")
+
+    def action_agree(self) -> None:
+        self.dismiss(True)
+
+    def action_decline(self) -> None:
+        self.dismiss(False)
+
+
+class InstructionsScreen(StudyPage):
+    """The study's instructions; ``enter`` goes on."""
+
+    BINDINGS = [Binding("enter,space", "go", "start"), Binding("q", "leave", "leave")]
+
+    def __init__(self, text: str) -> None:
+        super().__init__("Instructions", text, "[bold]enter[/] start · [bold]q[/] leave (you can come back later)")
+
+    def action_go(self) -> None:
+        self.dismiss(True)
+
+
+class BreakScreen(StudyPage):
+    """Before a session: which one it is ("condition 2 of 3"), and a break; ``enter`` starts it."""
+
+    BINDINGS = [Binding("enter", "go", "start"), Binding("q", "leave", "leave")]
+
+    def __init__(self, position: int, k: int, resumed: bool = False) -> None:
+        if position == 0:
+            title, text = "Practice", ("A short practice session first, to get to know the keys: a or enter "
+                                       "accepts the robot's move, r rejects it. It is not part of the results.")
+        else:
+            title = f"Condition {position} of {k}"
+            text = ("Take a short break if you like." if position > 1 else "The study begins.") + (
+                f"\n\nNext: condition {position} of {k}. Teach the robot as well as you can.")
+        if resumed:
+            text += "\n\nWelcome back: the study goes on where it stopped."
+        super().__init__(title, text, "[bold]enter[/] start when you are ready · [bold]q[/] leave")
+
+    def action_go(self) -> None:
+        self.dismiss(True)
+
+
+class QuestionnaireScreen(StudyPage):
+    """The questions after a condition, one at a time; digit keys answer, backspace goes back.
+
+    Dismissed with the list of answers, or None if the participant leaves (``q``).
+    """
+
+    BINDINGS = [Binding(str(d), f"answer({d})", str(d), show=False) for d in range(10)] + [
+        Binding("backspace", "back", "back"), Binding("q", "leave", "leave")]
+
+    def __init__(self, questions, heading: str) -> None:
+        self.questions = list(questions)
+        self.answers: list[int | None] = []
+        self.heading = heading
+        super().__init__(heading, "", "")
+
+    def on_mount(self) -> None:
+        self._show()
+
+    def _show(self) -> None:
+        i = len(self.answers)
+        q = self.questions[i]
+        self.query_one("#page").border_title = f"{self.heading}: question {i + 1} of {len(self.questions)}"
+        self.query_one("#body", Static).update(Text(q.text))
+        scale = "  ".join(str(v) for v in range(q.low, q.high + 1))
+        self.query_one("#page-keys", Static).update(Text.assemble(
+            (f"{scale}\n", "bold"), f"{q.low} = not at all … {q.high} = completely   ·   a key from {q.low} to "
+            f"{q.high} answers · backspace goes back · q leaves"))
+
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        if action == "answer" and self.answers is not None and len(self.answers) < len(self.questions):
+            q = self.questions[len(self.answers)]
+            return q.low <= parameters[0] <= q.high
+        if action == "back":
+            return bool(self.answers)
+        return True
+
+    def action_answer(self, value: int) -> None:
+        q = self.questions[len(self.answers)]
+        if not q.low <= value <= q.high:
+            return
+        self.answers.append(value)
+        if len(self.answers) == len(self.questions):
+            self.dismiss(list(self.answers))
+            return
+        self._show()
+        self.refresh_bindings()
+
+    def action_back(self) -> None:
+        if self.answers:
+            self.answers.pop()
+            self._show()
+            self.refresh_bindings()
+
+
+class ThankYouScreen(StudyPage):
+    """The end of the study."""
+
+    BINDINGS = [Binding("enter,q,escape", "leave", "leave")]
+
+    def __init__(self, text: str) -> None:
+        super().__init__("Thank you", text, "[bold]enter[/] leave")
+
+
+class StudyTrainScreen(TrainScreen):
+    """The training screen for one session of a study: it ends with the episode budget."""
+
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        if action == "sessions":  # a participant does not browse the recorded sessions
+            return False
+        return super().check_action(action, parameters)
+
+    def _finish(self) -> None:
+        self.running = False
+        if self._guard(self.controller.finish) is not None:
+            self.dismiss(True)
+
+
+class StudyApp(IRLApp):
+    """The app taking one participant through the study.
+
+    Args:
+        person: the participant (locked), from :meth:`~tui_irl.session.study.Study.participant`.
+        seed_for: the seed of an entry's session.
+    """
+
+    def __init__(self, person: Participant, seed_for: Callable[[dict], int]) -> None:
+        super().__init__(lambda: Screen())
+        self.person = person
+        self.seed_for = seed_for
+        self.entry: dict | None = None
+        """The entry whose session is running, if any."""
+        self.resumed = person.started
+
+    def on_mount(self) -> None:
+        super().on_mount()
+        protocol = self.person.study.protocol
+        if not self.person.started and protocol.consent:
+            self.push_screen(ConsentScreen(protocol.consent), self._after_consent)
+        else:
+            self._after_consent(True)
+
+    def _after_consent(self, agreed: bool | None) -> None:
+        if not agreed:
+            self.exit(0)
+            return
+        self.person.begin()
+        self.push_screen(InstructionsScreen(self.person.study.protocol.instructions), self._go_on)
+
+    def _go_on(self, ok: object = True) -> None:
+        if ok is None or ok is False:
+            self.exit(0)
+            return
+        item = self.person.next_item()
+        if item is None:
+            self.push_screen(ThankYouScreen("You have finished the study. Thank you for taking part!"),
+                             lambda _: self.exit(0))
+            return
+        kind, entry = item
+        position, k = self.person.progress(entry)
+        if kind == "questions":
+            self.push_screen(QuestionnaireScreen(self.person.study.protocol.questions, f"Condition {position} of {k}"),
+                             lambda answers: self._answered(entry, answers))
+            return
+        resumed, self.resumed = self.resumed, False
+        self.push_screen(BreakScreen(position, k, resumed), lambda go: self._start(entry) if go else self.exit(0))
+
+    def _answered(self, entry: dict, answers: list | None) -> None:
+        if answers is None:
+            self.exit(0)
+            return
+        self.person.answer(entry, answers)
+        self._go_on()
+
+    def _start(self, entry: dict) -> None:
+        seed = self.seed_for(entry)
+        config, header = self.person.start(entry, seed=seed)
+        controller = Controller(config, sessions_dir=self.person.folder, study=header)
+        self.person.running(entry, controller.log_path)
+        self.controllers.append(controller)
+        self.entry = entry
+        self.push_screen(StudyTrainScreen(controller), lambda done: self._trained(entry, seed, done))
+
+    def settle(self) -> None:
+        """After the app has ended: a session still running is closed and set aside as interrupted."""
+        if self.entry is not None:
+            reason = "interrupted" if self.exit_status else "quit"
+            for c in self.controllers:
+                self.close_quietly(c, reason)
+            self.person.interrupt(self.entry, reason)
+            self.entry = None
+
+    def _trained(self, entry: dict, seed: int, done: bool | None) -> None:
+        self.entry = None
+        self.person.complete(entry, seed)
+        self._go_on()
+
+
+def run_study_app(person: Participant, seed_for: Callable[[dict], int]) -> int:
+    """Run the participant's study in the app; returns the exit status.
+
+    A session still running when the app ends (``q``, a closed terminal, ``SIGTERM``) is set
+    aside as interrupted, so that the next ``study run`` starts that condition again.
+    """
+    app = StudyApp(person, seed_for)
+    try:
+        app.run()
+    finally:
+        app.settle()
+    return app.exit_status
