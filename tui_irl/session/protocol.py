@@ -40,6 +40,7 @@ import numpy as np
 from tui_irl.core.layout import Layout, LayoutError, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
 from tui_irl.session.config import PRESETS, SessionConfig, preset_values
+from tui_irl.session.teachers import TeacherSpecError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -261,9 +262,12 @@ def _condition(raw: object, lines: _Lines, table: str, index: int | None, base: 
         config = SessionConfig(**values, name=name)
     except UserError as exc:
         text = str(exc)
-        key = next((k for k in SESSION_KEYS if k in raw and text.startswith((k, f"teacher {k}"))), None)
-        if key is None:
-            key = next((k for k in SESSION_KEYS if k in raw and k.replace("_", " ") in text or k in text), None)
+        if isinstance(exc, TeacherSpecError):
+            key = "teacher"
+        elif text.startswith("algorithm"):
+            key = "algo"
+        else:
+            key = next((k for k in SESSION_KEYS if k in raw and text.startswith(k)), None)
         raise lines.error(f"condition {name!r}: {text}", table, index, key) from None
     except TypeError as exc:
         raise lines.error(f"condition {name!r}: {exc}", table, index) from None
