@@ -38,6 +38,38 @@ async def run_until(pilot, condition, limit: float = 20.0) -> None:
     assert condition(), "the app did not get there in time"
 
 
+# A study protocol with two quick conditions and a question ({episodes} each).
+BASE = """\
+[study]
+name = "demo"
+order = "latin"
+instructions = "Teach the robot."
+
+[[conditions]]
+name = "a"
+preset = "fast"
+episodes = {episodes}
+max_steps = 20
+
+[[conditions]]
+name = "b"
+preset = "fast"
+algo = "sarsa"
+episodes = {episodes}
+max_steps = 20
+
+[[questions]]
+text = "How well?"
+scale = [1, 7]
+"""
+
+
+def write_protocol(folder: Path, text: str | None = None, *, episodes: int = 3, name: str = "demo.toml") -> Path:
+    path = folder / name
+    path.write_text(text if text is not None else BASE.format(episodes=episodes))
+    return path
+
+
 @pytest.fixture
 def sessions(tmp_path: Path) -> Path:
     """An empty sessions folder."""

@@ -26,35 +26,7 @@ from tui_irl.session.study import (
     study_status,
 )
 
-BASE = """\
-[study]
-name = "demo"
-order = "latin"
-instructions = "Teach the robot."
-
-[[conditions]]
-name = "a"
-preset = "fast"
-episodes = {episodes}
-max_steps = 20
-
-[[conditions]]
-name = "b"
-preset = "fast"
-algo = "sarsa"
-episodes = {episodes}
-max_steps = 20
-
-[[questions]]
-text = "How well?"
-scale = [1, 7]
-"""
-
-
-def write_protocol(folder: Path, text: str | None = None, *, episodes: int = 3, name: str = "demo.toml") -> Path:
-    path = folder / name
-    path.write_text(text if text is not None else BASE.format(episodes=episodes))
-    return path
+from conftest import BASE, write_protocol
 
 
 def cli(*args: str, cwd: Path, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
@@ -279,9 +251,21 @@ def _wait_running(tmp_path: Path, participant: str, limit: float = 60.0) -> dict
     raise AssertionError("the participant did not start a condition in time")
 
 
+def _settled(path: Path, quiet: float = 0.5, limit: float = 30.0) -> bytes:
+    """The file's bytes once it has not changed for ``quiet`` seconds."""
+    data, since, deadline = path.read_bytes(), time.monotonic(), time.monotonic() + limit
+    while time.monotonic() - since < quiet and time.monotonic() < deadline:
+        time.sleep(0.05)
+        now = path.read_bytes()
+        if now != data:
+            data, since = now, time.monotonic()
+    return data
+
+
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP])
 def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set_aside(tmp_path, sig):
-    long_first = BASE.replace("episodes = {episodes}", "episodes = 30000", 1).format(episodes=3)
+    long_first = BASE.replace('preset = "fast"\nepisodes = {episodes}', 'preset = "paper-q"\nepisodes = 10000',
+                              1).format(episodes=3)
     proto = write_protocol(tmp_path, long_first)  # the first condition (a) takes a while
     args = ["-m", "tui_irl", "study", "run", str(proto), "--participant", "p1", "--headless", "--seed", "1",
             "--studies-dir", "studies", "--no-progress"]
@@ -298,9 +282,9 @@ def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set
             proc.wait()
     assert proc.returncode == (-signal.SIGKILL if sig == signal.SIGKILL else 128 + signal.SIGHUP)
     cut = tmp_path / "studies" / "demo" / "p1" / entry["log"]
-    cut_bytes = cut.read_bytes()
+    cut_bytes = _settled(cut)  # the log writer process writes what it had received, then ends
     log = read_log(cut)  # valid up to its last complete step
-    assert len(log.steps) > 0 and len(log.episodes) < 30000
+    assert len(log.steps) > 0 and len(log.episodes) < 10000
     if sig == signal.SIGHUP:
         assert log.end["reason"] == "interrupted"
         assert progress(tmp_path, "p1")["sessions"][0]["interrupted"][0]["reason"] == "interrupted"
