@@ -31,6 +31,23 @@ def test_pure_layers_load_no_ui_library(module):
     assert loaded_after(f"import {module}") == set()
 
 
+def test_core_and_session_load_no_scipy_with_the_study_model_and_the_model_teacher():
+    code = ("import tui_irl.core, tui_irl.session, tui_irl.session.study, tui_irl.session.model_teacher, sys\n"
+            "from tui_irl.session.study import load_protocol\n"
+            "print('scipy' in {m.split('.')[0] for m in sys.modules})")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "False"
+
+
+def test_the_study_report_and_screens_keep_to_their_layers():
+    source = (PACKAGE / "session" / "study.py").read_text() + (PACKAGE / "session" / "protocol.py").read_text()
+    assert not re.search(r"^\s*(from|import) (scipy|tui_irl\.(analysis|ui|cli))", source, flags=re.M)
+    report = (PACKAGE / "analysis" / "study_report.py").read_text()
+    assert not re.search(r"^\s*(from|import) tui_irl\.(ui|cli|study_cli)", report, flags=re.M)
+    assert loaded_after("import tui_irl.analysis.study_report") == set()
+
+
 def test_a_headless_session_loads_no_ui_library(tmp_path):
     code = (
         "from tui_irl.session import Session, SessionConfig, open_log, read_log, verify\n"

@@ -342,7 +342,7 @@ def run_batch(
     veto = config.mode == "veto" and teacher  # without a teacher nothing is ever rejected
     alpha, h = float(config.alpha), float(config.reward_size)
     chance = name in ("noisy", "probabilistic", "model")
-    p32 = float(param) * _TWO32 if chance else 0.0
+    p32 = float(param) * _TWO32 if chance and param is not None else 0.0
     rows = 5 + 5 * sarsa + chance  # random rows per step: proposal, SARSA's next action, teacher
 
     # Running sums, snapshot at every step into the agent's current slot: after an episode's
