@@ -163,6 +163,11 @@ class StudyReport:
     def metric_values(self, condition: str, metric: str) -> list:
         return [self.values[p][condition][metric] for p in self.participants if condition in self.values.get(p, {})]
 
+    def measured(self) -> list[str]:
+        """The metrics with a value in some session (response times need a person)."""
+        return [m for m, _ in METRICS if any(v is not None for p in self.values.values() for c in p.values()
+                                              for k, v in c.items() if k == m)]
+
     def per_condition(self) -> dict[str, dict[str, Summary]]:
         return {c: {m: Summary.of(self.metric_values(c, m)) for m, _ in METRICS} for c in self.conditions}
 
@@ -256,11 +261,11 @@ def build_report(folder: str | Path) -> StudyReport:
 
 
 # --- output ---------------------------------------------------------------------------------------
-def _num(x: float | None, metric: str = "") -> str:
+def _num(x: float | None, metric: str = "", *, diff: bool = False) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
     if metric in _SHARES:
-        return f"{100 * x:.1f} %"
+        return f"{100 * x:+.1f} pp" if diff else f"{100 * x:.1f} %"
     return f"{x:.2f}" if abs(x) < 1000 else f"{x:,.0f}"
 
 
@@ -270,10 +275,10 @@ def _p(p: float | None) -> str:
     return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
-def _ci(s: Summary, metric: str) -> str:
+def _ci(s: Summary, metric: str, *, diff: bool = False) -> str:
     if s.ci_low is None:
         return "—"
-    return f"[{_num(s.ci_low, metric)}, {_num(s.ci_high, metric)}]"
+    return f"[{_num(s.ci_low, metric, diff=diff)}, {_num(s.ci_high, metric, diff=diff)}]"
 
 
 def _label(metric: str) -> str:
@@ -284,23 +289,28 @@ def sections(rep: StudyReport) -> list[tuple[str, list[str], list[list[str]]]]:
     """The report as titled tables of text: ``(title, headers, rows)``."""
     out = []
     per = rep.per_condition()
+    measured = set(rep.measured())
     headers = ["metric", *[f"{c} (n={per[c]['success_rate'].n})" for c in rep.conditions]]
     rows = []
     for m, label in METRICS:
+        if m not in measured:
+            continue
         rows.append([label, *[f"{_num(per[c][m].mean, m)} ± {_num(per[c][m].sd, m)}  {_ci(per[c][m], m)}"
                               if per[c][m].n else "—" for c in rep.conditions]])
     out.append((f"Per condition: mean ± sd [95 % t-interval], {len(rep.participants)} participants, "
                 f"{len(rep.complete)} complete", headers, rows))
     rows = []
     for pr in rep.pairs():
-        rows.append([f"{pr.a} − {pr.b}", _label(pr.metric), str(pr.diff.n), _num(pr.diff.mean, pr.metric),
-                     _ci(pr.diff, pr.metric), _p(pr.wilcoxon_p), _p(pr.t_p), _num(pr.d_z)])
+        if pr.metric not in measured:
+            continue
+        rows.append([f"{pr.a} − {pr.b}", _label(pr.metric), str(pr.diff.n), _num(pr.diff.mean, pr.metric, diff=True),
+                     _ci(pr.diff, pr.metric, diff=True), _p(pr.wilcoxon_p), _p(pr.t_p), _num(pr.d_z)])
     out.append(("Paired comparisons within participants (uncorrected p-values)",
                 ["pair", "metric", "n", "mean diff", "95 % CI", "Wilcoxon p", "paired t p", "d_z"], rows))
     order = rep.by_position()
     k = len(rep.conditions)
     rows = [[label, *[f"{_num(order[m][pos].mean, m)} (n={order[m][pos].n})" for pos in range(1, k + 1)]]
-            for m, label in METRICS]
+            for m, label in METRICS if m in measured]
     out.append(("Order effects: each metric by the position a condition was done at", ["metric",
                 *[f"position {pos}" for pos in range(1, k + 1)]], rows))
     if rep.questions:
@@ -410,6 +420,8 @@ def write_figures(rep: StudyReport, folder: str | Path, *, force: bool = False) 
             hi = [0 if s.ci_high is None else s.ci_high - s.mean for s in stats_]
             ax.errorbar(x, means, yerr=[lo, hi], color="tab:blue", marker="o", capsize=4, lw=2)
             ax.set_title(label, fontsize=10)
+            if all(s.n == 0 for s in stats_):
+                ax.text(0.5, 0.5, "no values (no person decided)", ha="center", va="center", transform=ax.transAxes)
             ax.set_xlim(-0.5, len(x) - 0.5)
         axes.flat[-1].axis("off")
         fig.suptitle(f"{rep.name}: {'per condition' if name == 'study_metrics' else 'by position'} "
