@@ -9,6 +9,7 @@ half-way, or cut off by a closed terminal, is set aside as interrupted and run a
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 
 from rich.text import Text
@@ -22,6 +23,20 @@ from tui_irl.session.study import Participant
 from tui_irl.ui.app import IRLApp
 from tui_irl.ui.controller import Controller
 from tui_irl.ui.train import TrainScreen
+
+
+def reflow(text: str) -> str:
+    """Join the lines of each paragraph, as Markdown reads them, so the text wraps to the screen.
+
+    Blocks whose lines are indented or start like list items (``-``, ``*``, ``1.``) keep their
+    line breaks.
+    """
+    blocks = []
+    for block in re.split(r"\n\s*\n", text.strip()):
+        lines = block.splitlines()
+        keep = any(re.match(r"\s|[-*+] |\d+[.)] ", line) for line in lines)
+        blocks.append(block if keep else " ".join(line.strip() for line in lines))
+    return "\n\n".join(blocks)
 
 
 class StudyPage(Screen[object]):
@@ -45,7 +60,7 @@ class StudyPage(Screen[object]):
         with Vertical(id="page") as box:
             box.border_title = self.title_text
             with VerticalScroll(id="page-text"):
-                yield Static(Text(self.body), id="body")
+                yield Static(Text(reflow(self.body)), id="body")
             yield Static(Text.from_markup(self.keys_text), id="page-keys")
         yield Footer(compact=True)
 
