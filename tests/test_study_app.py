@@ -18,6 +18,7 @@ from tui_irl.ui.study import (
     StudyApp,
     StudyTrainScreen,
     ThankYouScreen,
+    reflow,
 )
 
 from conftest import run_until
@@ -171,3 +172,8 @@ async def test_quitting_mid_condition_sets_it_aside_and_the_next_run_resumes_the
     again.settle()
     assert again.person.finished
     assert again.person.sessions[1]["status"] == "done" and kept.exists()
+
+
+def test_pages_reflow_markdown_paragraphs_but_keep_lists_and_indented_lines():
+    text = "A robot learns\nfrom you.\n\n  a   accept\n  r   reject\n\n- one\n- two\n"
+    assert reflow(text) == "A robot learns from you.\n\n  a   accept\n  r   reject\n\n- one\n- two"

@@ -258,10 +258,14 @@ class StudyApp(IRLApp):
         self.entry = entry
         self.push_screen(StudyTrainScreen(controller), lambda done: self._trained(entry, seed, done))
 
-    def settle(self) -> None:
-        """After the app has ended: a session still running is closed and set aside as interrupted."""
+    def settle(self, reason: str | None = None) -> None:
+        """After the app has ended: a session still running is closed and set aside as interrupted.
+
+        ``reason`` is the log's end reason (default: ``interrupted`` after a signal, else
+        ``quit``; a server whose browser connection dropped passes ``disconnected``).
+        """
         if self.entry is not None:
-            reason = "interrupted" if self.exit_status else "quit"
+            reason = reason or ("interrupted" if self.exit_status else "quit")
             for c in self.controllers:
                 self.close_quietly(c, reason)
             self.person.interrupt(self.entry, reason)
