@@ -327,3 +327,36 @@ def test_status_tells_done_interrupted_and_to_do(tmp_path):
     assert done.returncode == 0 and "1 of 2 finished" in done.stdout
     missing = cli("study", "status", "studies/nothing", cwd=tmp_path)
     assert missing.returncode == 2 and "no such study folder" in missing.stderr
+
+
+def test_a_questionnaire_left_half_way_is_asked_again_and_answers_are_checked(tmp_path):
+    proto = write_protocol(tmp_path)
+    study = Study(load_protocol(proto), tmp_path / "studies")
+    with study.participant("p1") as person:
+        person.begin()
+        kind, entry = person.next_item()
+        person.running(entry, person.folder / "a.jsonl")
+        person.complete(entry, 3)
+        assert person.next_item() == ("questions", entry)
+    with study.participant("p1") as person:  # the questionnaire was not answered: asked again
+        kind, entry = person.next_item()
+        assert kind == "questions" and entry["status"] == "done"
+        with pytest.raises(StudyError, match="not on its scale 1-7"):
+            person.answer(entry, [8])
+        with pytest.raises(StudyError, match="1 answers expected, not 2"):
+            person.answer(entry, [1, 2])
+        person.answer(entry, [None])  # skipped
+        assert person.next_item()[0] == "session"
+    assert [p.name for p in (tmp_path / "studies" / "demo" / "p1").iterdir()] == ["progress.json"]  # no temporaries
+
+
+def test_a_forced_protocol_without_a_participants_condition_is_a_one_line_error(tmp_path):
+    proto = write_protocol(tmp_path)
+    study = Study(load_protocol(proto), tmp_path / "studies")
+    with study.participant("p1") as person:
+        person.begin()
+    proto.write_text(BASE.format(episodes=3).replace('name = "b"', 'name = "c"'))
+    done = cli("study", "run", str(proto), "--participant", "p1", "--headless", "--force", "--studies-dir", "studies",
+               cwd=tmp_path)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "participant p1's condition 'b' is not in" in done.stderr

@@ -365,7 +365,12 @@ class Participant:
             ``(config, header)`` for :func:`~tui_irl.session.writer.open_log` (``study=header``).
         """
         protocol = self.study.protocol
-        config = protocol.condition(entry["condition"]).config(seed, teacher=teacher)
+        try:
+            condition = protocol.condition(entry["condition"])
+        except KeyError:
+            raise StudyError(f"participant {self.id}'s condition {entry['condition']!r} is not in "
+                             f"{protocol.path} any more") from None
+        config = condition.config(seed, teacher=teacher)
         header = {"name": protocol.name, "participant": self.id, "condition": entry["condition"],
                   "position": entry["position"], "protocol_sha256": protocol.sha256}
         return config, header
