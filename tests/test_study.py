@@ -308,13 +308,19 @@ def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set
     assert report["per_condition"]["a"]["success_rate"]["n"] == 1  # the cut log is not analysed
 
 
-def test_status_tells_done_interrupted_and_to_do(tmp_path):
+def started(tmp_path: Path, log: str):
+    """A study with participant p1 whose first condition is being written to ``log``."""
     proto = write_protocol(tmp_path)
     study = Study(load_protocol(proto), tmp_path / "studies")
     with study.participant("p1") as person:
         person.begin()
         kind, entry = person.next_item()
-        person.running(entry, person.folder / "x.jsonl")
+        person.running(entry, person.folder / log)
+    return proto, study, person, entry
+
+
+def test_status_tells_done_interrupted_and_to_do(tmp_path):
+    proto, study, _, _ = started(tmp_path, "x.jsonl")
     with study.participant("p1") as person:  # found running: set aside
         assert person.recovered == ["x.jsonl"]
     assert main(["study", "run", str(proto), "--participant", "p2", "--headless", "--studies-dir",
@@ -330,14 +336,9 @@ def test_status_tells_done_interrupted_and_to_do(tmp_path):
 
 
 def test_a_questionnaire_left_half_way_is_asked_again_and_answers_are_checked(tmp_path):
-    proto = write_protocol(tmp_path)
-    study = Study(load_protocol(proto), tmp_path / "studies")
-    with study.participant("p1") as person:
-        person.begin()
-        kind, entry = person.next_item()
-        person.running(entry, person.folder / "a.jsonl")
-        person.complete(entry, 3)
-        assert person.next_item() == ("questions", entry)
+    proto, study, person, entry = started(tmp_path, "a.jsonl")
+    person.complete(entry, 3)
+    assert person.next_item() == ("questions", entry)
     with study.participant("p1") as person:  # the questionnaire was not answered: asked again
         kind, entry = person.next_item()
         assert kind == "questions" and entry["status"] == "done"
