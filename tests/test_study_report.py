@@ -79,7 +79,11 @@ def make_study(tmp_path: Path, answers: dict[str, list[list[int]]]) -> Path:
 
 def test_the_report_measures_each_completed_condition_and_pairs_them_within_participants(tmp_path):
     folder = make_study(tmp_path, {f"p{i}": [[i % 7 + 1], [(i * 3) % 7 + 1]] for i in range(5)})
+    stray = folder / "p0" / "20260101T000000Z-q-s1-a.jsonl"  # a log the progress file never named
+    stray.write_bytes(next((folder / "p0").glob("*-a.jsonl")).read_bytes())
     rep = build_report(folder)
+    assert rep.interrupted == [{"participant": "p0", "condition": None, "position": None,
+                                "log": f"p0/{stray.name}", "reason": "not in the progress file"}]
     assert rep.participants == [f"p{i}" for i in range(5)] and rep.complete == rep.participants
     assert [r["participant"] for r in rep.practice] == rep.participants  # listed, not analysed
     # each value is the session's own metric, read from its log

@@ -224,6 +224,11 @@ def build_report(folder: str | Path) -> StudyReport:
         if first is None:
             first = data
         rep.participants.append(pid)
+        known = {e["log"] for e in data["sessions"]} | {g["log"] for e in data["sessions"] for g in e["interrupted"]}
+        for stray in sorted(path.parent.glob("*.jsonl")):  # cut off before the progress file named it
+            if stray.name not in known:
+                rep.interrupted.append({"participant": pid, "condition": None, "position": None,
+                                        "log": f"{pid}/{stray.name}", "reason": "not in the progress file"})
         for entry in data["sessions"]:
             where = path.parent
             for gone in entry["interrupted"]:
@@ -323,7 +328,7 @@ def sections(rep: StudyReport) -> list[tuple[str, list[str], list[list[str]]]]:
                              counts if s["n"] else "—"])
         out.append((f"Questionnaire (scale {rep.questions[0]['low']}–{rep.questions[0]['high']})",
                     ["question", "condition", "n", "mean", "sd", "median", "answers"], rows))
-    rows = [["interrupted", r["participant"], r["condition"], r["log"]] for r in rep.interrupted]
+    rows = [["interrupted", r["participant"], r["condition"] or "?", r["log"]] for r in rep.interrupted]
     rows += [["practice", r["participant"], PRACTICE, r["log"]] for r in rep.practice]
     out.append((f"Sessions listed, not analysed (logs in {rep.folder})", ["kind", "participant", "condition", "log"],
                 rows))
