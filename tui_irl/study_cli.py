@@ -178,10 +178,11 @@ def status(args: argparse.Namespace) -> int:
     for r in rows:
         names += [c for c in r["conditions"] if c not in names]
     practice = any(r["practice"] is not None for r in rows)
-    table = Table(title=f"Study {Path(args.folder).name}: {len(rows)} participants", title_justify="left",
+    plural = "s" if len(rows) != 1 else ""
+    table = Table(title=f"Study {Path(args.folder).name}: {len(rows)} participant{plural}", title_justify="left",
                   header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
     for col in ("#", "participant", "order", *(["practice"] if practice else []), *names, "interrupted", "state"):
-        table.add_column(col, no_wrap=col != "order")
+        table.add_column(col, no_wrap=col != "order", overflow="fold", min_width=len(col) if col != "order" else None)
     for r in rows:
         state = "running now" if r["running"] else ("finished" if r["finished"] else "unfinished")
         cells = [str(r["index"] + 1), r["participant"], " → ".join(r["order"])]

@@ -286,6 +286,14 @@ def _ci(s: Summary, metric: str, *, diff: bool = False) -> str:
     return f"[{_num(s.ci_low, metric, diff=diff)}, {_num(s.ci_high, metric, diff=diff)}]"
 
 
+def _cell(s: Summary, metric: str) -> str:
+    if not s.n:
+        return "—"
+    if s.sd is None:
+        return _num(s.mean, metric)
+    return f"{_num(s.mean, metric)} ± {_num(s.sd, metric)}  {_ci(s, metric)}"
+
+
 def _label(metric: str) -> str:
     return dict(METRICS)[metric]
 
@@ -300,9 +308,9 @@ def sections(rep: StudyReport) -> list[tuple[str, list[str], list[list[str]]]]:
     for m, label in METRICS:
         if m not in measured:
             continue
-        rows.append([label, *[f"{_num(per[c][m].mean, m)} ± {_num(per[c][m].sd, m)}  {_ci(per[c][m], m)}"
-                              if per[c][m].n else "—" for c in rep.conditions]])
-    out.append((f"Per condition: mean ± sd [95 % t-interval], {len(rep.participants)} participants, "
+        rows.append([label, *[_cell(per[c][m], m) for c in rep.conditions]])
+    n = len(rep.participants)
+    out.append((f"Per condition: mean ± sd [95 % t-interval], {n} participant{'s' if n != 1 else ''}, "
                 f"{len(rep.complete)} complete", headers, rows))
     rows = []
     for pr in rep.pairs():
