@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -13,6 +14,8 @@ from pathlib import Path
 import pytest
 
 from tui_irl.session import read_log, verify
+
+from conftest import BASE, write_protocol
 
 
 @pytest.fixture
@@ -78,3 +81,40 @@ def test_the_app_in_a_real_terminal(tmux, tmp_path: Path):
     assert {r["who"] for r in log.steps} == {"human"}
     assert log.end["reason"] == "quit"
     assert verify(log).ok
+
+
+def test_a_participant_whose_terminal_closes_mid_condition_resumes_there(tmux, tmp_path: Path):
+    """A study in a real terminal; the terminal goes away (SIGHUP, as when SSH drops), then a
+    second run resumes at the interrupted condition."""
+    proto = write_protocol(tmp_path, BASE.format(episodes=2).replace(
+        'instructions = "Teach the robot."', 'instructions = "Teach the robot."\nconsent = "You agree."'))
+    command = f"{sys.executable} -m tui_irl study run {proto} --participant p1 --studies-dir {tmp_path / 'studies'}"
+    screen = lambda: tmux("capture-pane", "-p", "-t", "study")  # noqa: E731
+    tmux("new-session", "-d", "-s", "study", "-x", "80", "-y", "24", command)
+    wait_for(screen, lambda s: "You agree." in s and "I agree" in s)
+    tmux("send-keys", "-t", "study", "y")
+    wait_for(screen, lambda s: "Teach the robot." in s)
+    tmux("send-keys", "-t", "study", "Enter")
+    wait_for(screen, lambda s: "Condition 1 of 2" in s)
+    tmux("send-keys", "-t", "study", "Enter")
+    wait_for(screen, lambda s: "step 0" in s and "reject" in s)
+    tmux("send-keys", "-t", "study", "a")
+    wait_for(screen, lambda s: "step 1" in s)
+    tmux("kill-server")  # the terminal is gone: the app gets SIGHUP
+    progress = tmp_path / "studies" / "demo" / "p1" / "progress.json"
+    first = lambda: json.loads(progress.read_text())["sessions"][0]  # noqa: E731
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not first()["interrupted"]:  # the app closes up, then ends
+        time.sleep(0.05)
+    first = first()
+    assert first["status"] == "todo" and [g["reason"] for g in first["interrupted"]] == ["interrupted"]
+    cut = read_log(progress.parent / first["interrupted"][0]["log"])
+    assert cut.end["reason"] == "interrupted" and [s["decision"] for s in cut.steps] == ["accept"]
+    assert not (tmp_path / "studies" / "demo" / ".locks" / "p1.lock").exists()
+
+    tmux("new-session", "-d", "-s", "study", "-x", "80", "-y", "24", command)
+    wait_for(screen, lambda s: "Teach the robot." in s)  # consent was given already
+    tmux("send-keys", "-t", "study", "Enter")
+    text = wait_for(screen, lambda s: "Condition 1 of 2" in s)
+    assert "Welcome back" in text
+    tmux("send-keys", "-t", "study", "q")
