@@ -52,3 +52,30 @@ def test_summary_screen(snap_compare):
         await pilot.pause()
 
     assert snap_compare(app(episodes=3), terminal_size=(80, 24), run_before=play)
+
+
+def study_app(tmp_path):
+    from tui_irl.session.study import Study, load_protocol
+    from tui_irl.ui.study import StudyApp
+
+    from conftest import BASE, write_protocol
+
+    text = BASE.format(episodes=1).replace("max_steps = 20", "max_steps = 1")
+    study = Study(load_protocol(write_protocol(tmp_path, text)), tmp_path / "studies")
+    return StudyApp(study.participant("p1"), lambda entry: 3)
+
+
+def test_study_break_screen(snap_compare, tmp_path):
+    assert snap_compare(study_app(tmp_path), terminal_size=(80, 24), press=["enter"])
+
+
+def test_study_questionnaire_screen(snap_compare, tmp_path):
+    from tui_irl.ui.study import QuestionnaireScreen
+
+    async def play(pilot):
+        await pilot.press("enter", "enter", "a")  # instructions, condition 1, one step ends it
+        while not isinstance(pilot.app.screen, QuestionnaireScreen):
+            await pilot.pause(0.05)
+        await pilot.pause()
+
+    assert snap_compare(study_app(tmp_path), terminal_size=(80, 24), run_before=play)

@@ -59,6 +59,7 @@ BAD = [
     (VALID.replace('name = "b"', 'name = "practice"'), 13, "'practice' is reserved"),
     (VALID.replace("scale = [1, 7]", "scale = [1, 12]"), 21, "scale must be [LOW, HIGH]"),
     (VALID.replace('text = "How well?"', 'text = ""'), 20, "every question needs a text"),
+    (VALID.replace("scale = [1, 7]", "scale = [1, 7]\nlabels = [\"low\"]"), 22, "labels must be two texts"),
     (VALID.replace('episodes = 3\nmax_steps = 20\n\n[[conditions]]', 'episodes = 3\nmax_steps = 20 20\n\n[[conditions]]'),
      10, "not valid TOML"),
     (VALID + "\n[extras]\nx = 1\n", 23, "unknown table 'extras'"),

@@ -16,6 +16,7 @@
     [[questions]]              # optional: asked after each condition
     text = "How well did the robot learn what you wanted?"
     scale = [1, 7]
+    labels = ["not at all", "completely"]   # optional: the ends of the scale
 
 Every mistake is a :class:`ProtocolError` whose message starts with ``file:line:`` (the line of
 the key at fault, or of its table). Paths inside the protocol (instructions, consent, layout
@@ -58,7 +59,7 @@ SESSION_KEYS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "e
 LAYOUT_KEYS = ("layout", "size", "goal", "hazards", "shelves", "start")
 CONDITION_KEYS = ("name", "preset", *SESSION_KEYS, *LAYOUT_KEYS)
 _STUDY_KEYS = ("name", "order", "instructions", "consent", "practice")
-_QUESTION_KEYS = ("text", "scale")
+_QUESTION_KEYS = ("text", "scale", "labels")
 
 
 class ProtocolError(UserError):
@@ -72,6 +73,8 @@ class Question:
     text: str
     low: int = 1
     high: int = 7
+    labels: tuple[str, str] = ("lowest", "highest")
+    """What the two ends of the scale mean (``labels = ["not at all", "completely"]``)."""
 
 
 @dataclass(frozen=True)
@@ -350,7 +353,8 @@ def load_protocol(path: str | Path) -> Protocol:
             raise lines.error("[[questions]] must be tables", "questions", i)
         for key in q:
             if key not in _QUESTION_KEYS:
-                raise lines.error(f"unknown key {key!r} in [[questions]] (allowed: text, scale)", "questions", i, key)
+                raise lines.error(f"unknown key {key!r} in [[questions]] (allowed: text, scale, labels)", "questions",
+                                  i, key)
         qtext = q.get("text")
         if not isinstance(qtext, str) or not qtext.strip():
             raise lines.error("every question needs a text", "questions", i, "text" if "text" in q else None)
@@ -360,7 +364,11 @@ def load_protocol(path: str | Path) -> Protocol:
                 or not 0 <= scale[0] < scale[1] <= 9):
             raise lines.error(f"scale must be [LOW, HIGH], whole numbers with 0 <= LOW < HIGH <= 9 (one key "
                               f"each), not {scale!r}", "questions", i, "scale")
-        questions.append(Question(qtext.strip(), scale[0], scale[1]))
+        labels = q.get("labels", ["lowest", "highest"])
+        if (not isinstance(labels, list) or len(labels) != 2
+                or not all(isinstance(v, str) and v.strip() for v in labels)):
+            raise lines.error(f"labels must be two texts [LOW, HIGH], not {labels!r}", "questions", i, "labels")
+        questions.append(Question(qtext.strip(), scale[0], scale[1], (labels[0].strip(), labels[1].strip())))
     digest = hashlib.sha256()
     for source in sources:
         digest.update(hashlib.sha256(source.read_bytes() if source != p else data).digest())

@@ -328,7 +328,8 @@ class Participant:
             "protocol_sha256": protocol.sha256, "simulated": simulated,
             "consent": _now() if protocol.consent and not simulated else None,
             "created": _now(), "updated": _now(), "finished": None,
-            "questions": [{"text": q.text, "low": q.low, "high": q.high} for q in protocol.questions],
+            "questions": [{"text": q.text, "low": q.low, "high": q.high, "labels": list(q.labels)}
+                          for q in protocol.questions],
             "sessions": sessions,
         }
         self.save()

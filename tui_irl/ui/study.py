@@ -141,8 +141,8 @@ class QuestionnaireScreen(StudyPage):
         self.query_one("#body", Static).update(Text(q.text))
         scale = "  ".join(str(v) for v in range(q.low, q.high + 1))
         self.query_one("#page-keys", Static).update(Text.assemble(
-            (f"{scale}\n", "bold"), f"{q.low} = not at all … {q.high} = completely   ·   a key from {q.low} to "
-            f"{q.high} answers · backspace goes back · q leaves"))
+            (f"{scale}\n", "bold"), f"{q.low} = {q.labels[0]} … {q.high} = {q.labels[1]}\n",
+            f"a key from {q.low} to {q.high} answers · backspace goes back · q leaves"))
 
     def check_action(self, action: str, parameters: tuple) -> bool | None:
         if action == "answer" and self.answers is not None and len(self.answers) < len(self.questions):
