@@ -4,12 +4,14 @@ Run:  python benchmarks/bench_study_coverage.py [--trials N] [--resamples R] [--
 
 For each distribution and n, ``trials`` samples are drawn; the share of intervals that contain
 the true mean is the coverage (its Monte Carlo standard error is about 0.5 points at 2,000
-trials). Two intervals are measured:
+trials). Three intervals are measured:
 
 * ``t`` — the t-interval ``mean ± t₀.₉₇₅,ₙ₋₁ · sd/√n`` that ``tui-irl study report`` uses
   (:func:`tui_irl.analysis.study_report.t_interval`);
 * ``bootstrap`` — the seeded percentile bootstrap that ``compare`` uses
-  (:func:`tui_irl.analysis.stats.bootstrap_ci`, here with ``resamples`` resamples).
+  (:func:`tui_irl.analysis.stats.bootstrap_ci`, here with ``resamples`` resamples);
+* ``BCa`` — scipy's bias-corrected and accelerated bootstrap (``scipy.stats.bootstrap``,
+  ``resamples`` resamples), on the first ``--bca-trials`` samples only (it is slow).
 
 Distributions, shaped like per-participant study metrics:
 
@@ -24,8 +26,10 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
+from scipy import stats
 
 from tui_irl.analysis.stats import bootstrap_ci
 from tui_irl.analysis.study_report import t_interval
@@ -39,33 +43,41 @@ DISTRIBUTIONS = {
 SIZES = (5, 12, 30)
 
 
-def coverage(draw, truth: float, n: int, trials: int, resamples: int, rng: np.random.Generator) -> tuple[float, float]:
-    hits_t = hits_b = 0
+def coverage(draw, truth: float, n: int, trials: int, resamples: int, bca_trials: int,
+             rng: np.random.Generator) -> tuple[float, float, float]:
+    hits_t = hits_b = hits_bca = 0
     for trial in range(trials):
         x = draw(rng, n)
         lo, hi = t_interval(x)
         hits_t += lo <= truth <= hi
         lo, hi = bootstrap_ci(x, seed=trial, resamples=resamples)
         hits_b += lo <= truth <= hi
-    return hits_t / trials, hits_b / trials
+        if trial < bca_trials:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # a degenerate resample (all equal) gives nan
+                ci = stats.bootstrap((x,), np.mean, n_resamples=resamples, method="BCa",
+                                     random_state=trial).confidence_interval
+            hits_bca += ci.low <= truth <= ci.high
+    return hits_t / trials, hits_b / trials, hits_bca / max(1, bca_trials)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=2000)
     ap.add_argument("--resamples", type=int, default=2000)
+    ap.add_argument("--bca-trials", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     started = time.perf_counter()
-    print(f"coverage of nominal 95 % intervals, {args.trials} trials each "
-          f"(bootstrap: {args.resamples} resamples)\n")
-    print("| distribution | n | t-interval | percentile bootstrap |")
-    print("|---|---:|---:|---:|")
+    print(f"coverage of nominal 95 % intervals, {args.trials} trials each, BCa {args.bca_trials} "
+          f"(bootstraps: {args.resamples} resamples)\n")
+    print("| distribution | n | t-interval | percentile bootstrap | BCa bootstrap |")
+    print("|---|---:|---:|---:|---:|")
     for name, (draw, truth) in DISTRIBUTIONS.items():
         for n in SIZES:
-            t_cov, b_cov = coverage(draw, truth, n, args.trials, args.resamples, rng)
-            print(f"| {name} | {n} | {100 * t_cov:.1f} % | {100 * b_cov:.1f} % |")
+            t_cov, b_cov, bca_cov = coverage(draw, truth, n, args.trials, args.resamples, args.bca_trials, rng)
+            print(f"| {name} | {n} | {100 * t_cov:.1f} % | {100 * b_cov:.1f} % | {100 * bca_cov:.1f} % |", flush=True)
     print(f"\n({time.perf_counter() - started:.0f} s)")
 
 
