@@ -177,3 +177,23 @@ async def test_quitting_mid_condition_sets_it_aside_and_the_next_run_resumes_the
 def test_pages_reflow_markdown_paragraphs_but_keep_lists_and_indented_lines():
     text = "A robot learns\nfrom you.\n\n  a   accept\n  r   reject\n\n- one\n- two\n"
     assert reflow(text) == "A robot learns from you.\n\n  a   accept\n  r   reject\n\n- one\n- two"
+
+
+@pytest.mark.asyncio
+async def test_a_log_that_cannot_be_made_ends_the_app_with_the_reason(tmp_path, monkeypatch):
+    from tui_irl.session.writer import LogWriteError
+
+    def refuse(*args, **kw):
+        raise LogWriteError("cannot create session log x.jsonl: the disk is full")
+
+    monkeypatch.setattr("tui_irl.ui.controller.open_log", refuse)
+    app, person = make_app(tmp_path, consent=False, practice=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
+        await pilot.press("enter")
+        await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
+        await pilot.press("enter")
+        await run_until(pilot, lambda: app.exit_status == 2)
+    app.settle()
+    assert app.exit_status == 2 and "the disk is full" in app.failure
+    assert person.sessions[0]["status"] == "todo" and person.sessions[0]["log"] is None  # nothing half-recorded

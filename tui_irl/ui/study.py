@@ -19,6 +19,7 @@ from textual.containers import Vertical, VerticalScroll
 from textual.screen import Screen
 from textual.widgets import Footer, Static
 
+from tui_irl.errors import UserError
 from tui_irl.session.study import Participant
 from tui_irl.ui.app import IRLApp
 from tui_irl.ui.controller import Controller
@@ -208,6 +209,8 @@ class StudyApp(IRLApp):
         self.entry: dict | None = None
         """The entry whose session is running, if any."""
         self.resumed = person.started
+        self.failure: str | None = None
+        """Why the study could not go on, if it could not."""
 
     def on_mount(self) -> None:
         super().on_mount()
@@ -251,8 +254,14 @@ class StudyApp(IRLApp):
 
     def _start(self, entry: dict) -> None:
         seed = self.seed_for(entry)
-        config, header = self.person.start(entry, seed=seed)
-        controller = Controller(config, sessions_dir=self.person.folder, study=header)
+        try:
+            config, header = self.person.start(entry, seed=seed)
+            controller = Controller(config, sessions_dir=self.person.folder, study=header)
+        except UserError as exc:  # the log cannot be made (a full disk, say): say so on the way out
+            self.failure = str(exc)
+            self.exit_status = 2
+            self.exit(2)
+            return
         self.person.running(entry, controller.log_path)
         self.controllers.append(controller)
         self.entry = entry
@@ -282,10 +291,17 @@ def run_study_app(person: Participant, seed_for: Callable[[dict], int]) -> int:
 
     A session still running when the app ends (``q``, a closed terminal, ``SIGTERM``) is set
     aside as interrupted, so that the next ``study run`` starts that condition again.
+
+    Raises:
+        UserError: if a session's log could not be made or written (after the app has ended).
     """
     app = StudyApp(person, seed_for)
     try:
         app.run()
     finally:
         app.settle()
+    failures = [app.failure, *(c.failure for c in app.controllers)]
+    failure = next((f for f in failures if f), None)
+    if failure is not None:
+        raise UserError(failure)
     return app.exit_status
