@@ -217,6 +217,10 @@ def test_a_participant_held_by_a_live_process_is_refused_and_a_stale_lock_is_tak
     lock = tmp_path / "studies" / "demo" / ".locks" / "p1.lock"
     lock.write_text(json.dumps({"pid": dead.pid, "host": os.uname().nodename, "since": "then"}))
     assert Lock(lock, "p1").holder() is None
+    lock.write_text("")  # being written right now: held
+    assert Lock(lock, "p1").holder() is not None
+    os.utime(lock, (time.time() - 60, time.time() - 60))  # a minute old and still empty: its maker died
+    assert Lock(lock, "p1").holder() is None
     with study.participant("p1") as person:
         assert json.loads(lock.read_text())["pid"] == os.getpid() and person.id == "p1"
     assert not lock.exists()

@@ -38,6 +38,7 @@ import datetime as _dt
 import json
 import os
 import socket
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -57,6 +58,8 @@ PROGRESS_FILE = "progress.json"
 STUDY_FORMAT = "tui-irl-study"
 PROGRESS_FORMAT = "tui-irl-study-participant"
 TODO, RUNNING, DONE = "todo", "running", "done"
+FRESH_LOCK_SECONDS = 5.0
+"""A lock file that cannot be read yet is taken as held for this long (its maker may be writing it)."""
 
 
 class StudyError(UserError):
@@ -141,8 +144,12 @@ class Lock:
             pid, host = int(info["pid"]), str(info["host"])
         except FileNotFoundError:
             return None
-        except (OSError, ValueError, KeyError, TypeError):
-            return None  # half-written or damaged: its writer died before finishing it
+        except (OSError, ValueError, KeyError, TypeError):  # being written now, or its writer died
+            try:
+                young = time.time() - self.path.stat().st_mtime < FRESH_LOCK_SECONDS
+            except OSError:
+                return None
+            return {"pid": "?", "host": "?", "since": "just now"} if young else None
         if host != socket.gethostname():
             return info  # cannot tell from here: assume it is alive
         try:
