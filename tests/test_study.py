@@ -366,3 +366,16 @@ def test_a_forced_protocol_without_a_participants_condition_is_a_one_line_error(
                cwd=tmp_path)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert "participant p1's condition 'b' is not in" in done.stderr
+
+
+def test_participants_arriving_at_once_get_distinct_indices(tmp_path):
+    proto = write_protocol(tmp_path)
+    procs = [subprocess.Popen([sys.executable, "-m", "tui_irl", "study", "run", str(proto), "--participant", f"q{i}",
+                               "--headless", "--studies-dir", "studies", "--no-progress"], cwd=tmp_path,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for i in range(4)]
+    errors = [p.communicate(timeout=120)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0, 0], errors
+    registry = json.loads((tmp_path / "studies" / "demo" / "study.json").read_text())
+    assert sorted(registry["participants"]) == ["q0", "q1", "q2", "q3"]
+    assert sorted(progress(tmp_path, p)["index"] for p in registry["participants"]) == [0, 1, 2, 3]
+    assert [progress(tmp_path, p)["index"] for p in registry["participants"]] == [0, 1, 2, 3]

@@ -193,7 +193,7 @@ class Lock:
                 pass
 
     def __enter__(self) -> Lock:
-        return self.acquire()
+        return self if self.held else self.acquire()
 
     def __exit__(self, *exc) -> None:
         self.release()
@@ -240,7 +240,17 @@ class Study:
 
     def _register(self, participant: str) -> int:
         """Add ``participant`` in order of arrival; returns its index (from 0)."""
-        with self._lock("_study", f"study {self.protocol.name}'s registry"):
+        lock = self._lock("_study", f"study {self.protocol.name}'s registry")
+        deadline = time.monotonic() + FRESH_LOCK_SECONDS
+        while True:  # another participant registering holds it for a moment
+            try:
+                lock.acquire()
+                break
+            except StudyError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.02)
+        with lock:
             data = self.registry()
             if data["protocol_sha256"] != self.protocol.sha256:  # allowed by force in __init__
                 data["history"].append({"protocol_sha256": data["protocol_sha256"], "until": _now()})
