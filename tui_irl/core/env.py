@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -11,13 +12,12 @@ from gymnasium import spaces
 
 from tui_irl.core.draw import draw_frame
 from tui_irl.core.layout import Cell, Layout, LayoutError, load_layout
+from tui_irl.gym_plugin import ENV_ID, MAX_EPISODE_STEPS, register_envs  # noqa: F401 (re-exported)
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 ACTION_NAMES = ("UP", "DOWN", "LEFT", "RIGHT")
 _MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
-ENV_ID = "tui_irl/Warehouse-v0"
-"""The id under which :class:`WarehouseEnv` is registered with Gymnasium."""
 
 
 def as_layout(layout: Layout | str | Path | dict | None) -> Layout:
@@ -63,12 +63,17 @@ class WarehouseEnv(gym.Env):
     ``step_reward`` (0) for any other move.
 
     ## Episode End
-    Terminated on the goal or a hazard; truncated after ``max_steps`` (120) steps. ``info`` is
-    empty.
+    Terminated on the goal or a hazard. ``gym.make`` wraps the environment in Gymnasium's
+    ``TimeLimit`` with the registered ``max_episode_steps=120`` (the reference study's limit;
+    ``gym.make(ENV_ID, max_episode_steps=N)`` or ``TimeLimit(WarehouseEnv(), N)`` for another),
+    which truncates the episode. ``max_steps`` is the environment's own cut, off by default; the
+    session loop sets it to its ``--max-steps``. ``info`` is empty.
 
     ## Arguments
     ``render_mode`` (``"ansi"`` or ``"rgb_array"``), ``layout`` (a :class:`Layout`, built-in name,
-    file path or dict), ``max_steps``, ``goal_reward``, ``hazard_reward``, ``step_reward``,
+    file path or dict), ``start`` (a ``(row, col)`` free cell every episode starts from instead of
+    the layout's), ``max_steps`` (truncate after that many steps; None: never), ``goal_reward``,
+    ``hazard_reward``, ``step_reward``,
     ``cell_size`` (pixels per cell in ``rgb_array`` frames) and ``rng``: a
     ``numpy.random.Generator`` to draw start cells from, so that one generator can drive the
     environment, the agent and the teacher of a session (``reset(seed=...)`` replaces it, as in
@@ -82,7 +87,8 @@ class WarehouseEnv(gym.Env):
         render_mode: str | None = None,
         *,
         layout: Layout | str | Path | dict | None = None,
-        max_steps: int = 120,
+        start: tuple[int, int] | None = None,
+        max_steps: int | None = None,
         goal_reward: float = 10.0,
         hazard_reward: float = -10.0,
         step_reward: float = 0.0,
@@ -91,11 +97,12 @@ class WarehouseEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-            raise LayoutError(f"max_steps must be a whole number of at least 1, not {max_steps!r}")
+        if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1):
+            raise LayoutError(f"max_steps must be a whole number of at least 1 or None, not {max_steps!r}")
         self.layout = as_layout(layout)
         self.render_mode = render_mode
         self.max_steps = max_steps
+        self._cut = max_steps if max_steps is not None else sys.maxsize
         self.goal_reward = float(goal_reward)
         self.hazard_reward = float(hazard_reward)
         self.step_reward = float(step_reward)
@@ -124,6 +131,10 @@ class WarehouseEnv(gym.Env):
         self.uniform = None
         """If set, a function giving uniform numbers in [0, 1) that start cells are drawn with
         instead of ``np_random.random`` (a session's shared stream of the same generator)."""
+        self.start: Cell | None = None if start is None else lay.cell(self._start_state(start))
+        """The cell every episode starts from (``start`` or the layout's), None for a random one."""
+        if self.start is None:
+            self.start = lay.start
         self.s = self._free_states[0]
         self.t = 0
         self.lastaction: int | None = None
@@ -151,26 +162,33 @@ class WarehouseEnv(gym.Env):
         """Start an episode; ``options={"start": (row, col)}`` (or a state index) fixes the cell."""
         if seed is not None:
             super().reset(seed=seed)
-        start = self.layout.start if options is None else options.get("start", self.layout.start)
+        start = self.start if options is None else options.get("start", self.start)
         if start is None:
             free = self._free_states
             u = self.uniform() if self.uniform is not None else self.np_random.random()
             self.s = free[int(u * len(free))]
         else:
-            lay = self.layout
-            if isinstance(start, (int, np.integer)):
-                s = int(start)
-            else:
-                cell = tuple(start)
-                if len(cell) != 2 or not (0 <= cell[0] < lay.rows and 0 <= cell[1] < lay.cols):
-                    raise LayoutError(f"start {start!r} is outside the {lay.rows}x{lay.cols} grid")
-                s = lay.index(cell)
-            if s not in self._free_states:
-                raise LayoutError(f"start {start!r} is not a free cell of the layout")
-            self.s = s
+            self.s = self._start_state(start)
         self.t = 0
         self.lastaction = None
         return self.s, {}
+
+    def _start_state(self, start: Any) -> int:
+        """The state index of a start given as a ``(row, col)`` cell or a state index."""
+        lay = self.layout
+        if isinstance(start, (int, np.integer)) and not isinstance(start, bool):
+            s = int(start)
+        else:
+            cell = tuple(start) if isinstance(start, (tuple, list, np.ndarray)) else ()
+            if len(cell) != 2 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in cell):
+                raise LayoutError(f"start must be a (row, col) cell of whole numbers, not {start!r}")
+            cell = (int(cell[0]), int(cell[1]))
+            if not (0 <= cell[0] < lay.rows and 0 <= cell[1] < lay.cols):
+                raise LayoutError(f"start {start!r} is outside the {lay.rows}x{lay.cols} grid")
+            s = lay.index(cell)
+        if s not in self._free_states:
+            raise LayoutError(f"start {start!r} is not a free cell of the layout")
+        return s
 
     def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
         """Move the robot one cell; returns ``(obs, reward, terminated, truncated, info)``."""
@@ -178,7 +196,7 @@ class WarehouseEnv(gym.Env):
         self.s = nxt
         self.t += 1
         self.lastaction = action
-        return nxt, reward, terminated, (not terminated) and self.t >= self.max_steps, {}
+        return nxt, reward, terminated, (not terminated) and self.t >= self._cut, {}
 
     def render(self) -> str | np.ndarray | None:
         """An ``ansi`` text grid or an ``rgb_array`` frame of the current state."""
@@ -220,6 +238,9 @@ class WarehouseEnv(gym.Env):
 
 
 def register() -> None:
-    """Register :class:`WarehouseEnv` with Gymnasium as :data:`ENV_ID` (idempotent)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point=WarehouseEnv, max_episode_steps=None)
+    """Register :class:`WarehouseEnv` with Gymnasium as :data:`ENV_ID` (idempotent).
+
+    An installed tui-irl also registers it whenever Gymnasium is imported (see
+    :mod:`tui_irl.gym_plugin`), with the same spec: ``max_episode_steps=120``.
+    """
+    register_envs()
