@@ -15,6 +15,10 @@ way costs a fraction of numpy's per-element indexing, and the results are the sa
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 from tui_irl.errors import UserError
@@ -157,6 +161,38 @@ class TabularAgent:
         """Decay ε once: ``ε ← max(ε_min, ε · decay)``."""
         self.epsilon = max(self.epsilon_min, self.epsilon * self.epsilon_decay)
 
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the Q-table to ``path`` as a ``.npy`` file (``np.save``; no pickle).
+
+        Only the table is saved; the hyperparameters are the caller's to keep.
+
+        Returns:
+            The file written (``.npy`` is appended when ``path`` lacks it, as ``np.save`` does).
+        """
+        target = Path(path)
+        if target.suffix != ".npy":
+            target = target.with_name(target.name + ".npy")
+        np.save(target, self._q, allow_pickle=False)
+        return target
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, **hyperparameters: Any) -> TabularAgent:
+        """An agent of this class whose Q-table is read from a ``.npy`` file made by :meth:`save`.
+
+        The table's shape gives ``n_states`` and ``n_actions``; ``hyperparameters`` are the
+        rest of the constructor's arguments (``alpha``, ``gamma``, ``epsilon``, ``rng``, ...).
+
+        Raises:
+            AgentConfigError: if the file is missing or unreadable, holds pickled objects, or is
+                not a finite 2-D table of numbers.
+        """
+        q = load_q(path)
+        return cls(n_states=q.shape[0], n_actions=q.shape[1], **hyperparameters)._with_q(q)
+
+    def _with_q(self, q: np.ndarray) -> TabularAgent:
+        self.q = q
+        return self
+
     def values(self) -> np.ndarray:
         """V(s) = max_a Q(s, a) for every state."""
         return self._q.max(axis=1)
@@ -208,6 +244,30 @@ class Sarsa(TabularAgent):
         new = old + self.alpha * (target - old)
         flat[i] = new
         return new - old
+
+
+def load_q(path: str | os.PathLike) -> np.ndarray:
+    """Read a Q-table from a ``.npy`` file (``np.load(allow_pickle=False)``), checked.
+
+    Raises:
+        AgentConfigError: if the file is missing or unreadable, holds pickled objects, or is not
+            a finite 2-D table of real numbers with at least one row and column.
+    """
+    name = os.fspath(path)
+    try:
+        q = np.load(name, allow_pickle=False)
+    except FileNotFoundError:
+        raise AgentConfigError(f"no Q-table file {name!r}") from None
+    except (OSError, ValueError, EOFError) as exc:
+        raise AgentConfigError(f"{name!r} is not a .npy Q-table ({exc})") from None
+    if not isinstance(q, np.ndarray) or q.ndim != 2 or 0 in q.shape:
+        raise AgentConfigError(f"{name!r} holds no 2-D Q-table (states x actions)")
+    if q.dtype.kind not in "iuf":
+        raise AgentConfigError(f"{name!r} holds {q.dtype} values, not real numbers")
+    q = q.astype(np.float64)
+    if not np.isfinite(q).all():
+        raise AgentConfigError(f"{name!r} holds values that are not finite")
+    return q
 
 
 AGENTS: dict[str, type[TabularAgent]] = {"q": QLearning, "sarsa": Sarsa}
