@@ -16,6 +16,7 @@ import threading
 from collections.abc import Callable
 
 from tui_irl.window.protocol import encode
+from tui_irl.window.pygame_check import broken, spec_problem
 
 
 def unavailable() -> str | None:
@@ -24,8 +25,15 @@ def unavailable() -> str | None:
     Without pygame, or on Linux with no display to draw on (over SSH, say), the window is not
     even started, and the person gets this reason as a notice.
     """
-    if importlib.util.find_spec("pygame") is None:
+    try:
+        spec = importlib.util.find_spec("pygame")
+    except (ImportError, ValueError) as exc:
+        return broken(f"{type(exc).__name__}: {exc}")
+    if spec is None:
         return "the pygame window needs pygame (pip install pygame)"
+    problem = spec_problem(spec)
+    if problem:
+        return problem
     if sys.platform.startswith("linux") and not (
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or os.environ.get("SDL_VIDEODRIVER")
     ):

@@ -17,6 +17,7 @@ import threading
 from tui_irl.core.draw import draw_frame
 from tui_irl.core.layout import Layout
 from tui_irl.window.protocol import DECISION_KEYS, encode
+from tui_irl.window.pygame_check import import_pygame
 
 FPS = 60
 
@@ -77,10 +78,9 @@ def key_name(pygame, event) -> str:
 
 def main() -> int:
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-    try:
-        import pygame
-    except ImportError:
-        send({"type": "error", "message": "pygame is not installed (pip install pygame)"})
+    pygame, problem = import_pygame()
+    if pygame is None:
+        send({"type": "error", "message": problem})
         return 3
     inbox = Inbox()
     threading.Thread(target=inbox.read, args=(sys.stdin,), daemon=True).start()
