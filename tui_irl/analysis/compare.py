@@ -4,16 +4,21 @@ A *run* is one session's metrics with its configuration (from a log, or one agen
 Runs that share the values of the ``group_by`` fields — by default algorithm, feedback mode and
 teacher — form a *group*; each group is a column of the comparison, with the mean, standard
 deviation, seeded 95 % bootstrap confidence interval and (from 5 runs) interquartile mean of
-every metric. Grouping by ``session`` gives one column per run.
+every metric. Grouping by ``session`` gives one column per run, labelled with what the run is
+(:func:`run_name`: algorithm, mode, teacher, seed), plus its file name where two are alike.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
+import json
 from dataclasses import dataclass, field
 
 from tui_irl.analysis.metrics import SessionMetrics, session_metrics
 from tui_irl.analysis.stats import Stat, describe
+from tui_irl.core.layout import Layout, LayoutError, builtin_layouts, load_layout
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import SessionLog
@@ -38,6 +43,56 @@ ROWS: tuple[tuple[str, str, str], ...] = (
 )
 """The comparison's rows: metric name, label, and whether it is a share (shown as %)."""
 TABLE2_ROWS = ROWS[:4]
+
+UNITS: dict[str, str] = {
+    "avg_total_reward": "reward",
+    "success_rate": "fraction",
+    "avg_steps": "steps",
+    "exploration_rate": "fraction",
+    "hazard_rate": "fraction",
+    "timeout_rate": "fraction",
+    "feedback": "decisions",
+    "reject_share": "fraction",
+    "mean_response_ms": "ms",
+    "total_human_reward": "reward",
+    "policy_success": "fraction",
+    "policy_optimal": "fraction",
+}
+"""The unit of every row's value in the files: ``fraction`` for rates and shares (0 to 1, not
+per cent), else what is counted or measured."""
+
+
+def layout_name(layout: Layout) -> str:
+    """The built-in name of a layout (``paper``, ``shelves-6x6``, …), else ``custom-RxC-<hash>``.
+
+    The hash (the first 8 hex digits of the SHA-256 of the layout's JSON) tells different custom
+    layouts of the same size apart.
+    """
+    data = layout.to_dict()
+    for name, known in _builtin_layouts().items():
+        if known == data:
+            return name
+    digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:8]
+    return f"custom-{layout.rows}x{layout.cols}-{digest}"
+
+
+@functools.cache
+def _builtin_layouts() -> dict[str, dict]:
+    out = {}
+    for name in builtin_layouts():
+        try:
+            out[name] = load_layout(name).to_dict()
+        except LayoutError:
+            continue
+    return out
+
+
+def run_name(config: SessionConfig) -> str:
+    """What a run is, in words: algorithm, mode, teacher, seed, and its name if it has one."""
+    parts = [_key_label("algo", config.algo), config.mode, config.teacher, f"seed {config.seed}"]
+    if config.name:
+        parts.append(config.name)
+    return " · ".join(parts)
 
 
 def metric_value(m: SessionMetrics, name: str) -> float | None:
@@ -124,7 +179,10 @@ def compare(runs: list[Run], group_by: tuple[str, ...] = DEFAULT_GROUP_BY, *, se
     """
     groups: list[Group] = []
     if not group_by:
-        groups = [Group(label=r.label, key={}, runs=[r]) for r in runs]
+        names = [run_name(r.config) for r in runs]
+        twice = {n for n in names if names.count(n) > 1}
+        groups = [Group(label=f"{n} ({r.label})" if n in twice else n, key={}, runs=[r])
+                  for n, r in zip(names, runs, strict=True)]
     else:
         by_key: dict[str, Group] = {}
         for r in runs:

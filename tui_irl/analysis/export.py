@@ -1,11 +1,16 @@
 """Writing a comparison: CSV, JSON and Markdown files, atomically and never over another file.
 
-* **CSV** — tidy: one row per run × metric, with the run's group and configuration:
-  ``group, run, source, algo, mode, teacher, seed, episodes, metric, value`` (empty value where
-  a metric does not apply, such as response time without a person). Statistics are left to the
-  reader's tools; the JSON and Markdown carry them.
+* **CSV** — tidy and self-contained: one row per run × metric, with the run's group and every
+  hyperparameter of its configuration: ``group, run, source, algo, mode, teacher, seed, preset,
+  alpha, gamma, epsilon, epsilon_decay, epsilon_min, max_steps, reward_size, layout, episodes,
+  metric, unit, value`` (:data:`CSV_COLUMNS`). ``layout`` is the built-in layout's name or
+  ``custom-RxC-<hash>``; ``preset`` is empty when none was used. ``unit`` says what ``value``
+  is measured in: ``fraction`` for every rate and share (0 to 1), ``reward``, ``steps``,
+  ``decisions`` or ``ms`` otherwise (:data:`~tui_irl.analysis.compare.UNITS`). ``value`` is
+  empty where a metric does not apply, such as response time without a person. Statistics are
+  left to the reader's tools; the JSON and Markdown carry them.
 * **JSON** — the tool and version, how runs were grouped, the bootstrap's seed and resamples, the
-  row names, and per group its label and key, the statistics of every metric (``n``, ``mean``,
+  row names and their units, and per group its label and key, the statistics of every metric (``n``, ``mean``,
   ``std``, ``ci_low``, ``ci_high``, ``iqm``), and its runs with their configurations and
   metrics.
 * **Markdown** — the comparison table, one column per group: ``mean ± std [ci_low, ci_high]``,
@@ -23,7 +28,7 @@ import tempfile
 from pathlib import Path
 
 from tui_irl import __version__
-from tui_irl.analysis.compare import ROWS, Group, metric_value
+from tui_irl.analysis.compare import ROWS, UNITS, Group, layout_name, metric_value
 from tui_irl.analysis.stats import BOOTSTRAP_RESAMPLES, Stat
 from tui_irl.errors import UserError
 
@@ -82,18 +87,26 @@ def iqm_cell(stat: Stat | None, kind: str) -> str:
     return f"{100 * stat.iqm:.1f} %" if kind == "share" else f"{stat.iqm:.2f}"
 
 
+CSV_COLUMNS = ("group", "run", "source", "algo", "mode", "teacher", "seed", "preset", "alpha", "gamma", "epsilon",
+               "epsilon_decay", "epsilon_min", "max_steps", "reward_size", "layout", "episodes", "metric", "unit",
+               "value")
+"""The CSV's header (see the module docstring)."""
+
+
 def to_csv(groups: list[Group]) -> str:
     """The tidy CSV (see the module docstring)."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["group", "run", "source", "algo", "mode", "teacher", "seed", "episodes", "metric", "value"])
+    writer.writerow(CSV_COLUMNS)
     for g in groups:
         for r in g.runs:
             c = r.config
+            run = [g.label, r.label, r.source or "", c.algo, c.mode, c.teacher, c.seed, c.preset or "", repr(c.alpha),
+                   repr(c.gamma), repr(c.epsilon), repr(c.epsilon_decay), repr(c.epsilon_min), c.max_steps,
+                   repr(c.reward_size), layout_name(c.layout), r.metrics.episodes]
             for name, _, _ in ROWS:
                 value = metric_value(r.metrics, name)
-                writer.writerow([g.label, r.label, r.source or "", c.algo, c.mode, c.teacher, c.seed,
-                                 r.metrics.episodes, name, "" if value is None else repr(value)])
+                writer.writerow([*run, name, UNITS[name], "" if value is None else repr(value)])
     return out.getvalue()
 
 
@@ -106,6 +119,7 @@ def to_json(groups: list[Group], *, group_by: tuple[str, ...], seed: int) -> str
         "group_by": list(group_by) or ["session"],
         "bootstrap": {"seed": seed, "resamples": BOOTSTRAP_RESAMPLES, "level": 0.95},
         "metrics": [name for name, _, _ in ROWS],
+        "units": {name: UNITS[name] for name, _, _ in ROWS},
         "groups": [
             {
                 "label": g.label,
