@@ -84,13 +84,15 @@ class PtyApp:
     """The app running in a pseudo-terminal of ``cols`` x ``rows``, its output drained by a thread.
 
     Use as a context manager: leaving it quits the app with ``q`` (killing it if it does not end).
+    ``argv`` runs another program in the same terminal instead (``bench_startup.py``'s bare app).
     """
 
-    def __init__(self, cols: int, rows: int, sessions_dir: Path) -> None:
+    def __init__(self, cols: int, rows: int, sessions_dir: Path, argv: list[str] | None = None) -> None:
         self.sessions_dir = sessions_dir
         sessions_dir.mkdir(parents=True, exist_ok=True)
-        argv = [sys.executable, "-m", "tui_irl", "train", "--seed", "1", "--teacher", "none",
-                "--episodes", "1000000", "--sessions-dir", str(sessions_dir)]
+        if argv is None:
+            argv = [sys.executable, "-m", "tui_irl", "train", "--seed", "1", "--teacher", "none",
+                    "--episodes", "1000000", "--sessions-dir", str(sessions_dir)]
         env = dict(os.environ, TERM="xterm-256color", COLORTERM="truecolor")
         for name in ("NO_COLOR", "TEXTUAL", "TEXTUAL_DRIVER"):
             env.pop(name, None)

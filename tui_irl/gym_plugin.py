@@ -21,7 +21,7 @@ from typing import Any
 ENV_ID = "tui_irl/Warehouse-v0"
 """The id under which :class:`~tui_irl.core.env.WarehouseEnv` is registered with Gymnasium."""
 
-ENTRY_POINT = "tui_irl.core.env:WarehouseEnv"
+ENTRY_POINT = "tui_irl.core.gym_env:WarehouseEnv"
 """The environment's constructor as Gymnasium's ``module:attribute`` string."""
 
 MAX_EPISODE_STEPS = 120

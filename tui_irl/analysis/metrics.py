@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from tui_irl.core.env import WarehouseEnv
+from tui_irl.core.env import Warehouse
 from tui_irl.core.planning import Plan, value_iteration
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import SessionLog
@@ -115,15 +115,15 @@ def running_mean(values: list[float] | np.ndarray, window: int = RUNNING_MEAN_WI
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def environment(config: SessionConfig) -> WarehouseEnv:
+def environment(config: SessionConfig) -> Warehouse:
     """The session's environment, as its configuration describes it."""
-    return WarehouseEnv(
+    return Warehouse(
         layout=config.layout, max_steps=config.max_steps, goal_reward=config.goal_reward,
         hazard_reward=config.hazard_reward, step_reward=config.step_reward,
     )
 
 
-def policy_quality(q: np.ndarray, env: WarehouseEnv, plan: Plan) -> PolicyQuality:
+def policy_quality(q: np.ndarray, env: Warehouse, plan: Plan) -> PolicyQuality:
     """Grade the greedy policy of ``q``.
 
     A start cell succeeds if following the first greedy action of each cell reaches the goal

@@ -1,4 +1,11 @@
-"""The grid-world warehouse as a Gymnasium environment."""
+"""The grid-world warehouse: its model, :class:`Warehouse`, and its Gymnasium environment.
+
+:class:`Warehouse` is the whole environment — transitions, starts, rewards, episode ends,
+pictures — without Gymnasium, so the session loop, the sweep engine and the metrics run (and the
+app's first screen draws) without importing it. ``WarehouseEnv``, the Gymnasium environment, is
+:class:`Warehouse` plus ``gymnasium.Env`` and the two ``Discrete`` spaces; it lives in
+:mod:`tui_irl.core.gym_env` and is loaded from there on first use of ``env.WarehouseEnv``.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from tui_irl.core.draw import draw_frame
 from tui_irl.core.layout import Cell, Layout, LayoutError, load_layout
@@ -37,8 +42,11 @@ def as_layout(layout: Layout | str | Path | dict | None) -> Layout:
     raise LayoutError(f"a layout must be a Layout, a name, a path or a dict, not {layout!r}")
 
 
-class WarehouseEnv(gym.Env):
+class Warehouse:
     """A robot learns to reach its task cell in a grid-world warehouse.
+
+    (:class:`Warehouse` is the model without Gymnasium; ``WarehouseEnv`` adds ``gymnasium.Env``
+    and the ``Discrete`` spaces below.)
 
     ## Description
     The robot moves on a ``rows × cols`` grid (default: the reference study's 4×4 warehouse,
@@ -110,8 +118,6 @@ class WarehouseEnv(gym.Env):
         lay = self.layout
         self.n_states = lay.n_cells
         self.n_actions = 4
-        self.observation_space = spaces.Discrete(self.n_states)
-        self.action_space = spaces.Discrete(self.n_actions)
         self._free_states = [lay.index(c) for c in lay.free_cells]
         self.terminal = np.zeros(self.n_states, dtype=bool)
         for cell in lay.terminal_cells:
@@ -155,13 +161,36 @@ class WarehouseEnv(gym.Env):
             return nxt, self.hazard_reward, True
         return nxt, self.step_reward, False
 
+    # --- seeding, as gymnasium.Env does it (WarehouseEnv takes gymnasium.Env's own) ---------------
+    _np_random: np.random.Generator | None = None
+    _np_random_seed: int | None = None
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The generator start cells are drawn from (seeded by ``reset(seed=...)``)."""
+        if self._np_random is None:
+            self._seed(None)
+        return self._np_random
+
+    @np_random.setter
+    def np_random(self, value: np.random.Generator) -> None:
+        self._np_random, self._np_random_seed = value, -1
+
+    def _seed(self, seed: int | None) -> None:
+        ss = np.random.SeedSequence(seed)
+        self._np_random, self._np_random_seed = np.random.Generator(np.random.PCG64(ss)), int(ss.entropy)
+
+    @property
+    def unwrapped(self) -> Warehouse:
+        return self
+
     # --- Gymnasium API ----------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[int, dict]:
         """Start an episode; ``options={"start": (row, col)}`` (or a state index) fixes the cell."""
         if seed is not None:
-            super().reset(seed=seed)
+            self._seed(seed)
         start = self.start if options is None else options.get("start", self.start)
         if start is None:
             free = self._free_states
@@ -235,6 +264,14 @@ class WarehouseEnv(gym.Env):
         """Put the robot on ``state`` with ``t`` steps taken (for undo and branching)."""
         self.s = int(state)
         self.t = int(t)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "WarehouseEnv":  # the Gymnasium environment, which imports Gymnasium
+        from tui_irl.core.gym_env import WarehouseEnv
+
+        return WarehouseEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def register() -> None:

@@ -76,8 +76,10 @@ def value_iteration(
         The :class:`Plan`; actions within ``1e-9`` (relative) of the best are all optimal.
     """
     base = env.unwrapped
-    n_states = int(base.observation_space.n)
-    n_actions = int(base.action_space.n)
+    if hasattr(base, "observation_space"):
+        n_states, n_actions = int(base.observation_space.n), int(base.action_space.n)
+    else:  # the gymnasium-free Warehouse model
+        n_states, n_actions = int(base.n_states), int(base.n_actions)
     reward, cont = model_arrays(base.P, n_states, n_actions)
     v = np.zeros(n_states)
     q = reward.copy()

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tui_irl.core.env import WarehouseEnv
+from tui_irl.core.env import Warehouse
 from tui_irl.core.planning import value_iteration
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.teachers import parse_teacher
@@ -163,14 +163,14 @@ def _epsilon_schedule(config: SessionConfig) -> list[float]:
     return out
 
 
-def _model(config: SessionConfig) -> tuple[WarehouseEnv, np.ndarray, np.ndarray, np.ndarray]:
+def _model(config: SessionConfig) -> tuple[Warehouse, np.ndarray, np.ndarray, np.ndarray]:
     """The environment and its transitions as flat ``s * 4 + a`` arrays.
 
     Returns:
         ``(env, next_state, reward, outcome)``; the outcome code of a move that does not end the
         episode is ``TIMEOUT``.
     """
-    env = WarehouseEnv(layout=config.layout, max_steps=config.max_steps, goal_reward=config.goal_reward,
+    env = Warehouse(layout=config.layout, max_steps=config.max_steps, goal_reward=config.goal_reward,
                        hazard_reward=config.hazard_reward, step_reward=config.step_reward)
     goal = env.layout.index(env.layout.goal)
     n = env.n_states * env.n_actions
@@ -188,7 +188,7 @@ def _model(config: SessionConfig) -> tuple[WarehouseEnv, np.ndarray, np.ndarray,
     return env, nxt, rew, code
 
 
-def _teacher_table(config: SessionConfig, env: WarehouseEnv) -> np.ndarray | None:
+def _teacher_table(config: SessionConfig, env: Warehouse) -> np.ndarray | None:
     """The teacher's verdict on every ``s * 4 + a``: +1 accept, −1 reject, 0 silent.
 
     This is before noise, chance, the ``early`` limit and the budget; None for ``none``.

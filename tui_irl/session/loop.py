@@ -38,7 +38,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from tui_irl.core.agents import AGENTS, TabularAgent
-from tui_irl.core.env import WarehouseEnv
+from tui_irl.core.env import Warehouse
 from tui_irl.core.planning import Plan, value_iteration
 from tui_irl.core.rng import UniformStream
 from tui_irl.errors import UserError
@@ -196,7 +196,7 @@ class Session:
                  undo_depth: int = DEFAULT_UNDO_DEPTH, buffered_rng: bool = True) -> None:
         self.config = config
         self.rng = np.random.default_rng(config.seed)
-        self.env = WarehouseEnv(
+        self.env = Warehouse(
             layout=config.layout, max_steps=config.max_steps, goal_reward=config.goal_reward,
             hazard_reward=config.hazard_reward, step_reward=config.step_reward,
             cell_size=config.cell_size, rng=self.rng,

@@ -5,20 +5,28 @@ terminal lines takes as long again, so both happen in a thread worker; the finis
 back as a message (the worker never touches the widget) and the widget paints them with the line
 API. A newer drawing replaces an older one still on its way. Long curves are averaged into as
 many points as the chart has braille dots across, which also bounds the drawing time.
+
+plotext itself (with textual-plotext) is imported by the first drawing, in the worker: importing
+it costs tens of milliseconds that the app's first screen, drawn before any chart, does without.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from rich.console import Console
 from rich.text import Text
 from textual import work
+from textual.color import Color
 from textual.events import Resize
 from textual.message import Message
 from textual.strip import Strip
-from textual_plotext import PlotextPlot
-from textual_plotext.plot import Plot
+from textual.widget import Widget
 
 from tui_irl.core.env import ACTION_NAMES
+
+if TYPE_CHECKING:
+    from textual_plotext.plot import Plot
 
 
 def binned(values: tuple, points: int) -> tuple[list[float], list[float]]:
@@ -35,10 +43,24 @@ def binned(values: tuple, points: int) -> tuple[list[float], list[float]]:
     return xs, ys
 
 
-class Chart(PlotextPlot):
+def _plotext_theme(name: str, surface: tuple, foreground: tuple):
+    """textual-plotext's ``Plot`` class, with the app's theme registered under ``name``.
+
+    The theme is made as ``PlotextPlot`` makes it: the surface colour as background, the
+    foreground colour as text.
+    """
+    from plotext._dict import themes
+    from textual_plotext.plot import Plot, _rgbify_theme, _sequence
+
+    if name not in themes:
+        themes[name] = _rgbify_theme(surface, surface, foreground, "default", _sequence)
+    return Plot
+
+
+class Chart(Widget):
     """A plotext chart drawn off the event loop, only when :meth:`show` gets new data."""
 
-    DEFAULT_CSS = "Chart { height: 1fr; min-height: 6; }"
+    DEFAULT_CSS = "Chart { width: 1fr; height: 1fr; min-height: 6; }"
     TITLE = ""
 
     class Drawn(Message):
@@ -70,15 +92,17 @@ class Chart(PlotextPlot):
         if self._data is None or width < 10 or height < 4:
             return
         self._generation += 1
-        theme = self._get_plotext_theme_name(self.app.theme)
+        colours = self.app.theme_variables
+        theme = (f"textual-auto-{self.app.theme}", Color.parse(colours.get("surface")).rgb,
+                 Color.parse(colours.get("foreground")).rgb)
         self._draw_in_thread(self._generation, self._data, width, height, theme)
 
     @work(thread=True, exclusive=True, group="chart")
-    def _draw_in_thread(self, generation: int, data: tuple, width: int, height: int, theme: str) -> None:
-        plt = Plot()
+    def _draw_in_thread(self, generation: int, data: tuple, width: int, height: int, theme: tuple) -> None:
+        plt = _plotext_theme(*theme)()
         plt.plotsize(width, height)
         plt._set_size(width, height)
-        plt.theme(theme)
+        plt.theme(theme[0])
         plt.title(self.TITLE)
         self.draw(plt, width, *data)
         picture = Text.from_ansi(plt.build(), no_wrap=True, overflow="crop")

@@ -1,0 +1,72 @@
+"""The app's first screen imports only what it draws: no Gymnasium, sweep engine, replay or plotext."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+NOT_FOR_THE_FIRST_SCREEN = ("gymnasium", "plotext", "textual_plotext", "matplotlib", "pygame",
+                            "tui_irl.session.batch", "tui_irl.session.replay", "tui_irl.session.timeline",
+                            "tui_irl.analysis.sweep", "tui_irl.analysis.compare", "tui_irl.core.gym_env",
+                            "tui_irl.core.training")
+
+
+def _run(code: str) -> str:
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip().splitlines()[-1]
+
+
+def test_the_first_screen_needs_none_of_the_heavy_modules(tmp_path):
+    code = f"""
+import asyncio, json, sys
+import tui_irl.cli, tui_irl.commands
+from tui_irl.session.config import SessionConfig
+from tui_irl.ui.app import make_app
+import tui_irl.ui.board
+tui_irl.ui.board.CHART_SECONDS = 3600  # the charts' first drawing (plotext's import) comes after the screen
+
+async def main():
+    app = make_app(SessionConfig(seed=1, teacher="none"), sessions_dir={str(tmp_path)!r})
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        status = str(app.screen.query_one("#status").render_line(0).text)
+        loaded = sorted(sys.modules)
+        await pilot.press("q")
+    print(json.dumps({{"status": status, "loaded": loaded}}))
+
+asyncio.run(main())
+"""
+    got = json.loads(_run(code))
+    assert "step 0" in got["status"]  # the first screen is up, with its proposal
+    heavy = [m for m in got["loaded"] if m.split(".")[0] in NOT_FOR_THE_FIRST_SCREEN or m in NOT_FOR_THE_FIRST_SCREEN]
+    assert heavy == []
+
+
+def test_the_gymnasium_environment_is_one_lazy_name_away():
+    code = (
+        "import sys\n"
+        "import tui_irl.core.env as env\n"
+        "assert 'gymnasium' not in sys.modules\n"
+        "from tui_irl.core import WarehouseEnv\n"
+        "import gymnasium\n"
+        "assert env.WarehouseEnv is WarehouseEnv and issubclass(WarehouseEnv, gymnasium.Env)\n"
+        "assert issubclass(WarehouseEnv, env.Warehouse) and not issubclass(env.Warehouse, gymnasium.Env)\n"
+        "print('ok')\n"
+    )
+    assert _run(code) == "ok"
+
+
+def test_the_session_layer_loads_its_modules_on_first_use():
+    code = (
+        "import sys, json\n"
+        "import tui_irl.session as s\n"
+        "before = sorted(m for m in sys.modules if m.startswith('tui_irl.session.'))\n"
+        "s.run_batch, s.verify\n"
+        "after = sorted(m for m in sys.modules if m.startswith('tui_irl.session.'))\n"
+        "print(json.dumps([before, after]))\n"
+    )
+    before, after = json.loads(_run(code))
+    assert before == []
+    assert {"tui_irl.session.batch", "tui_irl.session.replay"} <= set(after)
