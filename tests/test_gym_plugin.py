@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -124,3 +125,13 @@ def test_start_keyword_to_gym_make():
 def test_bad_start_keyword(bad):
     with pytest.raises(LayoutError):
         gym.make(ENV_ID, start=bad)
+
+
+def test_the_start_up_hook_is_silent_when_tui_irl_cannot_load_it(tmp_path):
+    # another, older tui_irl first on the path (no gym_plugin): Python starts without a word
+    (tmp_path / "tui_irl").mkdir()
+    (tmp_path / "tui_irl" / "__init__.py").write_text("")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", "import gymnasium; print('ok')"], capture_output=True, text=True,
+                         env=env, timeout=60, cwd="/")
+    assert (out.returncode, out.stdout.strip(), out.stderr) == (0, "ok", "")

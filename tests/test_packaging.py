@@ -53,7 +53,7 @@ def test_the_wheel_carries_licence_marker_data_and_the_hook(wheel):
                  "tui_irl/ui/app.tcss"]:
         assert data in names
     # the one-line hook sits at the top of the wheel, so it lands in site-packages
-    assert wheel.read("tui_irl_gymnasium.pth").decode().strip() == "import tui_irl.gym_plugin; tui_irl.gym_plugin.install()"
+    assert wheel.read("tui_irl_gymnasium.pth") == (ROOT / "tui_irl_gymnasium.pth").read_bytes()
     assert "tui_irl/gym_plugin.py" in names
     assert not [n for n in names if n.startswith(("tests/", "benchmarks/"))]
 
