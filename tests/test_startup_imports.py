@@ -70,3 +70,12 @@ def test_the_session_layer_loads_its_modules_on_first_use():
     before, after = json.loads(_run(code))
     assert before == []
     assert {"tui_irl.session.batch", "tui_irl.session.replay"} <= set(after)
+
+
+def test_the_model_and_the_gymnasium_env_draw_the_same_starts():
+    from tui_irl.core import Warehouse, WarehouseEnv
+
+    for seed in range(20):
+        model, env = Warehouse(layout="shelves-6x6"), WarehouseEnv(layout="shelves-6x6")
+        assert [model.reset(seed=seed)[0]] + [model.reset()[0] for _ in range(5)] == \
+            [env.reset(seed=seed)[0]] + [env.reset()[0] for _ in range(5)]

@@ -24,7 +24,6 @@ ACTION_NAMES = ("UP", "DOWN", "LEFT", "RIGHT")
 _MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 
-
 def as_layout(layout: Layout | str | Path | dict | None) -> Layout:
     """The layout named by any of the forms a user passes.
 
