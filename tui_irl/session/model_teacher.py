@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tui_irl.core.env import WarehouseEnv
+from tui_irl.core.env import Warehouse
 from tui_irl.core.layout import Layout
 from tui_irl.core.planning import value_iteration
 from tui_irl.errors import UserError
@@ -132,9 +132,9 @@ def _fit(paths: tuple[str, ...], _mtimes: tuple[int, ...]) -> HumanModel:
         c = log.config
         key = json.dumps([layout_key(c.layout), c.gamma, c.goal_reward, c.hazard_reward, c.step_reward])
         if key not in plans:
-            env = WarehouseEnv(layout=c.layout, max_steps=c.max_steps, goal_reward=c.goal_reward,
-                               hazard_reward=c.hazard_reward, step_reward=c.step_reward,
-                               rng=np.random.default_rng(0))
+            env = Warehouse(layout=c.layout, max_steps=c.max_steps, goal_reward=c.goal_reward,
+                            hazard_reward=c.hazard_reward, step_reward=c.step_reward,
+                            rng=np.random.default_rng(0))
             plans[key] = value_iteration(env, c.gamma).optimal
         optimal = plans[key]
         states = np.array([s["state"] for s in human])
