@@ -404,3 +404,37 @@ def test_learns_frozenlake_deterministic(cls):
     # Q*(start) = 0.95**5 = 0.7738; both agents start at 0 and move by convex steps towards
     # targets bounded by Q*, so the learned value is positive and never above it.
     assert 0.0 < agent.q[0].max() <= 0.95**5 + 1e-12
+
+
+# --- impossible input is refused ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("cls", [QLearning, Sarsa])
+@pytest.mark.parametrize("call, message", [
+    (lambda a: a.act(16), "state 16 is out of range: this agent has states 0 to 15"),
+    (lambda a: a.act(-1), "state -1 is out of range"),
+    (lambda a: a.act(2.0), "state must be a whole number from 0 to 15, not 2.0"),
+    (lambda a: a.act(True), "state must be a whole number"),
+    (lambda a: a.greedy(16), "state 16 is out of range"),
+    (lambda a: a.update(0, 4, 1.0, 1, False, 0), "action 4 is out of range: this agent has actions 0 to 3"),
+    (lambda a: a.update(0, -1, 1.0, 1, True), "action -1 is out of range"),
+    (lambda a: a.update(16, 0, 1.0, 1, True), "state 16 is out of range"),
+    (lambda a: a.update(0, 0, 1.0, 16, False, 0), "state 16 is out of range"),
+    (lambda a: a.update(0, 0, 1.0, 1, False, 4), "action 4 is out of range"),
+    (lambda a: a.update(0, "1", 1.0, 1, True), "action must be a whole number from 0 to 3, not '1'"),
+])
+def test_out_of_range_states_and_actions_are_refused(cls, call, message):
+    agent = make(cls)
+    agent.q[:] = np.arange(64.0).reshape(16, 4)  # a table a stray write would show up in
+    before = agent.q.copy()
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        call(agent)
+    np.testing.assert_array_equal(agent.q, before)
+
+
+@pytest.mark.parametrize("cls", [QLearning, Sarsa])
+def test_the_last_state_and_action_are_accepted(cls):
+    agent = make(cls, n_states=3, n_actions=2)
+    agent.update(2, 1, 1.0, 2, False, next_action=1)
+    assert agent.q[2, 1] != 0.0 and np.count_nonzero(agent.q) == 1
+    assert agent.act(np.int32(2))[0] in (0, 1)

@@ -457,3 +457,34 @@ def test_draw_frame_without_robot_has_no_blue():
     frame = draw_frame(Layout(), None, cell_size=20)
     assert not colour_mask(frame, BLUE).any()
     assert colour_mask(frame, GREEN).any()
+
+
+# --- impossible input is refused ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("action", [4, -1, 1.0, "UP", None, np.int64(7), np.array([1])])
+def test_step_refuses_an_action_outside_the_action_space(action):
+    env = WarehouseEnv()
+    env.reset(options={"start": (1, 1)})  # state 5, beside the hazard (1, 2)
+    with pytest.raises(ValueError, match="not in the action space Discrete\\(4\\): 0 UP, 1 DOWN, 2 LEFT or 3 RIGHT"):
+        env.step(action)
+    assert (env.s, env.t, env.lastaction) == (5, 0, None)
+
+
+@pytest.mark.parametrize("action", [RIGHT, np.int64(RIGHT), np.array(RIGHT)])
+def test_step_accepts_what_the_action_space_contains(action):
+    env = WarehouseEnv()
+    env.reset(options={"start": (1, 1)})
+    assert env.step(action)[:3] == (6, -10.0, True)
+
+
+@pytest.mark.parametrize("call", [
+    lambda env: env.transition(16, 0),
+    lambda env: env.transition(-1, 0),
+    lambda env: env.transition(0, 4),
+    lambda env: env.set_state(16),
+    lambda env: env.set_state(-1),
+])
+def test_model_access_refuses_states_and_actions_outside_the_spaces(call):
+    with pytest.raises(ValueError, match="is not in the (observation|action) space"):
+        call(WarehouseEnv())

@@ -36,6 +36,16 @@ def _check(name: str, value: float, low: float, high: float, *, low_open: bool =
     return x
 
 
+def _index(name: str, value: object, n: int) -> int:
+    """``value`` as an index below ``n``, or a ValueError naming ``name`` and the range."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        i = int(value)
+        if 0 <= i < n:
+            return i
+        raise ValueError(f"{name} {i} is out of range: this agent has {name}s 0 to {n - 1}")
+    raise ValueError(f"{name} must be a whole number from 0 to {n - 1}, not {value!r}")
+
+
 class TabularAgent:
     """ε-greedy action selection over a Q-table; subclasses define the learning target.
 
@@ -53,6 +63,10 @@ class TabularAgent:
         uniform: the function the agent draws its uniform numbers from, ``rng.random`` unless a
             session replaces it with a :class:`~tui_irl.core.rng.UniformStream` of the same
             generator (the same numbers, drawn in blocks).
+
+    The public methods check their ``state`` and ``action`` arguments (a ValueError naming the
+    argument and its range); the session loop calls the unchecked :meth:`_act` and
+    :meth:`_update`, whose arguments come from the environment and the agent itself.
 
     Raises:
         AgentConfigError: if a hyperparameter is out of range.
@@ -110,7 +124,14 @@ class TabularAgent:
 
         Returns:
             ``(action, explored)``.
+
+        Raises:
+            ValueError: if ``state`` is not a state index of this agent.
         """
+        return self._act(_index("state", state, self.n_states))
+
+    def _act(self, state: int) -> tuple[int, bool]:
+        """:meth:`act` without the check of ``state`` (the session loop's hot path)."""
         rnd = self.uniform
         n = self.n_actions
         if rnd() < self.epsilon:
@@ -127,7 +148,7 @@ class TabularAgent:
     def greedy(self, state: int) -> int:
         """An action of highest Q-value in ``state``, ties broken uniformly at random."""
         n = self.n_actions
-        base = state * n
+        base = _index("state", state, self.n_states) * n
         row = self._flat[base : base + n].tolist()
         best = max(row)
         if row.count(best) == 1:
@@ -150,7 +171,20 @@ class TabularAgent:
 
         Returns:
             The change ΔQ applied to ``Q(state, action)``.
+
+        Raises:
+            ValueError: if a state or action is not an index of this agent (``next_action``
+                is checked when given).
         """
+        ns, na = self.n_states, self.n_actions
+        if next_action is not None:
+            next_action = _index("action", next_action, na)
+        return self._update(_index("state", state, ns), _index("action", action, na), reward,
+                            _index("state", next_state, ns), terminated, next_action)
+
+    def _update(self, state: int, action: int, reward: float, next_state: int, terminated: bool,
+                next_action: int | None = None) -> float:
+        """:meth:`update` without the checks of its indices (the session loop's hot path)."""
         raise NotImplementedError
 
     def end_episode(self) -> None:
@@ -171,7 +205,7 @@ class QLearning(TabularAgent):
 
     name = "q"
 
-    def update(self, state, action, reward, next_state, terminated, next_action=None):  # noqa: D102
+    def _update(self, state, action, reward, next_state, terminated, next_action=None):
         flat = self._flat
         n = self.n_actions
         i = state * n + action
@@ -194,7 +228,7 @@ class Sarsa(TabularAgent):
 
     name = "sarsa"
 
-    def update(self, state, action, reward, next_state, terminated, next_action=None):  # noqa: D102
+    def _update(self, state, action, reward, next_state, terminated, next_action=None):
         flat = self._flat
         n = self.n_actions
         i = state * n + action

@@ -37,6 +37,15 @@ def as_layout(layout: Layout | str | Path | dict | None) -> Layout:
     raise LayoutError(f"a layout must be a Layout, a name, a path or a dict, not {layout!r}")
 
 
+def _bad_action(action: object) -> str:
+    return (f"action {action!r} is not in the action space Discrete(4): "
+            "0 UP, 1 DOWN, 2 LEFT or 3 RIGHT")
+
+
+def _bad_state(state: object, n_states: int) -> str:
+    return f"state {state!r} is not in the observation space Discrete({n_states}): 0 to {n_states - 1}"
+
+
 class WarehouseEnv(gym.Env):
     """A robot learns to reach its task cell in a grid-world warehouse.
 
@@ -173,7 +182,18 @@ class WarehouseEnv(gym.Env):
         return self.s, {}
 
     def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
-        """Move the robot one cell; returns ``(obs, reward, terminated, truncated, info)``."""
+        """Move the robot one cell; returns ``(obs, reward, terminated, truncated, info)``.
+
+        Raises:
+            ValueError: if ``action`` is not in :attr:`action_space` (checked with
+                ``action_space.contains``, as Gymnasium's own environments do).
+        """
+        if not self.action_space.contains(action):
+            raise ValueError(_bad_action(action))
+        return self._step(int(action))
+
+    def _step(self, action: int) -> tuple[int, float, bool, bool, dict]:
+        """:meth:`step` without the check of ``action`` (the session loop's hot path)."""
         nxt, reward, terminated = self._table[self.s * 4 + action]
         self.s = nxt
         self.t += 1
@@ -205,8 +225,16 @@ class WarehouseEnv(gym.Env):
 
     # --- model access for planners and the session ------------------------------------------
     def transition(self, state: int, action: int) -> tuple[int, float, bool]:
-        """The deterministic model: ``(next_state, reward, terminated)`` of ``action`` in ``state``."""
-        return self._table[state * 4 + action]
+        """The deterministic model: ``(next_state, reward, terminated)`` of ``action`` in ``state``.
+
+        Raises:
+            ValueError: if ``state`` or ``action`` is outside its space.
+        """
+        if not self.observation_space.contains(state):
+            raise ValueError(_bad_state(state, self.n_states))
+        if not self.action_space.contains(action):
+            raise ValueError(_bad_action(action))
+        return self._table[int(state) * 4 + int(action)]
 
     @property
     def free_states(self) -> list[int]:
@@ -214,7 +242,13 @@ class WarehouseEnv(gym.Env):
         return list(self._free_states)
 
     def set_state(self, state: int, t: int = 0) -> None:
-        """Put the robot on ``state`` with ``t`` steps taken (for undo and branching)."""
+        """Put the robot on ``state`` with ``t`` steps taken (for undo and branching).
+
+        Raises:
+            ValueError: if ``state`` is not in :attr:`observation_space`.
+        """
+        if not self.observation_space.contains(state):
+            raise ValueError(_bad_state(state, self.n_states))
         self.s = int(state)
         self.t = int(t)
 

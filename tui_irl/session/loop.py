@@ -233,9 +233,12 @@ class Session:
         self._sarsa = config.algo == "sarsa"
         self._goal = self.env.layout.index(self.env.layout.goal)
         self._undo: deque | None = deque(maxlen=undo_depth) if undo_depth > 0 else None
-        self._env_step = self.env.step  # bound once: the hot path calls these every decision
-        self._act = self.agent.act
-        self._update = self.agent.update
+        # Bound once: the hot path calls these every decision. They are the unchecked forms of
+        # env.step, agent.act and agent.update: every index they get comes from the env's own
+        # table or the agent's own choice (the public methods check theirs).
+        self._env_step = self.env._step
+        self._act = self.agent._act
+        self._update = self.agent._update
         self._new_episode()
 
     # --- properties ---------------------------------------------------------------------------
@@ -275,7 +278,7 @@ class Session:
         # Tallies of the running episode: env reward, human reward, feedback count, explored
         # steps, and the session step it began at (executed steps are the env's own count).
         self._ep = [0.0, 0.0, 0, 0, self.step_count]
-        action, explored = self.agent.act(state)
+        action, explored = self._act(state)
         self._proposal = self._make_proposal(state, action, explored)
 
     def _make_proposal(self, state: int, action: int, explored: bool) -> Proposal:
