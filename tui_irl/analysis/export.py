@@ -28,8 +28,25 @@ from tui_irl.analysis.stats import BOOTSTRAP_RESAMPLES, Stat
 from tui_irl.errors import UserError
 
 
+def _umask() -> int:
+    """The process's umask, read without changing it where the system tells it (Linux)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and put back at once
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
     """Write ``data`` to ``path`` all at once: a reader sees the old file or the whole new one.
+
+    The file gets the mode any new file of the user's gets, ``0o666`` less the umask (the
+    temporary file it is written as starts ``0o600``).
 
     Raises:
         UserError: if ``path`` exists and ``force`` is not set, or it cannot be written.
@@ -45,6 +62,7 @@ def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
         raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "wb") as out:
+            os.fchmod(out.fileno(), 0o666 & ~_umask())
             out.write(data)
             out.flush()
             os.fsync(out.fileno())
