@@ -265,6 +265,14 @@ class Session:
         return self._proposal is None
 
     @property
+    def cut_mid_step(self) -> bool:
+        """True if an exception stopped a step half-way (its update made, its record not).
+
+        :meth:`close` then writes no end record, so the log ends at its last complete step.
+        """
+        return self._busy
+
+    @property
     def can_undo(self) -> bool:
         """Whether :meth:`undo` has a step to take back."""
         return bool(self._undo) and not self.closed

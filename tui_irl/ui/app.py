@@ -13,6 +13,7 @@ import asyncio
 import gc
 import signal
 import sys
+import traceback
 from functools import partial
 from pathlib import Path
 
@@ -55,6 +56,10 @@ class IRLApp(App[int]):
         self.window: WindowClient | None = None
         """The pygame window, while it is open."""
         self._window_at_start = window
+        self.crash: BaseException | None = None
+        """The exception that ended the app, if one did (:meth:`_handle_exception`)."""
+        self.crash_traceback = ""
+        """Its traceback, for the command line to save beside the log."""
 
     @property
     def controller(self) -> Controller | None:
@@ -97,6 +102,25 @@ class IRLApp(App[int]):
         except UserError as exc:
             controller.failure = str(exc)
             self.exit_status = 2
+
+    def _handle_exception(self, error: Exception) -> None:
+        """Textual's hook for an exception no handler caught; it always ends the app.
+
+        Every session's log is closed at once with the end reason ``error`` (a session stopped
+        half-way through a step gets no end record: see :meth:`Session.close`). The traceback
+        is kept for the command line, which saves it to a file and prints one line; Textual's
+        own print of it is left out.
+        """
+        if self.crash is None:
+            self.crash = error
+            self.crash_traceback = "".join(traceback.format_exception(type(error), error, error.__traceback__))
+            for c in self.controllers:
+                try:
+                    self.close_quietly(c, "error")
+                except Exception:  # the first error is the one to report
+                    self.crash_traceback += "\nClosing the log failed too:\n" + traceback.format_exc()
+        super()._handle_exception(error)
+        self._exit_renderables.clear()
 
     def close_and_exit(self, controller: Controller, reason: str) -> None:
         self.close_quietly(controller, reason)
