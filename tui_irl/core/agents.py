@@ -223,7 +223,10 @@ class QLearning(TabularAgent):
 class Sarsa(TabularAgent):
     """On-policy TD control: target ``r + γ Q(s', a')`` with ``a'`` the next action taken.
 
-    :meth:`update` needs ``next_action`` unless ``terminated``.
+    :meth:`update` needs ``next_action`` unless ``terminated``. "Taken" means executed: where a
+    person or teacher can veto a proposal (the session's ``veto`` mode), ``a'`` is the action
+    executed after the vetoes, so the session makes the update only once that action is known
+    (see :mod:`tui_irl.session.loop`).
     """
 
     name = "sarsa"

@@ -348,6 +348,13 @@ def run_batch(
     cum_rejects = np.zeros(n_agents, np.int64)
     used = np.zeros(n_agents, np.int64)
     need = np.ones(n_agents, bool)  # SARSA: the proposal must be drawn afresh (else pa, pexp)
+    # SARSA under veto: an executed step's update waits for the next executed action (the
+    # loop's rule): whether one waits, its Q index and its reward. A lane with none waiting
+    # points at the scratch table, where rewriting a value read in the same step is harmless.
+    defer = sarsa and veto
+    waits = np.zeros(n_agents, bool)
+    wqi = np.full(n_agents, int(tab.n_rows) - tab.n_states, np.int64)
+    wr = np.zeros(n_agents)
     pa = np.zeros(n_agents, np.uint32)
     pexp = np.zeros(n_agents, bool)
     n = n_agents
@@ -365,7 +372,7 @@ def run_batch(
         if sarsa:
             a = np.where(need, a, pa)
             explore = np.where(need, explore, pexp)
-        qi = a * n_rows
+        qi = np.multiply(a, n_rows, dtype=np.int64)  # (numpy 1 would keep uint32)
         qi += g
         g2 = next_t.take(qi)
         oc = code_t.take(qi)
@@ -399,6 +406,17 @@ def run_batch(
                 end &= ~rejected
                 deadline += rejected
                 explore = explore & ~rejected
+        if defer:  # an executed action completes the update waiting before it: a' = a
+            made = waits & ~rejected
+            wold = qflat.take(wqi)
+            wnew = qflat.take(qi)
+            wnew *= config.gamma
+            wnew += wr
+            wnew -= wold
+            wnew *= alpha
+            wnew += wold
+            qflat[wqi] = np.where(made, wnew, wold)
+            waits &= ~made
         if sarsa:  # the next action, drawn before the update; it stands if the episode goes on
             qn = q4.take(g2, axis=1)
             pa, pexp = _egreedy(qn, bits[5:10], eps32, ar4)
@@ -411,7 +429,14 @@ def run_batch(
         target -= old
         target *= alpha
         target += old
-        qflat[qi] = target  # (indexed assignment is faster than put)
+        if defer:  # executed, and the episode goes on: the update waits for the next action
+            later = ~rejected & ~end & (deadline != k1)
+            qflat[qi] = np.where(later, old, target)
+            waits |= later
+            wqi = np.where(later, qi, wqi)
+            wr = np.where(later, r, wr)
+        else:
+            qflat[qi] = target  # (indexed assignment is faster than put)
         cum_explored += explore
         out_explored[slot] = cum_explored
         out_time[slot] = k1
@@ -435,6 +460,7 @@ def run_batch(
                 aid, slot, fin, g, deadline = aid[keep], slot[keep], fin[keep], g[keep], deadline[keep]
                 cum_explored, cum_feedback, cum_rejects = cum_explored[keep], cum_feedback[keep], cum_rejects[keep]
                 used, need, pa, pexp = used[keep], need[keep], pa[keep], pexp[keep]
+                waits, wqi, wr = waits[keep], wqi[keep], wr[keep]
                 n = int(aid.shape[0])
                 lanes = np.arange(n)
             elif n_done:

@@ -26,6 +26,16 @@ Feedback modes (``SessionConfig.mode``; h is the human reward given with the dec
   stays, and the agent proposes again from the same cell. Vetoed decisions are logged but not
   counted as steps of the episode.
 
+  SARSA under ``veto``: a′ is the next action *executed*, as on-policy learning wants (the
+  target follows the actions the robot really takes; a vetoed proposal is never taken). So the
+  update of an executed step waits until the next action is executed, and is made then, with
+  ``Q(s′, a′)`` as it is at that moment; the vetoes in between are learnt as usual. The step's
+  log record waits with it (and the records made meanwhile wait behind it), so the log still
+  changes one Q entry per record. An episode's last step bootstraps from the proposal drawn
+  for it (truncation) or not at all (termination); closing the session makes a waiting update
+  with the proposal then waiting. An undo of the step that made a waiting update takes back
+  the step but not that update, which is logged already.
+
 Everything random — start cells, ε-greedy choices and tie-breaks, noisy teachers — comes from
 one ``numpy.random.Generator`` made from ``config.seed``; undo restores its state exactly.
 """
@@ -170,6 +180,24 @@ class Sink(Protocol):
     def resume(self, session: Session, episodes: int) -> None: ...
 
 
+class _Pending:
+    """An executed step whose SARSA update waits for the next action taken (``veto`` mode).
+
+    Its record and those of the decisions made meanwhile (vetoes, undos) are held in
+    :attr:`held` and reach the sink in order once the update is made.
+    """
+
+    __slots__ = ("s", "a", "reward", "ns", "held", "done", "value")
+
+    def __init__(self, s: int, a: int, reward: float, ns: int) -> None:
+        self.s, self.a, self.reward, self.ns = s, a, reward, ns
+        self.held: list = []
+        """The executed step's record (its Q row and ΔQ still to come), then vetoes and undos."""
+        self.done = False
+        self.value = 0.0
+        """Q(s, a) right after the update, once it is made."""
+
+
 def make_agent(config: SessionConfig, n_states: int, n_actions: int, rng: np.random.Generator) -> TabularAgent:
     """The agent a configuration names."""
     return AGENTS[config.algo](
@@ -231,6 +259,9 @@ class Session:
         self._veto = config.mode == "veto"
         self._shape = config.mode == "shape"
         self._sarsa = config.algo == "sarsa"
+        self._defer = self._sarsa and self._veto
+        """SARSA under veto: an executed step's update waits for the next action executed."""
+        self._pending: _Pending | None = None
         self._goal = self.env.layout.index(self.env.layout.goal)
         self._undo: deque | None = deque(maxlen=undo_depth) if undo_depth > 0 else None
         # Bound once: the hot path calls these every decision. They are the unchecked forms of
@@ -375,6 +406,8 @@ class Session:
         chosen = None
         if accepted or not self._veto:
             executed = True
+            if self._pending is not None:  # SARSA under veto: a is the next action taken
+                self._resolve(a)
             ns, env_r, term, trunc, _ = self._env_step(a)
             if self._shape:
                 reward = env_r + human_reward
@@ -384,7 +417,11 @@ class Session:
                 reward = human_reward
             if self._sarsa and not term:
                 chosen = self._act(ns)
-                delta = self._update(s, a, reward, ns, False, chosen[0])
+                if self._defer and not trunc:  # the update waits for the next action taken
+                    self._pending = _Pending(s, a, reward, ns)
+                    delta = 0.0
+                else:
+                    delta = self._update(s, a, reward, ns, False, chosen[0])
             else:
                 delta = self._update(s, a, reward, ns, term)
         else:  # veto: not executed; Q(s, a) learns the human reward alone
@@ -408,7 +445,9 @@ class Session:
         if explored and executed:
             ep[3] += 1
         self.last_step = step
-        if self.sink is not None:
+        if self._pending is not None:  # a record waits until the update before it is made
+            self._pending.held.append(step)
+        elif self.sink is not None:
             self.sink.step(step)
         if term or trunc:
             self._end_episode(ns, term)
@@ -419,6 +458,42 @@ class Session:
                                              agent.epsilon, flat[b : b + n].tolist()))
         self._busy = False
         return step
+
+    def _resolve(self, next_action: int) -> None:
+        """Make the waiting SARSA update with ``next_action`` as a′, then send the held records.
+
+        The executed step's record gets its Q row and ΔQ now; the vetoes (and undos) made
+        while it waited follow it to the sink in their order.
+        """
+        w = self._pending
+        self._pending = None
+        agent = self.agent
+        delta = self._update(w.s, w.a, w.reward, w.ns, False, next_action)
+        w.value = agent._flat[w.s * agent.n_actions + w.a]
+        w.done = True
+        # A log record changes one Q entry, its own (the log writer and every reader rely on
+        # it): the executed step's record shows its row as it was then with the update made,
+        # and the records held after it that show the same row (the robot stayed) show that
+        # entry's new value too.
+        held = w.held
+        for i in range(len(held)):
+            rec = held[i]
+            if type(rec) is Step and rec.state == w.s:
+                row = list(rec.q)
+                row[w.a] = w.value
+                held[i] = rec._replace(q=row)
+        held[0] = held[0]._replace(delta=delta)
+        self._emit(held)
+
+    def _emit(self, held: list) -> None:
+        """Send held step records and undos to the sink, in their order."""
+        sink = self.sink
+        if sink is not None:
+            for rec in held:
+                if type(rec) is Step:
+                    sink.step(rec)
+                else:
+                    sink.undo(*rec)
 
     def _end_episode(self, final_state: int, terminated: bool) -> None:
         ep = self._ep
@@ -478,7 +553,7 @@ class Session:
         return (
             p, self.step_count, list(self._ep), len(self.episodes), self.agent.epsilon,
             self.agent.q[p.state].copy(), self.env.s, self.env.t, self.env.lastaction,
-            rng_state, self.teacher.get_state(), self.last_step, self.episodes_target,
+            rng_state, self.teacher.get_state(), self.last_step, self.episodes_target, self._pending,
         )
 
     def undo(self) -> Proposal:
@@ -495,8 +570,14 @@ class Session:
         if not self._undo:
             raise SessionError("nothing to undo")
         (p, step_count, ep, n_episodes, epsilon, row, env_s, env_t, lastaction, rng_state,
-         teacher_state, last_step, target) = self._undo.pop()
+         teacher_state, last_step, target, waiting) = self._undo.pop()
+        undone, current = self.last_step, self._pending
         self.agent.q[p.state] = row
+        self._pending = waiting
+        if waiting is not None and waiting.done:
+            # The undone decisions came after that update was made and logged: it stays.
+            self._pending = None
+            self.agent.q[waiting.s, waiting.a] = waiting.value
         self.agent.epsilon = epsilon
         self.env.set_state(env_s, env_t)
         self.env.lastaction = lastaction
@@ -511,8 +592,16 @@ class Session:
         self.last_step = last_step
         self.episodes_target = target
         self._proposal = p
+        undo = (p.step, p.episode, p.t, p.state)
+        if current is not None and any(rec is undone for rec in current.held):  # not logged yet
+            if current is waiting:  # a veto while an update waits: the undo waits with it
+                current.held.append(undo)
+                return p
+            # The undone step is the executed one that was waiting: its record (no update
+            # made) and what was held after it go to the log now, then the undo.
+            self._emit(current.held)
         if self.sink is not None:
-            self.sink.undo(p.step, p.episode, p.t, p.state)
+            self.sink.undo(*undo)
         return p
 
     # --- closing ------------------------------------------------------------------------------
@@ -526,6 +615,8 @@ class Session:
         if self.closed:
             return
         self.closed = True
+        if self._pending is not None and not self._busy:  # a′: the action proposed next
+            self._resolve(self._proposal.action)
         if self.sink is None:
             return
         if self._busy:

@@ -172,8 +172,9 @@ def verify(log: SessionLog) -> VerifyReport:
     checker = _Checker(records, complete=log.end is not None)
     session = Session(log.config, sink=checker)
     try:
-        while records:
-            rec = records[0]
+        # Driven by the log's records; the checker takes them as the session reports them
+        # (later, for records that wait for a SARSA update under veto).
+        for rec in log.records:
             kind = rec["type"]
             if kind == "step":
                 _apply_step(session, rec)
@@ -185,8 +186,10 @@ def verify(log: SessionLog) -> VerifyReport:
                 session.close(rec["reason"])
             elif kind == "resume":
                 session.resume(rec["episodes"] - session.episodes_target)
-            else:
+            elif kind != "episode":  # (episode records come with their last step)
                 raise Mismatch(f"{_where(rec)}: the log has an {kind} record where the replay has none", rec)
+        if records and checker.complete:
+            raise Mismatch(f"{_where(records[0])}: the log has a record the replay did not make", records[0])
     except _LogEnds:
         pass
     except Mismatch as exc:
