@@ -69,7 +69,7 @@ async def test_reject_and_reward_sizes(sessions):
         await pilot.press("r")
         assert app.controller.effect.step.human_reward == -1.0
         await pilot.press("right_square_bracket", "right_square_bracket")  # 1 -> 2 -> 5
-        assert "h ±5" in status(app)
+        assert "reward ±5" in status(app)
         await pilot.press("r")
         assert app.controller.effect.step.human_reward == -5.0
         await pilot.press("left_square_bracket")  # 5 -> 2
@@ -183,7 +183,7 @@ async def test_episode_budget_opens_the_summary_and_closes_the_log(sessions):
 @pytest.mark.asyncio
 async def test_help_lists_every_key_and_closes(sessions):
     app = make_app(config(), sessions_dir=sessions)
-    async with app.run_test(size=(80, 24)) as pilot:
+    async with app.run_test(size=(80, 60)) as pilot:  # tall enough for the whole help
         await pilot.press("question_mark")
         assert isinstance(app.screen, HelpScreen)
         shown = screen_text(app)

@@ -53,11 +53,11 @@ def test_goal_hazards_shelves_and_borders():
 
 def test_heat_map_shows_values_and_greedy_arrows():
     values = tuple(float(s) for s in range(16))
-    policy = tuple([3] * 16)
+    policy = tuple([(3,)] * 16)
     lines = text(render_grid(GridState(LAYOUT, (0, 0), None, False, values, policy), 33, 13))
     assert lines[1][9:16].strip() == "+1.00"  # state 1 = (0,1)
     assert lines[2][12] == "→"  # its greedy arrow
-    assert lines[1][1:8].strip() == "+0.00"
+    assert lines[1][1:8].strip() == "0"  # exactly zero: never learned, not a tiny value
     assert lines[2][4] == "●"  # the robot, not an arrow, on its own cell
 
 
@@ -74,12 +74,13 @@ def test_panels_mark_the_proposal_and_the_changed_entry():
     p = session.propose()
     lines = text(proposal_lines(ProposalState(LAYOUT, p)))
     assert lines[0].startswith(f"({p.state // 4},{p.state % 4}) episode 1 · t 0")
-    assert ("exploring (random)" if p.explored else "greedy") in lines[1]
-    assert lines[2 + p.action].startswith("▶") and sum(x.startswith("▶") for x in lines[2:]) == 1
+    assert ("exploring (random)" if p.explored else "greedy (tie of 4: random)") in lines[1]
+    arrow = "↑↓←→"[p.action]
+    assert f"▶{arrow}" in lines[2] + lines[3] and (lines[2] + lines[3]).count("▶") == 1
     table = table_lines(TableState(LAYOUT, tuple(map(tuple, session.q.tolist())), 5, (5, 2)))
-    assert len(table) == 17 and text(table)[6].startswith("▶1,1")
-    changed = [run for run in table[6] if run[1].reverse]
-    assert len(changed) == 1 and changed[0][0].strip() == "+0.0000"
+    assert len(table) == 18 and text(table)[7].startswith("▶1,1")
+    changed = [run for run in table[7] if run[1].reverse]
+    assert len(changed) == 1 and changed[0][0].strip() == "0"
 
 
 def test_line_diffs_cover_exactly_what_changed():

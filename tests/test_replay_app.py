@@ -163,7 +163,7 @@ async def test_replay_help_lists_its_keys(recorded):
     from tui_irl.ui.screens import HelpScreen
 
     app = make_replay_app(recorded)
-    async with app.run_test(size=(80, 24)) as pilot:
+    async with app.run_test(size=(80, 60)) as pilot:
         await pilot.press("question_mark")
         assert isinstance(app.screen, HelpScreen)
         text = "\n".join(strip.text for strip in app.screen._compositor.render_strips())

@@ -31,6 +31,10 @@ SWITCH_INTERVAL = 0.001
 (the default 5 ms would let a drawing hold keys back for several frames)."""
 
 
+TEXTUAL_DUPLICATES = ("Keys", "Quit")
+"""Textual's palette commands that the app's own help and quit replace."""
+
+
 class IRLApp(App[int]):
     """tui-irl in the terminal; ``first`` makes the screen it opens on."""
 
@@ -156,7 +160,11 @@ class IRLApp(App[int]):
             self.close_quietly(c, "quit")
 
     def get_system_commands(self, screen: Screen):
-        yield from super().get_system_commands(screen)
+        # One help and one quit: the screens' own (with the session's keys and a clean close)
+        # stand in for Textual's "Keys" panel and its immediate "Quit".
+        for command in super().get_system_commands(screen):
+            if command.title not in TEXTUAL_DUPLICATES:
+                yield command
         commands = getattr(screen, "commands", None)
         if commands is None:
             return

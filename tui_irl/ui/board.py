@@ -15,13 +15,16 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.reactive import reactive
 from textual.screen import Screen
-from textual.widgets import Footer, Static
+from textual.widgets import Footer
 
 from tui_irl.core.layout import Layout
 from tui_irl.session.loop import Proposal
 from tui_irl.ui.charts import MeanQChart, RewardChart, StepsChart
-from tui_irl.ui.grid import GridState, GridView
-from tui_irl.ui.panels import ProposalPanel, ProposalState, QTable, StatusBar, StatusState, TableState
+from tui_irl.ui.grid import GridState, GridView, cell_size, greedy_sets, wanted_size
+from tui_irl.ui.guide import heat_key, legend
+from tui_irl.ui.lines import DiffLines
+from tui_irl.ui.numbers import scale_for
+from tui_irl.ui.panels import DIM, ProposalPanel, ProposalState, QTable, StatusBar, StatusState, TableState
 from tui_irl.window.protocol import state_message
 
 CHART_SECONDS = 0.25
@@ -32,11 +35,9 @@ second."""
 WIDE = (110, 32)
 """From this width and height on, the Q-table and all three charts are shown side by side."""
 VIEWS = ("table", "steps", "reward", "meanq")
-LEGEND = (
-    "● robot  G goal  H hazard  ▒ shelf\n"
-    "━▶ greedy   ┄▶ exploring\n"
-    "h: values and greedy arrows"
-)
+FIXED_LINES = 4
+"""Lines below the board on every screen: the guide, the status line (two) and the footer."""
+PROPOSAL_LINES = 6
 
 
 BOARD_BINDINGS = [
@@ -125,7 +126,6 @@ class BoardScreen(Screen):
             with Vertical(id="left"):
                 yield GridView(id="grid")
                 yield ProposalPanel(id="proposal")
-                yield Static(LEGEND, id="legend")
             with VerticalScroll(id="middle"):
                 yield QTable(id="qtable")
             with Vertical(id="right"):
@@ -133,6 +133,7 @@ class BoardScreen(Screen):
                 yield RewardChart(id="reward", classes="chart")
                 yield MeanQChart(id="meanq", classes="chart")
         yield from self.compose_extra()
+        yield DiffLines(id="guide")
         yield StatusBar(id="status")
         yield Footer(compact=True)
 
@@ -141,6 +142,9 @@ class BoardScreen(Screen):
         self._proposal = self.query_one(ProposalPanel)
         self._table = self.query_one(QTable)
         self._status = self.query_one(StatusBar)
+        self._guide = self.query_one("#guide", DiffLines)
+        self._fitted: tuple | None = None
+        self._heat_range = (0.0, 0.0, scale_for(()))
         self.set_interval(CHART_SECONDS, self._update_charts)
         self._apply_size(self.app.size.width, self.app.size.height)
 
@@ -152,8 +156,9 @@ class BoardScreen(Screen):
         self.set_class(wide, "-wide")
         self.set_class(not wide, "-narrow")
         self._show_view()
-        # The grid gets up to 45 % of the width, and the height the proposal panel leaves.
-        self._grid.room = (max(13, int(width * 0.45)), max(5, height - 4 - 7 - self.EXTRA_LINES))
+        self._fitted = None  # the grid is fitted again at the next redraw
+        # The palette's key takes room the keys of a narrow terminal need; ? names it there.
+        self.query_one(Footer).show_command_palette = width >= 100
         self.refresh_status()
         self._keys = None
         self._charts_dirty = True
@@ -166,27 +171,65 @@ class BoardScreen(Screen):
         self._show_view()
         self._charts_dirty = True
 
+    def _fit(self, layout: Layout) -> None:
+        """Size the grid and the column under it for the terminal and the layout.
+
+        The grid gets up to 45 % of the width and the rows the proposal panel leaves; the blank
+        line between grid and proposal goes first when rows are short, so that the cells stay
+        two rows high (room for the heat map's numbers) at 80×24. The column gets the grid's
+        width, whatever the proposal panel says, so the Q-table beside it never moves.
+        """
+        width, height = self.app.size
+        if self._fitted == (width, height, layout):
+            return
+        self._fitted = (width, height, layout)
+        rows = height - FIXED_LINES - self.EXTRA_LINES - PROPOSAL_LINES
+        room_w = max(13, int(width * 0.45))
+        tight = cell_size(layout, room_w, rows)[1] != cell_size(layout, room_w, rows - 1)[1]
+        room_h = max(5, rows if tight else rows - 1)
+        self._grid.room = (room_w, room_h)
+        self._proposal.styles.margin = (0 if tight else 1, 0, 0, 0)
+        grid_w = wanted_size(layout, *cell_size(layout, room_w, room_h))[0]
+        self.query_one("#left").styles.width = max(34, grid_w + 1)
+
+    def guide_text(self, width: int) -> str:
+        """The line above the status: the heat map's key while it shows, else the legend."""
+        if self.heat:
+            return heat_key(*self._heat_range, width)
+        return legend(width)
+
+    def refresh_guide(self) -> None:
+        if hasattr(self, "_guide"):
+            room = max(10, self.app.size.width - 2)
+            self._guide.set_lines([((self.guide_text(room)[:room].ljust(room), DIM),)])
+
+    def decisions(self, proposal: Proposal) -> tuple[str, ...]:
+        """What accept and reject would do now (the training screen says it)."""
+        return ()
+
     # --- rendering ----------------------------------------------------------------------------------
     def show_board(self, layout: Layout, robot: int, proposal: Proposal | None, q, *,
                    changed: tuple[int, int] | None, note: str) -> None:
         """Hand the board's widgets their state; each repaints only what changed."""
+        self._fit(layout)
+        table = tuple(map(tuple, q.tolist()))
+        scale = scale_for(v for row in table for v in row)
         values = tuple(q.max(axis=1).tolist()) if self.heat else None
-        policy = None
-        if self.heat:
-            best = q.max(axis=1, keepdims=True)
-            ties = (q == best).sum(axis=1)
-            policy = tuple(None if t == q.shape[1] else int(a) for t, a in zip(ties, q.argmax(axis=1), strict=True))
+        policy = greedy_sets(q) if self.heat else None
+        if values is not None:
+            self._heat_range = (min(values), max(values), scale)
         self._grid.state = GridState(layout, layout.cell(robot), proposal.action if proposal else None,
-                                     proposal.explored if proposal else False, values, policy)
-        self._proposal.state = ProposalState(layout, proposal, note)
+                                     proposal.explored if proposal else False, values, policy, scale)
+        self._proposal.state = ProposalState(layout, proposal, note, scale,
+                                             self.decisions(proposal) if proposal else ())
         if self.app.window is not None:  # the pygame window mirrors the board
-            title, cell_size = self.window_info()
+            title, size = self.window_info()
             self.app.window.show(state_message(
                 layout, layout.cell(robot), proposal.action if proposal else None,
-                proposal.explored if proposal else False, values=values, policy=policy, title=title,
-                cell_size=cell_size))
-        self._table.state = TableState(layout, tuple(map(tuple, q.tolist())),
-                                       proposal.state if proposal else None, changed)
+                proposal.explored if proposal else False, values=values, title=title, cell_size=size,
+                policy=None if policy is None else [best[0] if len(best) == 1 else None for best in policy]))
+        self._table.state = TableState(layout, table, proposal.state if proposal else None, changed, scale)
+        self.refresh_guide()
         self.refresh_status()
         done = self.episodes_done()
         if done != self._chart_episodes:

@@ -10,6 +10,8 @@ many points as the chart has braille dots across, which also bounds the drawing 
 from __future__ import annotations
 
 from rich.console import Console
+from rich.segment import Segment
+from rich.style import Style
 from rich.text import Text
 from textual import work
 from textual.events import Resize
@@ -19,6 +21,13 @@ from textual_plotext import PlotextPlot
 from textual_plotext.plot import Plot
 
 from tui_irl.core.env import ACTION_NAMES
+from tui_irl.ui.grid import POLICY_ARROWS
+from tui_irl.ui.numbers import scale_for
+
+NO_EPISODE = "no finished episode yet"
+MIN_EPISODES = 10
+"""The episode axis spans at least this many episodes, so that one episode is a dot at its
+start rather than the middle of an axis from 0.5 to 1.5."""
 
 
 def binned(values: tuple, points: int) -> tuple[list[float], list[float]]:
@@ -33,6 +42,37 @@ def binned(values: tuple, points: int) -> tuple[list[float], list[float]]:
         xs.append((lo + hi + 1) / 2)
         ys.append(sum(chunk) / len(chunk))
     return xs, ys
+
+
+def nice_step(span: float, count: int) -> int:
+    """A round whole step (1, 2, 5, 10, 20, 50, …) that cuts ``span`` into at most ``count``."""
+    k = 0
+    step = 1
+    while span / step > max(1, count):
+        k += 1
+        step = (1, 2, 5)[k % 3] * 10 ** (k // 3)
+    return step
+
+
+def episode_axis(plt: Plot, episodes: int, width: int) -> None:
+    """An x axis of whole episodes from 1, with round ticks that fit ``width``."""
+    right = max(episodes, MIN_EPISODES)
+    step = nice_step(right, max(2, width // 10))
+    ticks = [1] + list(range(step, right + 1, step))
+    if ticks[-1] != right and right - ticks[-1] > step / 2:
+        ticks.append(right)
+    plt.xlim(1, right)
+    plt.xticks(ticks, [str(t) for t in ticks])
+    plt.xlabel("episode")
+
+
+def value_range(values) -> tuple[float, float]:
+    """A y range holding ``values`` and 0, never empty (one value is not the whole axis)."""
+    lo, hi = min(min(values), 0.0), max(max(values), 0.0)
+    if hi - lo == 0:
+        hi = lo + 1.0
+    pad = (hi - lo) * 0.05
+    return (lo if lo == 0 else lo - pad), hi + pad
 
 
 class Chart(PlotextPlot):
@@ -62,6 +102,19 @@ class Chart(PlotextPlot):
         self._data = data
         self._start()
 
+    def empty(self, *data) -> str | None:
+        """What to say instead of a chart when ``data`` has nothing to draw (None: draw it)."""
+        return None
+
+    def _say(self, message: str, width: int, height: int) -> None:
+        """The chart's title and ``message``, centred, in place of an empty frame."""
+        style = self.rich_style + Style(dim=True)
+        texts = [self.TITLE, "", message]
+        top = max(0, (height - len(texts)) // 2 - 1)
+        lines = [""] * top + texts
+        self._lines = [Strip([Segment(t.center(width)[:width], style)]) for t in lines]
+        self.refresh()
+
     def on_resize(self, event: Resize) -> None:
         self._start()
 
@@ -70,6 +123,10 @@ class Chart(PlotextPlot):
         if self._data is None or width < 10 or height < 4:
             return
         self._generation += 1
+        message = self.empty(*self._data)
+        if message is not None:
+            self._say(message, width, height)
+            return
         theme = self._get_plotext_theme_name(self.app.theme)
         self._draw_in_thread(self._generation, self._data, width, height, theme)
 
@@ -107,11 +164,18 @@ class StepsChart(Chart):
 
     TITLE = "Steps per episode"
 
+    def empty(self, steps: tuple) -> str | None:
+        return None if steps else NO_EPISODE
+
     def draw(self, plt: Plot, width: int, steps: tuple) -> None:
-        if steps:
-            x, y = binned(steps, 2 * width)
-            plt.plot(x, y, marker="braille", color="cyan")
-        plt.xlabel("episode")
+        x, y = binned(steps, 2 * width)
+        plt.plot(x, y, marker="braille", color="cyan")
+        episode_axis(plt, len(steps), width)
+        top = max(max(steps), 1)
+        step = nice_step(top, max(2, self.size.height // 3))
+        ticks = list(range(0, top + step, step))
+        plt.ylim(0, ticks[-1])
+        plt.yticks(ticks, [str(t) for t in ticks])  # whole steps
 
 
 class RewardChart(Chart):
@@ -119,13 +183,16 @@ class RewardChart(Chart):
 
     TITLE = "Reward per episode, mean"
 
+    def empty(self, rewards: tuple, mean: tuple) -> str | None:
+        return None if rewards else NO_EPISODE
+
     def draw(self, plt: Plot, width: int, rewards: tuple, mean: tuple) -> None:
-        if rewards:
-            x, y = binned(rewards, 2 * width)
-            plt.scatter(x, y, marker="dot", color="gray")
-            x, y = binned(mean, 2 * width)
-            plt.plot(x, y, marker="braille", color="yellow")
-        plt.xlabel("episode")
+        x, y = binned(rewards, 2 * width)
+        plt.scatter(x, y, marker="dot", color="gray")
+        x, y = binned(mean, 2 * width)
+        plt.plot(x, y, marker="braille", color="yellow")
+        episode_axis(plt, len(rewards), width)
+        plt.ylim(*value_range(rewards))
 
 
 class MeanQChart(Chart):
@@ -133,5 +200,16 @@ class MeanQChart(Chart):
 
     TITLE = "Mean Q per action"
 
+    def empty(self, means: tuple) -> str | None:
+        return None if any(means) else "no Q-value learned yet"
+
     def draw(self, plt: Plot, width: int, means: tuple) -> None:
-        plt.bar([name.title() for name in ACTION_NAMES], list(means), color="green", width=0.4)
+        # One shared factor in the title keeps the axis readable at α = 0.001 (not -0.000104).
+        scale = scale_for(means)
+        if scale.note:
+            plt.title(f"{self.TITLE} ({scale.note})")
+        # Arrows fit under the bars of a narrow chart, where "Right" was cut.
+        labels = [f"{POLICY_ARROWS[a]} {name.lower()}" if width >= 40 else POLICY_ARROWS[a]
+                  for a, name in enumerate(ACTION_NAMES)]
+        plt.bar(labels, [scale.scaled(v) for v in means], color="green", width=0.4)
+        plt.ylim(*value_range([scale.scaled(v) for v in means]))

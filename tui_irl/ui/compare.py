@@ -14,7 +14,7 @@ from textual.widgets.selection_list import Selection
 
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.errors import UserError
-from tui_irl.ui.charts import Chart, binned
+from tui_irl.ui.charts import Chart, binned, episode_axis
 
 
 class GroupsChart(Chart):
@@ -26,7 +26,7 @@ class GroupsChart(Chart):
             if values:
                 x, y = binned(values, 2 * width)
                 plt.plot(x, y, marker="braille", label=label)
-        plt.xlabel("episode")
+        episode_axis(plt, max((len(v) for _, v in series), default=0), width)
 
 
 class GroupsBars(Chart):

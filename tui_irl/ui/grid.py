@@ -9,6 +9,7 @@ from textual.reactive import reactive
 
 from tui_irl.core.layout import Layout
 from tui_irl.ui.lines import DiffLines, Line, merge
+from tui_irl.ui.numbers import Scale, scale_for
 
 LINE = Style(color="grey50")
 GOAL = Style(color="black", bgcolor="green3", bold=True)
@@ -36,18 +37,37 @@ class GridState:
     explored: bool = False
     values: tuple[float, ...] | None = None
     """V(s) per state, for the heat map; None hides it."""
-    policy: tuple[int | None, ...] | None = None
-    """The greedy action per state (None where all tie), for the policy arrows."""
+    policy: tuple[tuple[int, ...], ...] | None = None
+    """The greedy actions per state — all of them where several tie, none where all four do —
+    for the policy arrows."""
+    scale: Scale | None = None
+    """How the heat map prints its values (the Q-table's scale); None: chosen from the values."""
 
 
-def heat(value: float, scale: float) -> Style:
-    """A background from red (negative) through the default to green (positive)."""
-    x = 0.0 if scale <= 0 else max(-1.0, min(1.0, value / scale))
-    level = int(40 + 140 * abs(x))
-    if x > 0:
-        return Style(color="white", bgcolor=f"rgb(0,{level},0)")
-    if x < 0:
-        return Style(color="white", bgcolor=f"rgb({level},0,0)")
+def greedy_sets(q) -> tuple[tuple[int, ...], ...]:
+    """Per state, every action with the largest Q-value; () where all actions tie."""
+    out = []
+    for row in q.tolist():
+        best = max(row)
+        tied = tuple(a for a, v in enumerate(row) if v == best)
+        out.append(() if len(tied) == len(row) else tied)
+    return tuple(out)
+
+
+def heat(value: float, low: float, high: float) -> Style:
+    """A background from orange (negative) through the default to blue (positive).
+
+    Each sign is scaled to the largest value of that sign on show (``low`` < 0 < ``high``), so
+    the colours follow the table's actual range. Blue and orange are told apart with most
+    colour-vision deficiencies, and in 16 colours they stay clear of the goal's green and the
+    hazards' red.
+    """
+    if value > 0 and high > 0:
+        level = int(60 + 160 * min(1.0, value / high))
+        return Style(color="white", bgcolor=f"rgb(0,{level // 2},{level})")
+    if value < 0 and low < 0:
+        level = int(60 + 160 * min(1.0, value / low))
+        return Style(color="white", bgcolor=f"rgb({level},{level // 2},0)")
     return PLAIN
 
 
@@ -101,7 +121,9 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
                 else:
                     c = "─" if on_row else "│"
                 chars[y][x] = c
-    scale = max((abs(v) for v in state.values), default=0.0) if state.values else 0.0
+    values = state.values or ()
+    low, high = min(values, default=0.0), max(values, default=0.0)
+    scale = state.scale or scale_for(values)
     mid = ch // 2
     centre = cw // 2
     for r in range(lay.rows):
@@ -110,29 +132,34 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
             cell = (r, c)
             kind = lay.kind(cell)
             fill, label = PLAIN, ""
+            word = ""
             if kind == "G":
-                fill, label = GOAL, "G"
+                fill, label, word = GOAL, "G", "goal"
             elif kind == "H":
-                fill, label = HAZARD, "H"
+                fill, label, word = HAZARD, "H", "hazard"
             elif kind == "X":
                 fill = SHELF
             elif state.values is not None:
                 v = state.values[lay.index(cell)]
-                fill = heat(v, scale)
-                label = f"{v:+.2f}" if cw >= 5 and ch > 1 else ""
+                fill = heat(v, low, high)
+                label = scale.fit(v, cw) if ch > 1 else ""
             if kind == "X":
                 for y in range(top, top + ch):
                     put(y, left, "▒" * cw, SHELF)
             elif fill is not PLAIN or label:
-                for y in range(top, top + ch):
-                    put(y, left, (label if y == top else "").center(cw), fill)
+                # Goal and hazards say what they are in words where there is room, so that the
+                # map reads the same in 16 colours and without colour.
+                texts = [label, word if ch > 1 and len(word) <= cw else ""]
+                for i, y in enumerate(range(top, top + ch)):
+                    put(y, left, (texts[i] if i < 2 else "").center(cw), fill)
             if cell == state.robot:
                 put(top + mid, left + centre, "●", ROBOT if fill is PLAIN else ROBOT + Style(bgcolor=fill.bgcolor))
             elif state.policy is not None and kind in (".", "S"):
-                a = state.policy[lay.index(cell)]
-                if a is not None and (ch > 1 or not label):
+                best = state.policy[lay.index(cell)]
+                if best and (ch > 1 or not label):  # a tie shows every tied arrow
                     style = fill + POLICY if fill is not PLAIN else POLICY
-                    put(top + mid if ch > 1 else top, left + centre, POLICY_ARROWS[a], style)
+                    arrows = "".join(POLICY_ARROWS[a] for a in best)[:cw]
+                    put(top + mid if ch > 1 else top, left + (cw - len(arrows)) // 2, arrows, style)
     if state.robot is not None and state.action is not None:
         _arrow(state, put, cw, ch)
     return [merge(list(zip(chars[y], styles[y], strict=True))) for y in range(h)]

@@ -16,6 +16,7 @@ from tui_irl.core.layout import Layout
 from tui_irl.session.loop import Proposal
 from tui_irl.ui.grid import EXPLORE, GREEDY, POLICY_ARROWS
 from tui_irl.ui.lines import DiffLines, Line, merge
+from tui_irl.ui.numbers import Scale
 
 NORMAL = Style()
 DIM = Style(color="grey50")
@@ -24,9 +25,10 @@ CHANGED = Style(reverse=True, bold=True)
 EXPLORE_HEADS = ("⇡", "⇣", "⇠", "⇢")
 
 
-def q_text(v: float) -> str:
-    """A Q-value in a fixed width of 8."""
-    return f"{v:+8.4f}" if abs(v) < 1000 else f"{v:+8.1e}"
+def tie_count(q) -> int:
+    """How many actions share the largest of the Q-values ``q``."""
+    best = max(q)
+    return sum(1 for v in q if v == best)
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,26 +37,42 @@ class ProposalState:
     proposal: Proposal | None
     note: str = ""
     """What to say when no proposal waits."""
+    scale: Scale = Scale()
+    """The Q-table's scale, so that the proposal's values read as the table's."""
+    decisions: tuple[str, ...] = ()
+    """What accept and reject will do (one line each), under the values."""
 
 
 def proposal_lines(st: ProposalState) -> list[Line]:
-    """Where, which action, greedy or exploring, and Q(s, ·) with the proposed action marked."""
+    """Where, which action, greedy (or a tie) or exploring, Q(s, ·), and what a decision does."""
     p = st.proposal
     if p is None:
         return [(((st.note or "no proposal"), DIM),)] + [()] * 5
     r, c = st.layout.cell(p.state)
     style = EXPLORE if p.explored else GREEDY
     head = EXPLORE_HEADS[p.action] if p.explored else POLICY_ARROWS[p.action]
+    ties = tie_count(p.q)
+    if p.explored:
+        why = "exploring (random)"
+    elif ties > 1:
+        why = f"greedy (tie of {ties}: random)"
+    else:
+        why = "greedy (best known)"
     lines = [
-        merge([(f"({r},{c}) ", BOLD), (f"episode {p.episode + 1} · t {p.t} · ε {p.epsilon:.4f}", DIM)]),
-        merge([(f"{head} {ACTION_NAMES[p.action]} ", style),
-               ("exploring (random)" if p.explored else "greedy", style)]),
+        merge([(f"({r},{c}) ", BOLD), (f"episode {p.episode + 1} · t {p.t}", DIM)]),
+        merge([(f"{head} {ACTION_NAMES[p.action]} ", style), (why, style)]),
     ]
-    for a, v in enumerate(p.q):
-        mark = "▶" if a == p.action else " "
-        lines.append(merge([(f"{mark} {POLICY_ARROWS[a]} {ACTION_NAMES[a]:<5} {q_text(v)}",
-                             BOLD if a == p.action else NORMAL)]))
-    return lines
+    for first in (0, 2):
+        runs = [("Q " if first == 0 else "  ", DIM)]
+        for a in (first, first + 1):
+            marked = a == p.action
+            runs.append((f"{'▶' if marked else ' '}{POLICY_ARROWS[a]}{st.scale.text(p.q[a])} ",
+                         BOLD if marked else NORMAL))
+        if first == 0 and st.scale.note:
+            runs.append((st.scale.note, DIM))
+        lines.append(merge(runs))
+    lines.extend(merge([(text, NORMAL)]) for text in st.decisions[:2])
+    return lines + [()] * (6 - len(lines))
 
 
 class ProposalPanel(DiffLines):
@@ -75,12 +93,15 @@ class TableState:
     """The robot's state, marked."""
     changed: tuple[int, int] | None
     """The (state, action) entry the last update changed, highlighted."""
+    scale: Scale = Scale()
+    """How the values are printed; its factor is written once, in the title."""
 
 
 def table_lines(st: TableState) -> list[Line]:
-    """A header, then one row per cell: its label and four Q-values."""
+    """A title with the values' scale, a header, then one row per cell: its label and four Q-values."""
+    title = "Q(s, a)" + (f", in units of {st.scale.note.removeprefix('×')}" if st.scale.note else "")
     header = "cell   " + "".join(f"{POLICY_ARROWS[a]} {ACTION_NAMES[a]:<6} " for a in range(4))
-    lines: list[Line] = [((header, BOLD),)]
+    lines: list[Line] = [((title, DIM),), ((header, BOLD),)]
     lay = st.layout
     for s, row in enumerate(st.q):
         cell = lay.cell(s)
@@ -88,7 +109,7 @@ def table_lines(st: TableState) -> list[Line]:
         style = DIM if kind in ("G", "H", "X") else (BOLD if s == st.current else NORMAL)
         runs = [(("▶" if s == st.current else " ") + f"{cell[0]},{cell[1]}".ljust(5) + " ", style)]
         for a, v in enumerate(row):
-            runs.append((q_text(v), CHANGED if st.changed == (s, a) else style))
+            runs.append((st.scale.text(v), CHANGED if st.changed == (s, a) else style))
             runs.append((" ", style))
         lines.append(merge(runs))
     return lines

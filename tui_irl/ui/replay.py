@@ -153,7 +153,9 @@ class ReplayScreen(BoardScreen):
                                 rec["explored"], rec["epsilon"], q[rec["state"]].tolist())
         last = tl.last(pos)
         changed = None if last is None else (last.rec["state"], last.rec["action"])
-        note = "the end of the log" if pos == len(tl) else "the next frame is an undo"
+        # Between two frames: say what comes next in words, not "frame".
+        note = ("the end of the log" if pos == len(tl)
+                else f"next: undo (step {tl.frames[pos].rec['step'] + 1} taken back)")
         self.show_board(self.session_log.config.layout, tl.robot(pos), proposal, q, changed=changed, note=note)
         label = f"{pos}/{len(tl)} · episode {min(tl.n_episodes(pos) + 1, max(1, self._total_episodes))}"
         self._bar.show(pos, len(tl), label, self.app.size.width)
@@ -190,7 +192,7 @@ class ReplayScreen(BoardScreen):
             verb = "vetoed" if not r["executed"] else r["decision"]
             delta = last.after[r["action"]] - last.before[r["action"]]
             who = r["who"].removeprefix("teacher:")
-            effect = f"{verb} {POLICY_ARROWS[r['action']]} ({row},{col}) by {who} r {r['reward']:+g} ΔQ {delta:+.4f}"
+            effect = f"{verb} {POLICY_ARROWS[r['action']]} ({row},{col}) by {who} r {r['reward']:+g} ΔQ {delta:+.3g}"
             if r["response_ms"] is not None:
                 effect += f" in {r['response_ms']:.0f} ms"
         return StatusState(line1, f"last: {effect} · {name}")

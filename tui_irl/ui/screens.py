@@ -6,18 +6,19 @@ from rich.table import Table
 from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Vertical
+from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Footer, Static
 
 from tui_irl.analysis.metrics import SessionMetrics
-from tui_irl.term import metric_rows
+from tui_irl.ui.guide import CHOOSE_MODE, FAST_TIP, MODES
+from tui_irl.ui.summary import effort_lines, footnote, summary_table
 
 TRAIN_KEYS = (
-    ("a, enter", "accept the proposal (human reward +h, or the one set)"),
-    ("r", "reject the proposal (human reward −h, or the one set)"),
-    ("+, -", "set +h or −h for the next decision (again: clear it)"),
-    ("[, ]", "a smaller or larger reward size h"),
+    ("a, enter", "accept the proposal (your reward +size, or the one set with + or -)"),
+    ("r", "reject the proposal (your reward −size, or the one set)"),
+    ("+, -", "bonus or penalty: the next decision carries +size or −size"),
+    ("[, ]", "a smaller or larger reward size (the status line's reward ±size)"),
     ("space", "start or stop auto-run with the session's teacher"),
     (".", "one decision by the teacher"),
     ("<, >", "slower or faster auto-run"),
@@ -47,10 +48,22 @@ class HelpScreen(ModalScreen[None]):
         table.add_column()
         for key, what in self.keys:
             table.add_row(key, what)
-        note = Text.from_markup("[dim]On the grid: ━▶ solid yellow, a greedy proposal; "
-                                "┄▶ dotted magenta, exploring.[/dim]")
-        with Vertical(id="help") as box:
-            box.border_title = "tui-irl keys"
+        note = Text("On the grid: ━▶ solid yellow, a greedy proposal (the best-known move; a tie "
+                    "between equal values is broken at random and said so); ┄▶ dotted magenta, "
+                    "exploring (a random move). With h: each cell's value, blue above 0 and orange "
+                    "below, and its best moves as arrows (several arrows: a tie).", style="dim")
+        modes = Table(show_header=False, box=None, padding=(0, 2, 0, 0))
+        modes.add_column(style="bold", no_wrap=True)
+        modes.add_column()
+        for name, what in MODES:
+            modes.add_row(name, what)
+        with VerticalScroll(id="help") as box:
+            box.border_title = "tui-irl help (↓ scrolls, escape closes)"
+            yield Static(Text("What accept and reject do depends on the feedback mode:", style="bold"))
+            yield Static(modes)
+            yield Static(Text(f"{CHOOSE_MODE} The two lines under the proposal say what they do now.\n"
+                              f"{FAST_TIP}\n"))
+            yield Static(Text("Keys", style="bold"))
             yield Static(table)
             yield Static(note)
         yield Footer(compact=True)
@@ -70,26 +83,25 @@ class SummaryScreen(ModalScreen[str]):
         Binding("q,escape", "quit_app", "quit"),
     ]
 
-    def __init__(self, metrics: SessionMetrics, title: str, more: int, log: str | None) -> None:
+    def __init__(self, metrics: SessionMetrics, title: str, more: int, log: str | None,
+                 config=None) -> None:
         super().__init__()
         self.metrics = metrics
         self.title_text = title
         self.more = more
         self.log_path = log
+        self.config = config
 
     def compose(self) -> ComposeResult:
-        table = Table(show_header=False, box=None, padding=(0, 2, 0, 0), expand=True)
-        table.add_column("Metric", ratio=1)
-        table.add_column("Value", justify="right", no_wrap=True)
-        for i, (label, value) in enumerate(metric_rows(self.metrics)):
-            table.add_row(label, value, style="bold" if i < 4 else None)
         saved = f"log closed: {self.log_path}" if self.log_path else "no log was kept"
-        with Vertical(id="summary") as box:
+        end = Text.assemble(("c", "bold"), f" continue for {self.more} more episodes · ", ("q", "bold"), " quit")
+        with VerticalScroll(id="summary") as box:
             box.border_title = self.title_text
-            yield Static(table)
-            yield Static(Text.from_markup(
-                f"[dim]{saved}[/dim]\n[bold]c[/] continue for {self.more} more episodes · [bold]q[/] quit"
-            ))
+            yield Static(end)
+            yield Static(summary_table(self.metrics, self.config))
+            yield Static(Text(effort_lines(self.metrics)))
+            yield Static(Text(footnote(self.config), style="dim"))
+            yield Static(Text(saved, style="dim"))
         yield Footer(compact=True)
 
     def action_more(self) -> None:

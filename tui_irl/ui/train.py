@@ -14,6 +14,7 @@ from tui_irl.errors import UserError
 from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen, Pace
 from tui_irl.ui.controller import Controller
 from tui_irl.ui.grid import POLICY_ARROWS
+from tui_irl.ui.guide import decision_lines, first_hint
 from tui_irl.ui.panels import StatusState
 from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
 
@@ -27,10 +28,10 @@ class TrainScreen(BoardScreen):
     BINDINGS = [
         Binding("a,enter", "decide('accept')", "accept", key_display="a"),
         Binding("r", "decide('reject')", "reject"),
-        Binding("plus", "pending(1)", "+h", key_display="+"),
-        Binding("minus", "pending(-1)", "-h", key_display="-"),
-        Binding("left_square_bracket", "resize(-1)", "h-", key_display="[", show=False),
-        Binding("right_square_bracket", "resize(1)", "h+", key_display="]", show=False),
+        Binding("plus", "pending(1)", "bonus", key_display="+"),
+        Binding("minus", "pending(-1)", "penalty", key_display="-"),
+        Binding("left_square_bracket", "resize(-1)", "smaller reward", key_display="[", show=False),
+        Binding("right_square_bracket", "resize(1)", "larger reward", key_display="]", show=False),
         Binding("space", "auto", "auto"),
         Binding("full_stop", "teacher_step", "step", key_display=".", show=False),
         Binding("less_than_sign", "speed(-1)", "slower", key_display="<", show=False),
@@ -49,6 +50,8 @@ class TrainScreen(BoardScreen):
         self.controller = controller
         self._pace = Pace()
         self._timer = None
+        self.decided = False
+        """Whether a decision has been made on this screen (the first-run hint shows until then)."""
 
     @property
     def moving(self) -> bool:  # noqa: D102
@@ -70,6 +73,18 @@ class TrainScreen(BoardScreen):
         self.show_board(session.env.layout, p.state if p else session.env.s, p, session.q,
                         changed=changed, note=note)
 
+    def decisions(self, proposal) -> tuple[str, ...]:
+        c = self.controller
+        size = c.reward_size
+        accept = c.pending if c.pending is not None else size
+        reject = c.pending if c.pending is not None else -size
+        return decision_lines(c.config.mode, accept, reject)
+
+    def guide_text(self, width: int) -> str:
+        if not self.decided and self.controller.proposal is not None and not self.heat:
+            return first_hint(width, slow=self.controller.config.alpha < 0.01)
+        return super().guide_text(width)
+
     def chart_data(self) -> tuple:
         return (*self.controller.curves(), self.controller.mean_q())
 
@@ -83,21 +98,22 @@ class TrainScreen(BoardScreen):
         algo = "Q-learning" if cfg.algo == "q" else "SARSA"
         auto = f"▶ {c.speed}/s" if self.running else f"⏸ {c.speed}/s"
         budget = s.episodes_target
-        line1 = (f"{algo} · {cfg.mode} · {cfg.teacher} · ep {min(s.episode + 1, budget)}/{budget}"
-                 f" · step {s.step_count} · ε {s.agent.epsilon:.4f} · auto {auto}")
+        # What changes comes first, the session's settings last: a narrow terminal cuts those.
+        line1 = (f"ep {min(s.episode + 1, budget)}/{budget} · step {s.step_count} · ε {s.agent.epsilon:.3f}"
+                 f" · auto {auto} · {algo} · {cfg.mode} · {cfg.teacher}")
         pending = "" if c.pending is None else f" (next {c.pending:+g})"
         effect = "—"
         if c.effect is not None:
             st = c.effect.step
             r, col = s.env.layout.cell(st.state)
             verb = "vetoed" if not st.executed else st.decision
-            effect = f"{verb} {POLICY_ARROWS[st.action]} ({r},{col}) r {st.reward:+g} ΔQ {c.effect.delta:+.4f}"
+            effect = f"{verb} {POLICY_ARROWS[st.action]} ({r},{col}) r {st.reward:+g} ΔQ {c.effect.delta:+.3g}"
             if c.effect.ended:
                 effect += f" {c.effect.ended}"
         path = c.log_path
         # On a narrow terminal the file's name is what fits; its folder is in the summary.
         log = "no log" if path is None else (f"log {path}" if self.has_class("-wide") else path.name)
-        return StatusState(line1, f"h ±{c.reward_size:g}{pending} · last: {effect} · {log}")
+        return StatusState(line1, f"reward ±{c.reward_size:g}{pending} · last: {effect} · {log}")
 
     def help_keys(self) -> tuple[tuple[str, str], ...]:
         return TRAIN_KEYS
@@ -118,18 +134,18 @@ class TrainScreen(BoardScreen):
 
     def commands(self) -> list[tuple[str, str, str, tuple]]:
         return [
-            ("Accept the proposal", "The agent's action is executed and learned from", "decide", ("accept",)),
-            ("Reject the proposal", "The human reward takes part in the update", "decide", ("reject",)),
+            ("Accept the proposal", "What it does in this mode is under the proposal", "decide", ("accept",)),
+            ("Reject the proposal", "What it does in this mode is under the proposal", "decide", ("reject",)),
             ("Start or stop auto-run", "The session's teacher decides at the chosen speed", "auto", ()),
             ("One teacher step", "The teacher decides once", "teacher_step", ()),
             ("Undo the last step", "Q-table, ε, robot and random state go back", "undo", ()),
-            ("Larger reward size", "h for the next decisions", "resize", (1,)),
-            ("Smaller reward size", "h for the next decisions", "resize", (-1,)),
+            ("Larger reward size", "The reward your next decisions carry", "resize", (1,)),
+            ("Smaller reward size", "The reward your next decisions carry", "resize", (-1,)),
             ("Faster auto-run", "More decisions per second", "speed", (1,)),
             ("Slower auto-run", "Fewer decisions per second", "speed", (-1,)),
             ("Compare sessions", "Pick recorded sessions and compare them", "sessions", ()),
             *super().commands(),
-            ("Quit", "Close the log and leave", "quit_session", ()),
+            ("Quit", "Close the log and leave tui-irl", "quit_session", ()),
         ]
 
     # --- keys ---------------------------------------------------------------------------------------
@@ -143,6 +159,7 @@ class TrainScreen(BoardScreen):
         return super().check_action(action, parameters)
 
     def _changed(self) -> None:
+        self.decided = True
         self.redraw()
         self.refresh_keys()
         if self.controller.session.finished and not self.controller.session.closed:
@@ -163,11 +180,11 @@ class TrainScreen(BoardScreen):
 
     def action_pending(self, sign: int) -> None:
         self.controller.set_pending(sign)
-        self.refresh_status()
+        self.redraw()  # the decision lines say the reward
 
     def action_resize(self, step: int) -> None:
         self.controller.resize_reward(step)
-        self.refresh_status()
+        self.redraw()
 
     def action_speed(self, step: int) -> None:
         self.controller.change_speed(step)
@@ -224,7 +241,7 @@ class TrainScreen(BoardScreen):
         cfg = self.controller.config
         title = f"Summary: {'Q-learning' if cfg.algo == 'q' else 'SARSA'}, {metrics.episodes} episodes"
         log = str(self.controller.log_path) if self.controller.log_path else None
-        self.app.push_screen(SummaryScreen(metrics, title, cfg.episodes, log), self._after_summary)
+        self.app.push_screen(SummaryScreen(metrics, title, cfg.episodes, log, cfg), self._after_summary)
 
     def _after_summary(self, choice: str | None) -> None:
         if choice == "continue":
