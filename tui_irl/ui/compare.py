@@ -39,6 +39,34 @@ class GroupsBars(Chart):
             plt.multiple_bar([a.title() for a in ACTION_NAMES], [list(m) for m in means], labels=list(labels))
 
 
+NARROW = 110
+"""Below this width the table takes the whole width (one row per group) and v shows the charts."""
+SHORT_NAMES = {"avg_total_reward": "reward", "success_rate": "success", "avg_steps": "steps",
+               "exploration_rate": "exploring"}
+
+
+def narrow_table(groups, title: str):
+    """The comparison for a narrow terminal: one row per group, the Table 2 means on one line each."""
+    from rich.table import Table
+
+    from tui_irl.analysis.compare import TABLE2_ROWS
+
+    table = Table(title=title, title_justify="left", header_style="bold", expand=True)
+    table.add_column("group", ratio=1)
+    table.add_column("n", justify="right", no_wrap=True)
+    for name, _, _ in TABLE2_ROWS:
+        table.add_column(SHORT_NAMES[name], justify="right", no_wrap=True)
+    for g in groups:
+        cells = []
+        for name, _, kind in TABLE2_ROWS:
+            st = g.stats[name]
+            cells.append("—" if st is None else f"{100 * st.mean:.1f} %" if kind == "share" else f"{st.mean:.2f}")
+        table.add_row(g.label, str(g.n), *cells)
+    table.caption = ("means of average reward, success rate, average steps and exploration rate; "
+                     "± and 95 % intervals on a wider terminal or with tui-irl compare")
+    return table
+
+
 class CompareScreen(Screen):
     """Sessions of a folder to pick from, and their comparison."""
 
@@ -46,6 +74,7 @@ class CompareScreen(Screen):
         Binding("c", "compare", "compare"),
         Binding("g", "grouping", "group by"),
         Binding("a", "all", "all"),
+        Binding("v", "view", "charts/table"),
         Binding("escape,q", "back", "back"),
     ]
 
@@ -56,6 +85,8 @@ class CompareScreen(Screen):
         self.folder = Path(folder) if folder else sessions_dir()
         self.by_session = False
         self._runs: dict[str, object] = {}
+        self._charts_shown = False
+        """On a narrow terminal: the charts instead of the table."""
 
     def compose(self) -> ComposeResult:
         with Vertical(id="compare"):
@@ -73,6 +104,27 @@ class CompareScreen(Screen):
 
     def on_mount(self) -> None:
         self.load()
+        self._fit()
+
+    def on_resize(self) -> None:
+        self._fit()
+
+    def _fit(self) -> None:
+        """A narrow terminal shows the table or the charts, each over the whole width."""
+        narrow = self.app.size.width < NARROW
+        self.query_one("#compare-table").display = not (narrow and self._charts_shown)
+        self.query_one("#compare-charts").display = not narrow or self._charts_shown
+
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        if action == "view":
+            return self.app.size.width < NARROW
+        return True
+
+    def action_view(self) -> None:
+        self._charts_shown = not self._charts_shown
+        self._fit()
+        if self._charts_shown:
+            self.action_compare()  # the charts draw at their new size
 
     @work(thread=True, exclusive=True)
     def load(self) -> None:
@@ -122,7 +174,9 @@ class CompareScreen(Screen):
             self.notify("pick sessions first (space)", severity="warning")
             return
         groups = compare(chosen, () if self.by_session else DEFAULT_GROUP_BY)
-        self.query_one("#comparison", Static).update(comparison_table(groups, f"{len(chosen)} sessions"))
+        title = f"{len(chosen)} sessions"
+        table = narrow_table(groups, title) if self.app.size.width < NARROW else comparison_table(groups, title)
+        self.query_one("#comparison", Static).update(table)
 
         def mean_series(values_of):
             from tui_irl.analysis.figures import curve

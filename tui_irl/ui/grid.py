@@ -16,6 +16,7 @@ GOAL = Style(color="black", bgcolor="green3", bold=True)
 HAZARD = Style(color="white", bgcolor="red3", bold=True)
 SHELF = Style(color="grey58", bgcolor="grey30")
 ROBOT = Style(color="dodger_blue1", bold=True)
+ROBOT_ON = Style(color="bright_white", bold=True)
 GREEDY = Style(color="yellow1", bold=True)
 EXPLORE = Style(color="magenta1", bold=True)
 POLICY = Style(color="grey62")
@@ -153,7 +154,8 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
                 for i, y in enumerate(range(top, top + ch)):
                     put(y, left, (texts[i] if i < 2 else "").center(cw), fill)
             if cell == state.robot:
-                put(top + mid, left + centre, "●", ROBOT if fill is PLAIN else ROBOT + Style(bgcolor=fill.bgcolor))
+                # On a coloured cell the robot is white: blue on a blue heat cell would vanish.
+                put(top + mid, left + centre, "●", ROBOT if fill is PLAIN else ROBOT_ON + Style(bgcolor=fill.bgcolor))
             elif state.policy is not None and kind in (".", "S"):
                 best = state.policy[lay.index(cell)]
                 if best and (ch > 1 or not label):  # a tie shows every tied arrow

@@ -52,11 +52,10 @@ def fit_pieces(pieces: list[str], width: int, sep: str = " · ") -> str:
 
 def first_hint(width: int, slow: bool) -> str:
     """The line shown until the first decision."""
-    pieces = ["Press a to accept the move the arrow proposes, or r to reject it",
-              "space: let the teacher decide", "? help"]
+    pieces = ["Press a to accept the move the arrow proposes, or r to reject it", "? help"]
     if slow:
-        pieces.append("α is tiny here: --preset fast learns visibly within a few episodes")
-    return fit_pieces(pieces, width)
+        pieces.append("--preset fast learns visibly in a few episodes")
+    return fit_pieces([*pieces, "space: let the teacher decide"], width)
 
 
 def legend(width: int) -> str:
