@@ -55,7 +55,7 @@ def test_heat_map_shows_values_and_greedy_arrows():
     values = tuple(float(s) for s in range(16))
     policy = tuple([(3,)] * 16)
     lines = text(render_grid(GridState(LAYOUT, (0, 0), None, False, values, policy), 33, 13))
-    assert lines[1][9:16].strip() == "+1.00"  # state 1 = (0,1)
+    assert lines[1][9:16].strip() == "+1.000"  # state 1 = (0,1)
     assert lines[2][12] == "→"  # its greedy arrow
     assert lines[1][1:8].strip() == "0"  # exactly zero: never learned, not a tiny value
     assert lines[2][4] == "●"  # the robot, not an arrow, on its own cell

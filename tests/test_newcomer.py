@@ -258,7 +258,7 @@ def test_without_colour_letters_and_shapes_tell_the_cells_apart():
     assert text[7][17:24].strip() == "G" and text[8][17:24].strip() == "goal"
     assert text[4][17:24].strip() == "H" and text[5][17:24].strip() == "hazard"
     assert text[1][1:8] == "▒" * 7  # a shelf
-    assert text[1][9:16].strip() == "+0.5000"  # a heat cell: its value, with a sign
+    assert text[1][9:16].strip() == "+500.00"  # a heat cell: its value (×10⁻³), with a sign
 
 
 def greedy_sets_of(n: int) -> tuple:

@@ -3,9 +3,9 @@
 With the reference study's α = 0.001 a Q-table holds values of a thousandth and less; printed
 with four fixed decimals they read ``+0.0000``. A :class:`Scale` is chosen from the largest
 magnitude on show: values are divided by a power of ten (a multiple of three, so ``×10⁻³`` or
-``×10⁻⁶``) and printed with about four significant digits of that largest value, and the factor is
-written once beside them. An entry that is exactly zero — never updated — prints as ``0``, so it
-never looks like a tiny value.
+``×10⁻⁶``) that puts it between 1 and 1000, and printed with three decimals of that unit (fewer
+where a cell is narrow); the factor is written once beside them. An entry that is exactly zero
+— never updated — prints as ``0``, so it never looks like a tiny value.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ class Scale:
     """Divide by ``10**exponent``, print ``decimals`` places."""
 
     exponent: int = 0
-    decimals: int = 4
+    decimals: int = 3
 
     @property
     def note(self) -> str:
@@ -51,11 +51,16 @@ class Scale:
 
 
 def scale_for(values) -> Scale:
-    """The scale that shows ``values`` with about four significant digits of the largest."""
+    """The scale that puts the largest magnitude of ``values`` between 1 and 1000.
+
+    Engineering notation: the factor is a power of ten that is a multiple of three, and every
+    value gets three decimals of it, so that values up to five orders of magnitude below the
+    largest still show their first digit.
+    """
     m = max((abs(v) for v in values if math.isfinite(v)), default=0.0)
     if m == 0:
-        return Scale(0, 4)
-    exponent = 0 if 0.1 <= m < 1000 else 3 * math.floor(math.log10(m) / 3)
-    top = m / 10.0 ** exponent
-    decimals = 4 if top < 1 else 3 if top < 10 else 2 if top < 100 else 1 if top < 1000 else 0
-    return Scale(exponent, decimals)
+        return Scale(0, 3)
+    exponent = 3 * math.floor(math.log10(m) / 3)
+    if m / 10.0 ** exponent >= 999.9995:  # would round up to 1000
+        exponent += 3
+    return Scale(exponent, 3)
