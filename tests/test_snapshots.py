@@ -52,3 +52,75 @@ def test_summary_screen(snap_compare):
         await pilot.pause()
 
     assert snap_compare(app(episodes=3), terminal_size=(80, 24), run_before=play)
+
+
+# --- a newcomer's screens (issue: the first ten minutes) ------------------------------------------
+def paper(**changes):
+    """The study's Q-learning preset, as `tui-irl` opens it (α = 0.001)."""
+    from tui_irl.session.config import preset_values
+
+    return make_app(SessionConfig(**{**preset_values("paper-q"), "seed": 3, **changes}), log=False)
+
+
+def test_first_screen_80x24_with_the_hint(snap_compare):
+    assert snap_compare(paper(), terminal_size=(80, 24))
+
+
+def test_first_screen_120x40_with_the_hint(snap_compare):
+    assert snap_compare(paper(), terminal_size=(120, 40))
+
+
+def test_replace_session_right_after_a_reject(snap_compare):
+    assert snap_compare(paper(mode="replace"), terminal_size=(80, 24), press=["r"])
+
+
+def test_veto_session_right_after_a_reject(snap_compare):
+    assert snap_compare(paper(mode="veto"), terminal_size=(80, 24), press=["r"])
+
+
+async def _after_an_oracle_run(pilot, episodes: int = 100) -> None:
+    controller = pilot.app.controller
+    while len(controller.session.episodes) < episodes:
+        controller.run(1)
+    await pilot.press("h")
+    pilot.app.main_screen.refresh_charts()
+    await pilot.pause(0.5)  # the charts are drawn in a thread
+
+
+def test_heat_map_at_alpha_0001_after_an_oracle_run(snap_compare):
+    assert snap_compare(paper(teacher="oracle", episodes=200), terminal_size=(120, 40),
+                        run_before=_after_an_oracle_run)
+
+
+class SixteenColours:
+    """What a 16-colour terminal (TERM=xterm) shows: every colour cut down to the standard 16."""
+
+    enabled = True
+
+    def apply(self, segments, background):
+        from rich.color import ColorSystem
+        from rich.segment import Segment
+        from rich.style import Style
+
+        def down(color):
+            return None if color is None else color.downgrade(ColorSystem.STANDARD)
+
+        out = []
+        for text, style, control in segments:
+            if style is not None:
+                style = style + Style.from_color(down(style.color), down(style.bgcolor))
+            out.append(Segment(text, style, control))
+        return out
+
+
+def test_heat_map_in_16_colours(snap_compare):
+    app = paper(teacher="oracle", episodes=200)
+    app._filters.append(SixteenColours())
+    assert snap_compare(app, terminal_size=(80, 24), run_before=lambda pilot: _after_an_oracle_run(pilot, 20))
+
+
+def test_heat_map_without_colour(snap_compare, monkeypatch):
+    monkeypatch.setenv("NO_COLOR", "1")
+    app = paper(teacher="oracle", episodes=200)
+    assert app.no_color
+    assert snap_compare(app, terminal_size=(80, 24), run_before=lambda pilot: _after_an_oracle_run(pilot, 20))
