@@ -107,7 +107,8 @@ class TrainScreen(BoardScreen):
             st = c.effect.step
             r, col = s.env.layout.cell(st.state)
             verb = "vetoed" if not st.executed else st.decision
-            effect = f"{verb} {POLICY_ARROWS[st.action]} ({r},{col}) r {st.reward:+g} ΔQ {c.effect.delta:+.3g}"
+            moved = " moved anyway" if st.executed and st.decision == "reject" else ""
+            effect = f"{verb} {POLICY_ARROWS[st.action]} ({r},{col}){moved} r {st.reward:+g} ΔQ {c.effect.delta:+.3g}"
             if c.effect.ended:
                 effect += f" {c.effect.ended}"
         path = c.log_path
