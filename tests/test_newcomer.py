@@ -125,10 +125,10 @@ def test_each_sign_of_the_heat_map_uses_the_whole_colour_range():
 @pytest.mark.asyncio
 async def test_a_newcomer_is_told_that_the_fast_preset_learns_visibly():
     app = make_app(paper(), log=False)
-    async with app.run_test(size=(160, 40)):
-        assert "--preset fast learns visibly in a few episodes" in screen_text(app)
+    async with app.run_test(size=(120, 40)):
+        assert "try --preset fast to see learning sooner" in screen_text(app)
     fast = make_app(SessionConfig(**{**preset_values("fast"), "seed": 3}), log=False)
-    async with fast.run_test(size=(160, 40)):
+    async with fast.run_test(size=(120, 40)):
         assert "--preset fast" not in screen_text(fast)  # it is the fast preset already
 
 

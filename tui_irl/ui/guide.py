@@ -50,12 +50,13 @@ def fit_pieces(pieces: list[str], width: int, sep: str = " · ") -> str:
     return out
 
 
-def first_hint(width: int, slow: bool) -> str:
-    """The line shown until the first decision."""
+def first_hint(width: int, slow: bool, teacher: str = "none") -> str:
+    """The line shown until the first decision (``slow``: α is too small to see learning soon)."""
     pieces = ["Press a to accept the move the arrow proposes, or r to reject it", "? help"]
     if slow:
-        pieces.append("--preset fast learns visibly in a few episodes")
-    return fit_pieces([*pieces, "space: let the teacher decide"], width)
+        pieces.append("try --preset fast to see learning sooner")
+    auto = "space: run on its own (plain RL)" if teacher == "none" else "space: let the teacher decide"
+    return fit_pieces([*pieces, auto], width)
 
 
 def legend(width: int) -> str:

@@ -82,7 +82,8 @@ class TrainScreen(BoardScreen):
 
     def guide_text(self, width: int) -> str:
         if not self.decided and self.controller.proposal is not None and not self.heat:
-            return first_hint(width, slow=self.controller.config.alpha < 0.01)
+            cfg = self.controller.config
+            return first_hint(width, slow=cfg.alpha < 0.01, teacher=cfg.teacher)
         return super().guide_text(width)
 
     def chart_data(self) -> tuple:
