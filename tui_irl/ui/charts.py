@@ -209,7 +209,7 @@ class MeanQChart(Chart):
         if scale.note:
             plt.title(f"{self.TITLE} ({scale.note})")
         # Arrows fit under the bars of a narrow chart, where "Right" was cut.
-        labels = [f"{POLICY_ARROWS[a]} {name.lower()}" if width >= 40 else POLICY_ARROWS[a]
+        labels = [f"{POLICY_ARROWS[a]} {name.lower()}" if width >= 50 else POLICY_ARROWS[a]
                   for a, name in enumerate(ACTION_NAMES)]
         plt.bar(labels, [scale.scaled(v) for v in means], color="green", width=0.4)
         plt.ylim(*value_range([scale.scaled(v) for v in means]))
