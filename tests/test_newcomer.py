@@ -341,3 +341,8 @@ async def test_the_q_table_stays_put_when_the_proposal_line_grows():
         await pilot.pause()
         assert "episode 101" in screen_text(app)
         assert app.main_screen.query_one("#middle").region.x == x
+        # Whatever the panel under the grid holds, the column keeps the grid's width.
+        panel = app.main_screen.query_one("#proposal")
+        panel.set_lines([(("a proposal line far wider than the grid is " * 2, Style()),)] * 6)
+        await pilot.pause()
+        assert app.main_screen.query_one("#middle").region.x == x

@@ -61,7 +61,8 @@ class HelpScreen(ModalScreen[None]):
             box.border_title = "tui-irl help (↓ scrolls, escape closes)"
             yield Static(Text("What accept and reject do depends on the feedback mode:", style="bold"))
             yield Static(modes)
-            yield Static(Text(f"{CHOOSE_MODE} The two lines under the proposal say what they do now.\n"
+            yield Static(Text(f"{CHOOSE_MODE} While training, the two lines under the proposal say what "
+                              "they do now.\n"
                               f"{FAST_TIP}\n"))
             yield Static(Text("Keys", style="bold"))
             yield Static(table)
