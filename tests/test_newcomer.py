@@ -346,3 +346,18 @@ async def test_the_q_table_stays_put_when_the_proposal_line_grows():
         panel.set_lines([(("a proposal line far wider than the grid is " * 2, Style()),)] * 6)
         await pilot.pause()
         assert app.main_screen.query_one("#middle").region.x == x
+
+
+@pytest.mark.asyncio
+async def test_the_grid_and_its_column_follow_a_resize():
+    app = make_app(paper(), log=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        assert app.main_screen.query_one("#left").region.width == 34
+        await pilot.resize_terminal(120, 40)
+        await pilot.pause()
+        grid = grid_text(app)
+        assert len(grid[0]) == 41 and len(grid) == 17  # cells of 9 x 3
+        assert app.main_screen.query_one("#left").region.width == 42
+        await pilot.resize_terminal(80, 24)
+        await pilot.pause()
+        assert len(grid_text(app)) == 13 and app.main_screen.query_one("#left").region.width == 34

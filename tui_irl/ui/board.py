@@ -150,6 +150,7 @@ class BoardScreen(Screen):
 
     def on_resize(self, event: events.Resize) -> None:
         self._apply_size(event.size.width, event.size.height)
+        self.redraw()  # the grid and the column under it are fitted to the new size
 
     def _apply_size(self, width: int, height: int) -> None:
         wide = width >= WIDE[0] and height >= WIDE[1]
