@@ -76,7 +76,7 @@ HOSTILE_VIEWS = [
     (["replay", "--verify", "{log}"], (NAME,)),
     (["compare", "{log}", "--group-by", "preset"], (SHOWN,)),  # table, charts and their legend
     (["compare", "{log}", "--group-by", "preset", "--no-charts"], (SHOWN,)),
-    (["compare", "{log}", "--group-by", "session"], (NAME,)),
+    (["compare", "{log}", "--group-by", "session"], ("Q-learning · replace · oracle · seed 1",)),  # names the run
     (["sessions"], (NAME, SHOWN)),  # the name and the end record's reason
     (["compare", "{log}", "--group-by", "preset", "--format", "md"], (SHOWN,)),
     (["compare", "{log}", "--group-by", "preset", "--format", "csv"], (SHOWN,)),
