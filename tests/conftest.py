@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
 import pytest
 
 from tui_irl.session import Session, SessionConfig, open_log, read_log
+from tui_irl.session.logline import LineFormatter
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -27,6 +29,18 @@ def run_logged(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> P
             session.undo()
     session.close()
     return writer.path
+
+
+def forge(path: Path, edit) -> None:
+    """Rewrite a log as a forger would: ``edit(records)`` changes the list of parsed records
+    (header first) in place, then every line is written again with its hash chain computed
+    afresh — so only the checks of the content can find the edit."""
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    for rec in records:
+        rec.pop("hash", None)
+    edit(records)
+    fmt = LineFormatter(1)
+    path.write_text("".join(fmt.record(rec) for rec in records))
 
 
 async def run_until(pilot, condition, limit: float = 20.0) -> None:

@@ -16,6 +16,8 @@ import pytest
 
 from tui_irl.session import read_log, verify
 
+from conftest import forge
+
 TABLE2 = ("Average total reward per episode", "Success rate", "Average steps per episode", "Exploration rate")
 
 
@@ -103,16 +105,9 @@ def test_replay_verify_names_the_first_difference(tmp_path):
     done = run("train", "--headless", "--episodes", "5", "--seed", "3", "--teacher", "oracle", cwd=tmp_path)
     path = log_path(done.stdout, tmp_path)
     lines = path.read_text().splitlines()
-    rec = json.loads(lines[5])
-    assert rec["type"] in ("step", "episode")
-    if rec["type"] == "episode":
-        rec = json.loads(lines[4])
-        target = 4
-    else:
-        target = 5
-    rec["reward"] += 1
-    lines[target] = json.dumps(rec)
-    path.write_text("\n".join(lines) + "\n")
+    target = 5 if json.loads(lines[5])["type"] == "step" else 4
+    rec = json.loads(lines[target])
+    forge(path, lambda records: records[target].update(reward=rec["reward"] + 1))
     check = run("replay", "--verify", str(path), cwd=tmp_path)
     assert check.returncode == 1
     assert f":{target + 1}: differs at step {rec['step']} " in check.stdout
@@ -223,7 +218,7 @@ def test_a_write_failure_is_one_line_and_the_log_stays_valid(tmp_path):
     )
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
-    assert "cannot write session log" in done.stderr and "File too large" in done.stderr
+    assert "cannot write session log" in done.stderr and "file size limit" in done.stderr
     (path,) = (tmp_path / "sessions").glob("*.jsonl")
     log = read_log(path)  # whatever made it to disk reads back (a cut last line is dropped)
     assert len(log.steps) > 10

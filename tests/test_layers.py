@@ -51,12 +51,6 @@ def test_help_and_headless_runs_do_not_load_textual(tmp_path):
     assert loaded <= {"rich"}, loaded  # the progress bar and summary table are rich
 
 
-def test_the_log_writer_process_imports_only_the_standard_library():
-    source = (PACKAGE / "session" / "logproc.py").read_text()
-    imports = set(re.findall(r"^(?:from|import) (\w+)", source, flags=re.M))
-    assert imports <= {"__future__", "json", "os", "struct", "sys"}, imports
-
-
 def test_no_pickle_anywhere():
     pattern = re.compile(r"^\s*(import|from)\s+(c?pickle|dill|joblib|shelve)\b|allow_pickle\s*=\s*True", re.M)
     offenders = [p for p in PACKAGE.rglob("*.py") if pattern.search(p.read_text())]

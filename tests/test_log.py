@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import re
 import time
 from pathlib import Path
@@ -12,9 +11,11 @@ import pytest
 
 from tui_irl import __version__
 from tui_irl.errors import LogFormatError
-from tui_irl.session import Session, SessionConfig, logproc, open_log, read_log
+from tui_irl.session import Session, SessionConfig, open_log, read_log
 from tui_irl.session.log import MemoryLog
 from tui_irl.session.writer import LogWriteError, LogWriter, new_log_path, sessions_dir
+
+from conftest import forge
 
 
 class Tee:
@@ -73,7 +74,7 @@ def test_header_holds_the_whole_configuration(sessions):
     writer = open_log(config, sessions)
     Session(config, sink=writer).close()
     first = json.loads(writer.path.read_text().splitlines()[0])
-    assert first["type"] == "header" and first["schema"] == 1 and first["tool"] == "tui-irl"
+    assert first["type"] == "header" and first["schema"] == 2 and first["tool"] == "tui-irl"
     assert first["version"] == __version__
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", first["created"])
     assert first["seed"] == 9 and first["parent"] is None
@@ -178,38 +179,12 @@ def _rewrite(path: Path, edit) -> Path:
 
 
 @pytest.mark.parametrize(
-    ("edit", "line", "message"),
-    [
-        (lambda ls: ls.__setitem__(2, '{"type": "step", "step": \n'), 3, "not valid JSON"),
-        (lambda ls: ls.__setitem__(1, ls[1].replace('"reward":', '"reward":"x","was":')), 2, "step field 'reward' must be a number"),
-        (lambda ls: ls.__setitem__(1, ls[1].replace('"explored":', '"gone":')), 2, "missing 'explored'"),
-        (lambda ls: ls.__setitem__(2, '{"type": "mystery"}\n'), 3, "unknown record type 'mystery'"),
-        (lambda ls: ls.__setitem__(0, ls[0].replace('"schema":1', '"schema":7')), 1, "unknown log schema 7"),
-        (lambda ls: ls.__setitem__(2, ls[1]), 3, "out of order"),
-        (lambda ls: ls.append(ls[1]), None, "after the end record"),
-        (lambda ls: ls.__setitem__(1, ls[1].replace('"action":', '"action":9,"x":')), 2, "action 9"),
-    ],
-    ids=["broken-json", "wrong-type", "missing-field", "unknown-type", "schema", "order", "after-end", "bad-action"],
-)
-def test_broken_logs_are_reported_with_file_and_line(good_log, edit, line, message):
-    path = _rewrite(good_log, edit)
-    with pytest.raises(LogFormatError) as info:
-        read_log(path)
-    text = str(info.value)
-    assert message in text
-    assert text.startswith(f"{path}:")
-    if line is not None:
-        assert text.startswith(f"{path}:{line}:")
-    assert "\n" not in text
-
-
-@pytest.mark.parametrize(
     ("content", "message"),
     [
         (b"", "empty file"),
         (b"a,b,c\n1,2,3\n", "not a tui-irl session log"),
         (b'{"type": "step"}\n', "not a tui-irl session log"),
-        (b'{"type":"header","schema":1,"tool":"tui-irl","version":"0","created":"x","seed":1,"config":{"algo":"dqn"},"parent":null}\n', "bad configuration"),
+        (b'{"type":"header","schema":1,"tool":"tui-irl","version":"0","created":"2026-01-01T00:00:00Z","seed":1,"config":{"algo":"dqn"},"parent":null}\n', "header field 'config' is missing"),
     ],
     ids=["empty", "csv", "no-header", "bad-config"],
 )
@@ -252,25 +227,8 @@ def test_undo_records_take_steps_and_episodes_back(sessions):
     assert len(log.steps) == session.step_count
 
 
-def test_the_log_writer_reports_a_full_disk(capsys):
-    fd = os.open("/dev/full", os.O_WRONLY)  # every write fails with ENOSPC
-    r, w = os.pipe()
-    reply_r, reply_w = os.pipe()
-    fmt = logproc.step_struct(4)
-    frame = b"W" + logproc.SHORT.pack(0) + logproc.SHORT.pack(5) + b"human"
-    frame += b"S" + fmt.pack(0, 0, 0, 5, 1, False, 0.5, False, 0, True, 1.0, 0.0, 0.0, True, 9,
-                             False, False, 0.0, 0.5, 0.0, 0.0, False, 0.0)
-    os.write(w, frame)
-    os.close(w)
-    status = logproc.serve(fd, 16, 4, source=r, reply=reply_w)
-    assert status == 3
-    assert capsys.readouterr().err.strip() == "the disk is full"
-
-
 def test_a_resume_record_must_follow_an_end_record(good_log):
-    lines = good_log.read_text().splitlines(keepends=True)
-    lines.insert(2, '{"type":"resume","episodes":30}\n')
-    good_log.write_text("".join(lines))
+    forge(good_log, lambda records: records.insert(2, {"type": "resume", "episodes": 30}))
     with pytest.raises(LogFormatError, match=":3: a resume record must follow an end record"):
         read_log(good_log)
 

@@ -31,7 +31,7 @@ def episode(i, steps, env, outcome, decisions, feedback=0, human=0.0, explored=0
 
 def write_log(path, records, config=None):
     config = config or SessionConfig(seed=1)
-    header = {"type": "header", "schema": 1, "tool": "tui-irl", "version": "0", "created": "now",
+    header = {"type": "header", "schema": 1, "tool": "tui-irl", "version": "0", "created": "2026-01-01T00:00:00.000Z",
               "seed": config.seed, "config": config.to_dict(), "parent": None}
     path.write_text("".join(json.dumps(r) + "\n" for r in [header, *records]))
     return read_log(path)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
@@ -10,7 +9,7 @@ import pytest
 from tui_irl.errors import LogFormatError
 from tui_irl.session import Session, SessionConfig, open_log, read_log, rebuild, verify
 
-from conftest import run_logged
+from conftest import forge, run_logged
 
 ALGOS = ["q", "sarsa"]
 MODES = ["replace", "shape", "veto"]
@@ -59,19 +58,16 @@ def test_a_persons_session_with_undo_and_continuation_verifies(sessions):
 
 
 def _edit_step(path: Path, index: int, change) -> int:
-    """Change the index-th step record of a log in place; returns its line number."""
-    lines = path.read_text().splitlines(keepends=True)
-    seen = -1
-    for number, line in enumerate(lines, start=1):
-        rec = json.loads(line)
-        if rec["type"] == "step":
-            seen += 1
-            if seen == index:
-                change(rec)
-                lines[number - 1] = json.dumps(rec) + "\n"
-                path.write_text("".join(lines))
-                return number
-    raise AssertionError("no such step")
+    """Change the index-th step record of a log, hash chain recomputed; returns its line number."""
+    found = []
+
+    def edit(records):
+        steps = [i for i, r in enumerate(records) if r["type"] == "step"]
+        change(records[steps[index]])
+        found.append(steps[index] + 1)
+
+    forge(path, edit)
+    return found[0]
 
 
 @pytest.mark.parametrize(
@@ -137,8 +133,13 @@ def test_a_log_cut_between_a_final_step_and_its_episode_record_verifies(sessions
 def test_a_missing_episode_record_in_a_complete_log_is_a_difference(sessions):
     config = SessionConfig(teacher="oracle", episodes=10, alpha=0.5, seed=6)
     path = run_logged(config, sessions)
-    lines = [line for line in path.read_text().splitlines(keepends=True) if '"episode":4,"steps"' not in line]
+    original = path.read_text()
+    lines = [line for line in original.splitlines(keepends=True) if '"episode":4,"steps"' not in line]
     path.write_text("".join(lines))
+    with pytest.raises(LogFormatError, match="the hash chain breaks here"):
+        read_log(path)
+    path.write_text(original)  # a forger who recomputes the chain meets the order check
+    forge(path, lambda records: records.remove(next(r for r in records if r["type"] == "episode" and r["episode"] == 4)))
     with pytest.raises(LogFormatError, match="step of episode 5 while episode 4 is running"):
         read_log(path)
 

@@ -94,12 +94,13 @@ def replay(args: argparse.Namespace) -> int:
         from tui_irl.session.replay import verify
 
         report = verify(log)
+        notes = "".join(f"; {note}" for note in report.notes)
         if report.ok:
             print(f"{log.path}: identical — {report.steps} steps, {report.episodes} episode "
-                  f"summaries and {report.undos} undos replayed bit for bit")
+                  f"summaries and {report.undos} undos replayed bit for bit{notes}")
             return 0
         where = f"{log.path}:{report.line}" if report.line else str(log.path)
-        print(f"{where}: differs at {report.message}")
+        print(f"{where}: differs at {report.message}{notes}")
         return 1
     if args.headless or not (sys.stdout.isatty() and sys.stdin.isatty()):
         from tui_irl.analysis.metrics import session_metrics

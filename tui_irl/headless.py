@@ -32,37 +32,42 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
     writer: LogWriter | None = open_log(config, sessions_dir) if log else None
     memory = None if log else MemoryLog(config)
     stop: list[int] = []
+    # The handlers stay until the log is closed: a second signal cannot cut the end record.
     previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum)) for sig in STOP_SIGNALS}
     session = Session(config, sink=writer or memory, undo_depth=0)
     status = 0
     reason = "completed"
     try:
-        with Progress(
-            TextColumn("[bold]training[/]"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("episodes · success {task.fields[success]}"), TimeElapsedColumn(),
-            console=err, transient=True, disable=not progress,
-        ) as bar:
-            task = bar.add_task("train", total=config.episodes, success="—")
-            step = session.teacher_step
-            done = 0
-            goals = 0
-            episodes = session.episodes
-            while not session.finished and not stop:
-                step()
-                if len(episodes) != done:
-                    goals += sum(e.outcome == "goal" for e in episodes[done:])
-                    done = len(episodes)
-                    bar.update(task, completed=done, success=f"{100 * goals / done:.0f} %")
+        try:
+            with Progress(
+                TextColumn("[bold]training[/]"), BarColumn(), MofNCompleteColumn(),
+                TextColumn("episodes · success {task.fields[success]}"), TimeElapsedColumn(),
+                console=err, transient=True, disable=not progress,
+            ) as bar:
+                task = bar.add_task("train", total=config.episodes, success="—")
+                step = session.teacher_step
+                done = 0
+                goals = 0
+                episodes = session.episodes
+                while not session.finished and not stop:
+                    step()
+                    if len(episodes) != done:
+                        goals += sum(e.outcome == "goal" for e in episodes[done:])
+                        done = len(episodes)
+                        bar.update(task, completed=done, success=f"{100 * goals / done:.0f} %")
+        except BaseException:
+            reason = "error"
+            raise
+        finally:
             if stop:  # a signal arrived: stop at this step boundary, like a quit
                 reason, status = "interrupted", 128 + stop[0]
-    except KeyboardInterrupt:  # a second Ctrl-C while closing, or one before the loop began
-        reason, status = "interrupted", 130
+            session.close(reason)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        session.close(reason)
     if status:
-        err.print(f"interrupted after {len(session.episodes)} episodes; the log is closed")
+        err.print(f"interrupted after {session.step_count} steps and {len(session.episodes)} "
+                  "episodes; the log is closed")
     metrics = session_metrics(memory.log() if memory is not None else read_log(writer.path))
     out.print(summary_table(metrics, session_title(config)))
     if writer is not None:

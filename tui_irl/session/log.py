@@ -1,55 +1,82 @@
-"""Reading session logs: JSON Lines, schema 1, validated as they are read.
+"""Reading session logs: JSON Lines, schema 2 (hash-chained) or 1, validated as they are read.
 
-Schema 1 (documented in full in the README, "Session log format")::
+Schema 2 (documented in full in the README, "Session log format")::
 
-    {"type": "header", "schema": 1, "tool": "tui-irl", "version": ..., "created": ...,
-     "seed": ..., "config": {...}, "parent": null}
-    {"type": "step", "step": 0, "episode": 0, "t": 0, "state": 5, "action": 3, ...}
-    {"type": "undo", "step": 41, "episode": 3, "t": 5}
-    {"type": "episode", "episode": 0, "steps": 12, "env_reward": 10.0, ...}
-    {"type": "end", "reason": "completed", "steps": ..., "episodes": ..., "q": [[...], ...]}
+    {"type":"header","schema":2,"tool":"tui-irl","version":...,"created":...,"seed":...,
+     "config":{...},"parent":null,"hash":"…"}
+    {"type":"step","step":0,"episode":0,"t":0,"state":5,"action":3,...,"hash":"…"}
+    {"type":"undo","step":41,"episode":3,"t":5,"hash":"…"}
+    {"type":"episode","episode":0,"steps":12,"env_reward":10.0,...,"hash":"…"}
+    {"type":"end","reason":"completed","steps":...,"episodes":...,"q":[[...],...],"hash":"…"}
 
-A broken line is reported as ``file:line: what is wrong``; a last line cut off by a crash is
-dropped with a warning, so a crashed session's log still loads up to its last complete record.
+Schema 1 is the same without ``hash``. Every field is checked: its type, its range, its
+enumeration, the order of the keys, and how records follow each other; a schema 2 log's hash
+chain (:mod:`tui_irl.session.logline`) must hold on every line. Anything wrong is reported as
+``file:line: what is wrong``; a last line cut off by a crash is dropped with a warning, so a
+crashed session's log still loads up to its last complete record.
 """
 
 from __future__ import annotations
 
+import datetime as _dt
 import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from tui_irl.errors import LogFormatError
-from tui_irl.session.config import ConfigError, SessionConfig
+from tui_irl.session.config import PRESETS, ConfigError, SessionConfig
+from tui_irl.session.logline import HASH_DIGITS, digest, split_hash
 
-SCHEMA = 1
+SCHEMA = 2
+"""The schema this version writes."""
+SCHEMAS = (1, 2)
+"""The schemas it reads."""
 TOOL = "tui-irl"
+END_REASONS = ("completed", "quit", "interrupted", "error", "disconnected")
+OUTCOMES = ("goal", "hazard", "timeout")
+DECISIONS = ("accept", "reject")
+N_ACTIONS = 4
 
 
 def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
+_INT = (int,)
 _NUM = (int, float)
 _OPT_NUM = (int, float, type(None))
-_SCHEMAS: dict[str, dict[str, tuple]] = {
-    "header": {"schema": (int,), "tool": (str,), "version": (str,), "created": (str,),
-               "seed": (int,), "config": (dict,), "parent": (dict, type(None))},
-    "step": {"step": (int,), "episode": (int,), "t": (int,), "state": (int,), "action": (int,),
-             "explored": (bool,), "epsilon": _NUM, "decision": (str,), "who": (str,),
-             "feedback": (bool,), "human_reward": _NUM, "env_reward": _NUM, "reward": _NUM,
-             "executed": (bool,), "next_state": (int,), "terminated": (bool,),
-             "truncated": (bool,), "q": (list,), "response_ms": _OPT_NUM},
-    "undo": {"step": (int,), "episode": (int,), "t": (int,)},
-    "episode": {"episode": (int,), "steps": (int,), "env_reward": _NUM, "human_reward": _NUM,
-                "outcome": (str,), "epsilon": _NUM, "explored": _NUM, "feedback": (int,),
-                "decisions": (int,)},
-    "end": {"reason": (str,), "steps": (int,), "episodes": (int,), "epsilon": _NUM, "q": (list,)},
-    "resume": {"episodes": (int,)},
+_HEADER: dict[str, tuple] = {
+    "type": (str,), "schema": _INT, "tool": (str,), "version": (str,), "created": (str,),
+    "seed": _INT, "config": (dict,), "parent": (dict, type(None)),
 }
+_HEADER_OPTIONAL: dict[str, tuple] = {"study": (dict,)}
+_RECORDS: dict[str, dict[str, tuple]] = {
+    "step": {"type": (str,), "step": _INT, "episode": _INT, "t": _INT, "state": _INT,
+             "action": _INT, "explored": (bool,), "epsilon": _NUM, "decision": (str,),
+             "who": (str,), "feedback": (bool,), "human_reward": _NUM, "env_reward": _NUM,
+             "reward": _NUM, "executed": (bool,), "next_state": _INT, "terminated": (bool,),
+             "truncated": (bool,), "q": (list,), "response_ms": _OPT_NUM},
+    "undo": {"type": (str,), "step": _INT, "episode": _INT, "t": _INT},
+    "episode": {"type": (str,), "episode": _INT, "steps": _INT, "env_reward": _NUM,
+                "human_reward": _NUM, "outcome": (str,), "epsilon": _NUM, "explored": _NUM,
+                "feedback": _INT, "decisions": _INT},
+    "end": {"type": (str,), "reason": (str,), "steps": _INT, "episodes": _INT, "epsilon": _NUM,
+            "q": (list,)},
+    "resume": {"type": (str,), "episodes": _INT},
+}
+_KEY_ORDER = {kind: tuple(spec) for kind, spec in _RECORDS.items()}
+_KEY_ORDER_2 = {kind: (*keys, "hash") for kind, keys in _KEY_ORDER.items()}
+_PARENT = {"log": (str,), "step": _INT, "frame": _INT}
+_STUDY = {"name": (str,), "participant": (str,), "condition": (str,), "position": _INT,
+          "protocol_sha256": (str,)}
 _TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string", bool: "true or false",
                list: "a list", dict: "an object", type(None): "null"}
+_NONNEGATIVE = {"step": ("step", "episode", "t"), "undo": ("step", "episode", "t"),
+                "episode": ("episode", "steps", "feedback", "decisions"),
+                "end": ("steps", "episodes"), "resume": ("episodes",)}
+_FINITE = {"step": ("epsilon", "human_reward", "env_reward", "reward"),
+           "episode": ("env_reward", "human_reward", "epsilon", "explored"), "end": ("epsilon",)}
 
 
 @dataclass
@@ -69,6 +96,13 @@ class SessionLog:
     steps: list[dict] = field(default_factory=list)
     episodes: list[dict] = field(default_factory=list)
     undos: int = 0
+    lines: int = 0
+    """Complete lines read (the header included)."""
+
+    @property
+    def schema(self) -> int:
+        """The log's schema: 2 carries a hash chain, 1 does not."""
+        return self.header.get("schema", SCHEMA)
 
     @property
     def end(self) -> dict | None:
@@ -82,21 +116,182 @@ class SessionLog:
         return self.header.get("parent")
 
 
-def _check_record(rec: object, where: str) -> dict:
-    if not isinstance(rec, dict):
-        raise LogFormatError(f"{where}: a record must be a JSON object")
-    kind = rec.get("type")
-    schema = _SCHEMAS.get(kind) if isinstance(kind, str) else None
-    if schema is None:
-        raise LogFormatError(f"{where}: unknown record type {kind!r}")
-    for key, types in schema.items():
+def _pairs(pairs: list) -> dict:
+    record = dict(pairs)
+    if len(record) != len(pairs):
+        seen: set = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _Duplicate(key)
+            seen.add(key)
+    return record
+
+
+class _Duplicate(ValueError):
+    """A JSON object names a key twice."""
+
+
+_decode = json.JSONDecoder(object_pairs_hook=_pairs).decode
+
+
+def _want(types: tuple) -> str:
+    return " or ".join(_TYPE_NAMES[t] for t in types if not (t is int and float in types))
+
+
+def _show(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _check_fields(rec: dict, spec: dict[str, tuple], where: str, kind: str) -> None:
+    for key, types in spec.items():
         if key not in rec:
             raise LogFormatError(f"{where}: {kind} record is missing {key!r}")
         value = rec[key]
         if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
-            want = " or ".join(_TYPE_NAMES[t] for t in types if not (t is int and float in types))
-            raise LogFormatError(f"{where}: {kind} field {key!r} must be {want}, not {value!r}")
+            raise LogFormatError(f"{where}: {kind} field {key!r} must be {_want(types)}, not {_show(value)}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise LogFormatError(f"{where}: {kind} field {key!r} must be a finite number, not {value!r}")
+
+
+def _check_keys(rec: dict, order: tuple, where: str, kind: str) -> None:
+    """The record's keys must be the schema's, in the writer's order."""
+    keys = tuple(rec)
+    if keys == order:
+        return
+    for key in keys:
+        if key not in order:
+            raise LogFormatError(f"{where}: {kind} record has an unknown field {_show(key)}")
+    for key in order:
+        if key not in rec:
+            raise LogFormatError(f"{where}: {kind} record is missing {key!r}")
+    raise LogFormatError(f"{where}: {kind} record's fields are out of order ({', '.join(keys)})")
+
+
+def _numbers(values: object, n: int, where: str, name: str) -> None:
+    if not isinstance(values, list) or len(values) != n:
+        raise LogFormatError(f"{where}: {name} must be a list of {n} numbers")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or (isinstance(v, float) and not math.isfinite(v)):
+            raise LogFormatError(f"{where}: {name} must be a list of {n} finite numbers, not {_show(v)}")
+
+
+def _check_record(rec: object, where: str, schema: int) -> dict:
+    """Types, ranges and enumerations of one record after the header."""
+    if not isinstance(rec, dict):
+        raise LogFormatError(f"{where}: a record must be a JSON object")
+    kind = rec.get("type")
+    spec = _RECORDS.get(kind) if isinstance(kind, str) else None
+    if spec is None:
+        raise LogFormatError(f"{where}: unknown record type {_show(kind)}")
+    _check_keys(rec, _KEY_ORDER_2[kind] if schema >= 2 else _KEY_ORDER[kind], where, kind)
+    _check_fields(rec, spec, where, kind)
+    for key in _NONNEGATIVE.get(kind, ()):
+        if rec[key] < 0:
+            raise LogFormatError(f"{where}: {kind} field {key!r} must not be negative, not {rec[key]}")
+    if kind == "step":
+        if rec["decision"] not in DECISIONS:
+            raise LogFormatError(f"{where}: step field 'decision' must be accept or reject, "
+                                 f"not {_show(rec['decision'])}")
+        _check_who(rec["who"], where)
+        if not 0 <= rec["epsilon"] <= 1:
+            raise LogFormatError(f"{where}: step field 'epsilon' must be in [0, 1], not {rec['epsilon']!r}")
+        rt = rec["response_ms"]
+        if rt is not None and (not math.isfinite(rt) or rt < 0):
+            raise LogFormatError(f"{where}: step field 'response_ms' must be a finite number ≥ 0 or null, "
+                                 f"not {rt!r}")
+        _numbers(rec["q"], N_ACTIONS, where, "step field 'q'")
+    elif kind == "episode":
+        if rec["outcome"] not in OUTCOMES:
+            raise LogFormatError(f"{where}: episode field 'outcome' must be goal, hazard or timeout, "
+                                 f"not {_show(rec['outcome'])}")
+        if not 0 <= rec["explored"] <= 1:
+            raise LogFormatError(f"{where}: episode field 'explored' must be in [0, 1], not {rec['explored']!r}")
+        if not 0 <= rec["epsilon"] <= 1:
+            raise LogFormatError(f"{where}: episode field 'epsilon' must be in [0, 1], not {rec['epsilon']!r}")
+    elif kind == "end":
+        if rec["reason"] not in END_REASONS:
+            raise LogFormatError(f"{where}: end field 'reason' must be one of {', '.join(END_REASONS)}, "
+                                 f"not {_show(rec['reason'])}")
     return rec
+
+
+def _check_who(who: str, where: str) -> None:
+    from tui_irl.session.teachers import TEACHER_NAMES
+
+    if who != "human" and not (who.startswith("teacher:") and who[8:] in TEACHER_NAMES):
+        raise LogFormatError(
+            f"{where}: step field 'who' must be human or teacher:<{'|'.join(TEACHER_NAMES)}>, not {_show(who)}"
+        )
+
+
+def _check_header(rec: dict, where: str) -> SessionConfig:
+    """Every field of the header, and its configuration; returns the configuration."""
+    schema = rec["schema"]
+    spec = dict(_HEADER)
+    if schema >= 2:
+        spec["hash"] = (str,)
+    for key in rec:
+        if key not in spec and key not in _HEADER_OPTIONAL:
+            raise LogFormatError(f"{where}: header has an unknown field {_show(key)}")
+    _check_fields(rec, spec, where, "header")
+    try:
+        _dt.datetime.fromisoformat(rec["created"].replace("Z", "+00:00"))
+    except ValueError:
+        raise LogFormatError(f"{where}: header field 'created' must be a UTC time (ISO 8601), "
+                             f"not {_show(rec['created'])}") from None
+    parent = rec["parent"]
+    if parent is not None:
+        _sub_object(parent, _PARENT, where, "parent", optional=("frame",))
+    if "study" in rec:
+        _sub_object(rec["study"], _STUDY, where, "study", optional=tuple(_STUDY))
+    config = rec["config"]
+    names = set(SessionConfig.__dataclass_fields__)
+    missing = sorted(names - set(config))
+    if missing:
+        raise LogFormatError(f"{where}: header field 'config' is missing {missing[0]!r}")
+    try:
+        cfg = SessionConfig.from_dict(config)
+    except ConfigError as exc:
+        raise LogFormatError(f"{where}: bad configuration: {exc}") from None
+    if cfg.preset is not None and (not isinstance(cfg.preset, str) or cfg.preset not in PRESETS):
+        raise LogFormatError(f"{where}: config field 'preset' must be one of {', '.join(PRESETS)} or null, "
+                             f"not {_show(cfg.preset)}")
+    if isinstance(rec["seed"], bool) or rec["seed"] != cfg.seed:
+        raise LogFormatError(f"{where}: header field 'seed' is {rec['seed']}, but config.seed is {cfg.seed}")
+    return cfg
+
+
+def _sub_object(value: dict, spec: dict, where: str, name: str, *, optional: tuple = ()) -> None:
+    for key in value:
+        if key not in spec:
+            raise LogFormatError(f"{where}: header field {name!r} has an unknown field {_show(key)}")
+    for key, types in spec.items():
+        if key not in value:
+            if key in optional:
+                continue
+            raise LogFormatError(f"{where}: header field {name!r} is missing {key!r}")
+        v = value[key]
+        if not isinstance(v, types) or isinstance(v, bool):
+            raise LogFormatError(f"{where}: header field '{name}.{key}' must be {_want(types)}, not {_show(v)}")
+        if types == _INT and v < 0:
+            raise LogFormatError(f"{where}: header field '{name}.{key}' must not be negative, not {v}")
+
+
+def _parse(raw: bytes, where: str) -> object:
+    """One line as JSON; ValueError (with the reason) if it is not."""
+    if raw.endswith(b"\r"):
+        raise ValueError("the line ends with a carriage return (CRLF line endings)")
+    try:
+        return _decode(raw.decode("utf-8"))
+    except _Duplicate as exc:
+        raise ValueError(f"the key {_show(exc.args[0])} appears twice") from None
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
+    except UnicodeDecodeError:
+        raise ValueError("not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(exc.msg) from None
 
 
 def read_log(path: str | Path) -> SessionLog:
@@ -115,6 +310,8 @@ def read_log(path: str | Path) -> SessionLog:
         raise LogFormatError(f"{p}: cannot read: {_reason(exc)}") from None
     if not data.strip():
         raise LogFormatError(f"{p}: empty file, not a tui-irl session log")
+    if data.startswith(b"\xef\xbb\xbf"):
+        raise LogFormatError(f"{p}:1: starts with a byte-order mark; not a session log as tui-irl writes it")
     lines = data.split(b"\n")
     complete = data.endswith(b"\n")
     if complete:
@@ -122,56 +319,77 @@ def read_log(path: str | Path) -> SessionLog:
     warnings: list[str] = []
     records: list[dict] = []
     header: dict | None = None
+    config: SessionConfig | None = None
+    schema = SCHEMA
+    previous = b""
     last = len(lines)
+    read = 0
     for number, raw in enumerate(lines, start=1):
         where = f"{p}:{number}"
         try:
-            rec = json.loads(raw)
-        except (ValueError, UnicodeDecodeError) as exc:
+            rec = _parse(raw, where)
+        except ValueError as exc:
             if number == last and not complete:
                 warnings.append(f"{where}: last line is incomplete (cut off by a crash?); ignored")
                 break
             if number == 1:
-                raise LogFormatError(f"{where}: not a tui-irl session log (not JSON Lines)") from None
-            detail = exc.msg if isinstance(exc, json.JSONDecodeError) else str(exc)
-            raise LogFormatError(f"{where}: not valid JSON ({detail})") from None
+                raise LogFormatError(f"{where}: not a tui-irl session log (not JSON Lines: {exc})") from None
+            raise LogFormatError(f"{where}: not valid JSON ({exc})") from None
         if number == 1:
             if not isinstance(rec, dict) or rec.get("type") != "header" or rec.get("tool") != TOOL:
                 raise LogFormatError(f"{where}: not a tui-irl session log (no header line)")
-            if rec.get("schema") != SCHEMA:
+            schema = rec.get("schema")
+            if isinstance(schema, bool) or schema not in SCHEMAS:
                 raise LogFormatError(
-                    f"{where}: unknown log schema {rec.get('schema')!r} (this tui-irl reads schema {SCHEMA})"
+                    f"{where}: unknown log schema {_show(schema)} (this tui-irl reads schemas 1 and 2)"
                 )
-            header = _check_record(rec, where)
-            continue
-        _check_record(rec, where)
-        if rec["type"] == "header":
-            raise LogFormatError(f"{where}: a second header inside the log")
-        if records and records[-1]["type"] == "end" and rec["type"] != "resume":
-            raise LogFormatError(f"{where}: record after the end record")
-        if rec["type"] == "resume" and (not records or records[-1]["type"] != "end"):
-            raise LogFormatError(f"{where}: a resume record must follow an end record")
-        rec["_line"] = number
-        records.append(rec)
+            config = _check_header(rec, where)
+            header = rec
+        else:
+            _check_record(rec, where, schema)
+            if rec["type"] == "header":
+                raise LogFormatError(f"{where}: a second header inside the log")
+            if records and records[-1]["type"] == "end" and rec["type"] != "resume":
+                raise LogFormatError(f"{where}: record after the end record")
+            if rec["type"] == "resume" and (not records or records[-1]["type"] != "end"):
+                raise LogFormatError(f"{where}: a resume record must follow an end record")
+        if schema >= 2:
+            previous = _chain(raw, rec, previous, where)
+        if number > 1:
+            rec["_line"] = number
+            records.append(rec)
+        read = number
     if not complete and lines and not warnings:
         warnings.append(f"{p}:{last}: last line has no newline (cut off by a crash?)")
-    if header is None:
+    if header is None or config is None:
         raise LogFormatError(f"{p}:1: not a tui-irl session log (the header line is cut off)")
-    try:
-        config = SessionConfig.from_dict(header["config"])
-    except ConfigError as exc:
-        raise LogFormatError(f"{p}:1: bad configuration: {exc}") from None
-    log = SessionLog(path=p, header=header, config=config, records=records, warnings=warnings)
+    log = SessionLog(path=p, header=header, config=config, records=records, warnings=warnings, lines=read)
     _settle(log)
     return log
+
+
+def _chain(raw: bytes, rec: dict, previous: bytes, where: str) -> bytes:
+    """Check a schema 2 line's digest against the chain; the digest for the next line."""
+    parts = split_hash(raw)
+    if parts is None or rec.get("hash") != parts[1] or len(parts[1]) != HASH_DIGITS:
+        raise LogFormatError(f"{where}: field 'hash' must end the line as 32 hex digits (schema 2)")
+    body, carried = parts
+    if digest(previous, body) != carried:
+        raise LogFormatError(
+            f"{where}: the hash chain breaks here: this line, or one before it, was changed, "
+            "removed or moved"
+        )
+    del rec["hash"]  # checked: the records read back are the same in both schemas
+    return carried.encode()
 
 
 def _settle(log: SessionLog) -> None:
     """Apply undo records, checking that the records follow each other as a session makes them."""
     steps: list[dict] = []
     episodes: list[dict] = []
-    n_actions = 4
     n_states = log.config.layout.n_cells
+    max_steps = log.config.max_steps
+    budget = log.config.episodes
     for rec in log.records:
         kind = rec["type"]
         where = f"{log.path}:{rec['_line']}"
@@ -184,20 +402,18 @@ def _settle(log: SessionLog) -> None:
                 )
             for key in ("state", "next_state"):
                 if not 0 <= rec[key] < n_states:
-                    raise LogFormatError(f"{where}: {key} {rec[key]} is not a cell of the layout")
-            if not 0 <= rec["action"] < n_actions:
-                raise LogFormatError(f"{where}: action {rec['action']} is not 0-3")
-            if rec["decision"] not in ("accept", "reject"):
-                raise LogFormatError(f"{where}: decision must be accept or reject, not {rec['decision']!r}")
-            if len(rec["q"]) != n_actions or not all(isinstance(v, _NUM) and not isinstance(v, bool) for v in rec["q"]):
-                raise LogFormatError(f"{where}: q must be a list of {n_actions} numbers")
-            if not all(math.isfinite(rec[k]) for k in ("human_reward", "env_reward", "reward")):
-                raise LogFormatError(f"{where}: rewards must be finite numbers")
+                    raise LogFormatError(f"{where}: step field {key!r} {rec[key]} is not a cell of the layout")
+            if not 0 <= rec["action"] < N_ACTIONS:
+                raise LogFormatError(f"{where}: step field 'action' {rec['action']} is not 0-3")
+            if rec["t"] >= max_steps:
+                raise LogFormatError(f"{where}: step field 't' {rec['t']} is not below config.max_steps {max_steps}")
             steps.append(rec)
         elif kind == "undo":
             if not steps or rec["step"] != len(steps) - 1:
                 raise LogFormatError(f"{where}: undo of step {rec['step']}, but the last step is {len(steps) - 1}")
             undone = steps.pop()
+            if (rec["episode"], rec["t"]) != (undone["episode"], undone["t"]):
+                raise LogFormatError(f"{where}: undo record's episode and t differ from those of step {rec['step']}")
             ended = undone["terminated"] or undone["truncated"]
             if ended and episodes and episodes[-1]["episode"] == undone["episode"]:
                 episodes.pop()
@@ -205,11 +421,30 @@ def _settle(log: SessionLog) -> None:
         elif kind == "episode":
             if rec["episode"] != len(episodes):
                 raise LogFormatError(f"{where}: episode {rec['episode']} out of order (expected {len(episodes)})")
-            if rec["outcome"] not in ("goal", "hazard", "timeout"):
-                raise LogFormatError(f"{where}: outcome must be goal, hazard or timeout, not {rec['outcome']!r}")
             episodes.append(rec)
+        elif kind == "end":
+            _check_end(rec, where, steps, episodes, budget, n_states)
+        elif kind == "resume":
+            if rec["episodes"] <= budget:
+                raise LogFormatError(f"{where}: resume field 'episodes' {rec['episodes']} must exceed "
+                                     f"the budget {budget}")
+            budget = rec["episodes"]
     log.steps = steps
     log.episodes = episodes
+
+
+def _check_end(rec: dict, where: str, steps: list, episodes: list, budget: int, n_states: int) -> None:
+    if rec["steps"] != len(steps):
+        raise LogFormatError(f"{where}: end field 'steps' is {rec['steps']}, but the log has {len(steps)} steps")
+    if rec["episodes"] != len(episodes):
+        raise LogFormatError(f"{where}: end field 'episodes' is {rec['episodes']}, but the log has {len(episodes)}")
+    if rec["reason"] == "completed" and len(episodes) < budget:
+        raise LogFormatError(f"{where}: end field 'reason' is completed after {len(episodes)} of {budget} episodes")
+    q = rec["q"]
+    if not isinstance(q, list) or len(q) != n_states:
+        raise LogFormatError(f"{where}: end field 'q' must be a list of {n_states} rows")
+    for row in q:
+        _numbers(row, N_ACTIONS, where, "end field 'q'")
 
 
 class MemoryLog:

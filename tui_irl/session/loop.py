@@ -59,7 +59,7 @@ def _finite_reward(value: object) -> float:
         raise ValueError(f"human reward must be a number, not {value!r}") from None
     if x - x != 0.0:
         raise ValueError(f"human reward must be a finite number, not {value!r}")
-    return x
+    return x + 0.0  # -0.0 becomes 0.0: the same reward, and one text for it in the log
 
 
 class SessionError(UserError):
@@ -505,8 +505,10 @@ class Session:
         return p
 
     # --- closing ------------------------------------------------------------------------------
-    def close(self, reason: str = "completed") -> None:
+    def close(self, reason: str | None = None) -> None:
         """Finish the session: the sink gets the end (with the final Q-table). Idempotent.
+
+        ``reason`` defaults to ``completed`` once the episode budget is used up, else ``quit``.
 
         If an exception stopped a step half-way (the Q-table updated, the step not yet recorded),
         no end record is written — its Q-table would not match the recorded steps — and the
@@ -514,6 +516,8 @@ class Session:
         """
         if self.closed:
             return
+        if reason is None:
+            reason = "completed" if self.finished else "quit"
         self.closed = True
         if self.sink is None:
             return

@@ -37,6 +37,8 @@ class VerifyReport:
     """The first difference, when not ok."""
     line: int | None = None
     """The log line of the first difference."""
+    notes: tuple[str, ...] = ()
+    """What the check could not cover: no hash chain (schema 1), no end record."""
 
 
 def _same(a: object, b: object) -> bool:
@@ -192,8 +194,21 @@ def verify(log: SessionLog) -> VerifyReport:
     except Mismatch as exc:
         rec = exc.args[1] if len(exc.args) > 1 else None
         return VerifyReport(False, checker.steps, checker.episodes, log.undos, exc.args[0],
-                            rec.get("_line") if rec else None)
-    return VerifyReport(True, checker.steps, checker.episodes, log.undos)
+                            rec.get("_line") if rec else None, notes=_notes(log))
+    return VerifyReport(True, checker.steps, checker.episodes, log.undos, notes=_notes(log))
+
+
+def _notes(log: SessionLog) -> tuple[str, ...]:
+    """What verify says beside the replay: the hash chain, and a missing end record."""
+    notes = []
+    if log.schema >= 2:
+        notes.append(f"hash chain intact over {log.lines} lines")
+    else:
+        notes.append("no hash chain (schema 1): an edit of a person's decision cannot be detected")
+    if log.end is None:
+        notes.append("no end record: the session did not close (a crash or a kill); "
+                     "checked as far as the log goes")
+    return tuple(notes)
 
 
 def branch(log: SessionLog, frames: int, sessions_dir=None):

@@ -1,293 +1,246 @@
 """Writing session logs: one file per session, never overwritten, written through every step.
 
-:class:`LogWriter` is the session's :class:`~tui_irl.session.loop.Sink`. It writes the header
-itself, then packs every record into a few dozen bytes and sends it to a writer process
-(:mod:`tui_irl.session.logproc`) that formats the JSON line and appends it on the other core.
-A record leaves the session's process at once when the previous one left at least
-:data:`FLUSH_SECONDS` ago — so at a person's pace every step is on its way to the disk as soon
-as it is made — and otherwise in batches of about a millisecond, which keeps a fast headless
-loop fast. The writer process keeps everything it received even if the session's process dies.
+:class:`LogWriter` is the session's :class:`~tui_irl.session.loop.Sink`. It formats every record
+as a JSON line in the session's own process (:mod:`tui_irl.session.logline`) and appends it
+with ``os.write``: at once when the previous write is at least :data:`FLUSH_SECONDS` old — so at
+a person's pace every step is in the file as soon as it is made — and otherwise in batches of
+about a millisecond, which keeps a fast headless loop fast. There is no helper process: a
+signal that reaches the session reaches nothing else that could lose records, and the signal
+handlers of the front ends flush and close the log with an ``end`` record.
+
+A write that fails (a full disk, a file size limit, an I/O error) leaves the writer *failed*:
+it raises :class:`LogWriteError` at once and on every later call, so the session stops taking
+decisions instead of going on unlogged.
+
+The file comes into being whole: the header is written to a hidden temporary file in the
+sessions folder and linked into place under its final name, which never replaces an existing
+file. A kill at any moment leaves no ``.jsonl`` file without its header.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import fcntl
-import json
+import errno
+import math
 import os
-import select
-import struct
-import subprocess
-import sys
+import secrets
 import time
 from pathlib import Path
 
 from tui_irl import __version__
 from tui_irl.errors import UserError
-from tui_irl.session import logproc
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import SCHEMA, TOOL
-from tui_irl.session.loop import GOAL, HAZARD, Episode, Step
-from tui_irl.session.teachers import REJECT
+from tui_irl.session.logline import LineFormatter, json_line
+from tui_irl.session.loop import Episode, Step
 
 FLUSH_SECONDS = 0.001
-"""Longest time a record waits in the session's process while steps come faster than this."""
-WAIT_SECONDS = 60.0
-"""How long closing waits for the writer process to finish before giving up on it."""
+"""Longest time a record waits in memory while steps come faster than this."""
 _clock = time.monotonic
-_OUTCOME_IDS = {GOAL: 0, HAZARD: 1, "timeout": 2}
-_ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
-_F_SETPIPE_SZ = getattr(fcntl, "F_SETPIPE_SZ", 1031)
-_CHECK_EVERY = 32
-_EPISODE = struct.Struct("<B" + logproc.EPISODE.format[1:])
+
+__all__ = ["FLUSH_SECONDS", "LogWriteError", "LogWriter", "json_line", "new_log_path", "open_log",
+           "sessions_dir"]
 
 
 class LogWriteError(UserError):
     """The session log could not be created or written (full disk, no permission, …)."""
 
 
-def _reason(exc: OSError) -> str:
+def describe(exc: OSError) -> str:
+    """What an ``OSError`` of a write means, in words (``the disk is full`` for ENOSPC)."""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "the disk is full"
+    if exc.errno == errno.EFBIG:
+        return "the file is larger than the file size limit allows"
     return exc.strerror or str(exc)
 
 
-def json_line(record: dict) -> str:
-    """A record as one compact JSON line."""
-    return _ENCODER.encode(record) + "\n"
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _create_whole(path: Path, first: bytes) -> int:
+    """Create ``path`` holding ``first``, all at once; the open descriptor, positioned at the end.
+
+    The bytes go to a hidden temporary file in the same folder (``.NAME.XXXXXXXX.tmp``, never a
+    ``.jsonl``), which is then linked under ``path`` — ``link`` never replaces an existing name —
+    and unlinked. A kill between the two leaves at most that hidden file, never a log without
+    its header.
+
+    Raises:
+        FileExistsError: if ``path`` exists.
+        OSError: if the file cannot be made or written.
+    """
+    temp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+    fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        _write_all(fd, first)
+        os.link(temp, path)
+    except BaseException:
+        os.close(fd)
+        raise
+    finally:
+        try:
+            os.unlink(temp)
+        except OSError:
+            pass
+    return fd
+
+
+def _negative_zero_possible(config: SessionConfig) -> bool:
+    """Whether the session's rewards can be ``-0.0`` (a reward size of 0 gives −0.0 on a reject)."""
+    values = (config.goal_reward, config.hazard_reward, config.step_reward)
+    return config.reward_size == 0 or any(v == 0 and math.copysign(1.0, v) < 0 for v in values)
 
 
 class LogWriter:
     """Writes one session's log.
 
-    The file is created exclusively — an existing file is never overwritten — and the header,
-    with the whole configuration, is on disk when the constructor returns.
+    The file is created whole — the header is in it from the moment it has its name — and an
+    existing file is never overwritten.
 
     Args:
         path: the file to create.
         config: the session's configuration.
-        parent: for a branched session, ``{"log": path, "step": n}`` of where it came from.
+        parent: for a branched session, ``{"log": path, "step": n, "frame": f}`` of where it came from.
 
     Raises:
-        LogWriteError: if the file exists or cannot be created, or the writer cannot start.
+        LogWriteError: if the file exists or cannot be created or written.
     """
 
     def __init__(self, path: str | Path, config: SessionConfig, *, parent: dict | None = None) -> None:
         self.path = Path(path)
-        try:
-            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, 0o644)
-        except FileExistsError:
-            raise LogWriteError(f"session log {self.path} exists already; tui-irl never overwrites") from None
-        except OSError as exc:
-            raise LogWriteError(f"cannot create session log {self.path}: {_reason(exc)}") from None
-        self._n_states = config.layout.n_cells
-        self._n_actions = 4
-        self._step = struct.Struct("<B" + logproc.step_struct(self._n_actions).format[1:])
+        self.closed = True
+        self.failure: str | None = None
+        """Why writing stopped, once a write failed."""
+        self._fmt = LineFormatter(config.layout.n_cells, exact_zeros=_negative_zero_possible(config))
         header = {
             "type": "header", "schema": SCHEMA, "tool": TOOL, "version": __version__,
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z"),
             "seed": config.seed, "config": config.to_dict(), "parent": parent,
         }
-        self._start(fd, json_line(header))
+        first = self._fmt.record(header).encode()
+        try:
+            self._fd = _create_whole(self.path, first)
+        except FileExistsError:
+            raise LogWriteError(f"session log {self.path} exists already; tui-irl never overwrites") from None
+        except OSError as exc:
+            raise LogWriteError(f"cannot create session log {self.path}: {describe(exc)}") from None
+        self._open()
 
-    def _start(self, fd: int, first_line: str) -> None:
-        """Write ``first_line`` to the open file ``fd`` and start the writer process on it."""
+    def _open(self) -> None:
         self.closed = False
-        self._due = 0
-        self._last_who: str | None = None
-        self._last_ident = 0
-        self._buf = bytearray()
+        self._buf: list[str] = []
         self._flushed = _clock()
-        self._who: dict[str, int] = {}
-        self._tokens = 0
-        try:
-            try:
-                os.write(fd, first_line.encode())
-            except OSError as exc:
-                raise LogWriteError(f"cannot write session log {self.path}: {_describe(exc)}") from None
-            try:
-                self._proc = subprocess.Popen(
-                    [sys.executable, "-I", "-S", logproc.__file__, str(fd), str(self._n_states),
-                     str(self._n_actions)],
-                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                    pass_fds=(fd,), close_fds=True,
-                )
-            except OSError as exc:
-                raise LogWriteError(f"cannot start the log writer for {self.path}: {_reason(exc)}") from None
-        finally:
-            os.close(fd)  # the writer process has its own copy
-        self._pipe = self._proc.stdin.fileno()
-        try:
-            fcntl.fcntl(self._pipe, _F_SETPIPE_SZ, 1 << 20)
-        except OSError:
-            pass  # a smaller pipe only means the session waits for the writer sooner
 
     def resume(self, session, episodes: int) -> None:
-        """Open the closed log again to record more episodes.
-
-        A ``resume`` record with the new episode budget comes first, then the records that follow.
+        """Open the closed log again to record more episodes (a ``resume`` record comes first).
 
         Raises:
             LogWriteError: if the log cannot be opened or written.
         """
         if not self.closed:
             raise LogWriteError(f"session log {self.path} is still open")
+        self._check()
         try:
-            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
         except OSError as exc:
-            raise LogWriteError(f"cannot open session log {self.path} again: {_reason(exc)}") from None
-        self._start(fd, json_line({"type": "resume", "episodes": episodes}))
+            raise LogWriteError(f"cannot open session log {self.path} again: {describe(exc)}") from None
+        self._open()
+        self._buf.append(self._fmt.record({"type": "resume", "episodes": episodes}))
+        self.flush()
 
     # --- records ----------------------------------------------------------------------------
     def step(self, st: Step) -> None:
-        """Record a ``step``."""
-        (step, episode, t, state, action, explored, epsilon, decision, who, feedback, human,
-         env, reward, executed, nxt, term, trunc, q, rt, _) = st
-        if who is not self._last_who:
-            self._last_ident = self._who.get(who)
-            if self._last_ident is None:
-                self._last_ident = self._new_who(who)
-            self._last_who = who
-        self._buf += self._step.pack(
-            83, step, episode, t, state, action, explored, epsilon, decision == REJECT,
-            self._last_ident, feedback, human, env, reward, executed, nxt, term, trunc, *q,
-            rt is not None, 0.0 if rt is None else rt,
-        )
-        self._due -= 1
-        if self._due <= 0:
-            self._maybe_flush()
-
-    def _maybe_flush(self) -> None:
-        """Flush if the last flush is :data:`FLUSH_SECONDS` old; otherwise look again in a while.
-
-        Reading the clock costs more than packing a record, so while records come fast the
-        clock is read every :data:`_CHECK_EVERY` records; after a flush, the next record looks
-        at once (at a person's pace that flushes every record as it comes).
-        """
+        """Record a ``step`` (written at once unless the last write is under a millisecond old)."""
+        self._buf.append(self._fmt.step(st))
         if _clock() - self._flushed >= FLUSH_SECONDS:
             self.flush()
-        else:
-            self._due = _CHECK_EVERY
-
-    def _new_who(self, who: str) -> int:
-        ident = self._who[who] = len(self._who)
-        data = who.encode()
-        self._buf += b"W" + logproc.SHORT.pack(ident) + logproc.SHORT.pack(len(data)) + data
-        return ident
 
     def undo(self, step: int, episode: int, t: int, state: int) -> None:
         """Record an ``undo``: the step with this index was taken back."""
-        self._buf += b"U" + logproc.UNDO.pack(step, episode, t, state)
+        self._buf.append(self._fmt.undo(step, episode, t, state))
         self.flush()
 
     def episode(self, ep: Episode) -> None:
         """Record an ``episode`` summary."""
-        episode, steps, env, human, outcome, epsilon, explored, feedback, decisions = ep
-        self._buf += _EPISODE.pack(69, episode, steps, env, human, _OUTCOME_IDS[outcome], epsilon,
-                                   explored, feedback, decisions)
-        self._due -= 1
-        if self._due <= 0:
-            self._maybe_flush()
-
-    def _line(self, line: str) -> None:
-        data = line.encode()
-        self._buf += b"J" + logproc.LONG.pack(len(data)) + data
-
-    # --- delivery ---------------------------------------------------------------------------
-    def flush(self) -> None:
-        """Send every record made so far to the writer process.
-
-        Raises:
-            LogWriteError: if the writer process failed (for example, the disk is full).
-        """
-        self._flushed = _clock()
-        self._due = 0
-        if not self._buf or self.closed:
-            return
-        payload = bytes(self._buf)
-        self._buf.clear()
-        try:
-            written = os.write(self._pipe, payload)
-            while written < len(payload):  # a full pipe takes part; the writer drains it
-                written += os.write(self._pipe, payload[written:])
-        except OSError:  # the writer process is gone: say why
-            self._fail()
-
-    def sync(self) -> None:
-        """Flush, then wait until the writer process has everything so far on disk.
-
-        Raises:
-            LogWriteError: if the writer process failed or does not answer.
-        """
-        if self.closed:
-            return
-        self._tokens += 1
-        self._buf += b"F" + logproc.LONG.pack(self._tokens)
-        self.flush()
-        out = self._proc.stdout.fileno()
-        deadline = _clock() + WAIT_SECONDS
-        got = b""
-        while len(got) < 4:
-            ready, _, _ = select.select([out], [], [], max(0.0, deadline - _clock()))
-            if not ready:
-                raise LogWriteError(f"the log writer for {self.path} does not answer")
-            chunk = os.read(out, 4 - len(got))
-            if not chunk:
-                self._fail()
-            got += chunk
-
-    def _finish(self) -> tuple[int, str]:
-        """Close the pipe and wait for the writer process; its exit status and last error line."""
-        self.closed = True
-        try:
-            _, err = self._proc.communicate(timeout=WAIT_SECONDS)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
-            self._proc.communicate()
-            return -1, "the log writer did not finish"
-        except (OSError, ValueError):  # the pipe broke as it closed: the process is gone
-            self._proc.wait()
-            err = self._proc.stderr.read() if self._proc.stderr else b""
-        lines = err.decode(errors="replace").strip().splitlines()
-        return self._proc.returncode, lines[-1] if lines else "the log writer stopped"
-
-    def _fail(self) -> None:
-        _, reason = self._finish()
-        raise LogWriteError(f"cannot write session log {self.path}: {reason}")
+        self._buf.append(self._fmt.episode(ep))
+        if _clock() - self._flushed >= FLUSH_SECONDS:
+            self.flush()
 
     def end(self, session, reason: str) -> None:
         """Record the closing ``end`` (with the final Q-table) and close the log."""
-        self._line(json_line({
-            "type": "end", "reason": reason, "steps": session.step_count,
-            "episodes": len(session.episodes), "epsilon": session.agent.epsilon,
-            "q": session.q.tolist(),
-        }))
+        if not self.closed and self.failure is None:
+            self._buf.append(self._fmt.record({
+                "type": "end", "reason": reason, "steps": session.step_count,
+                "episodes": len(session.episodes), "epsilon": session.agent.epsilon,
+                "q": session.q.tolist(),
+            }))
         self.close()
 
-    def close(self) -> None:
-        """Send what is left, and wait for the writer process to write and sync it. Idempotent.
+    # --- delivery ---------------------------------------------------------------------------
+    def _check(self) -> None:
+        if self.failure is not None:
+            raise LogWriteError(self.failure)
+
+    def flush(self) -> None:
+        """Write every record made so far.
 
         Raises:
-            LogWriteError: if the writer process failed.
+            LogWriteError: if the write fails (then and on every later call).
+        """
+        self._check()
+        self._flushed = _clock()
+        if not self._buf or self.closed:
+            return
+        data = "".join(self._buf).encode()
+        self._buf.clear()
+        try:
+            _write_all(self._fd, data)
+        except OSError as exc:
+            self.failure = f"cannot write session log {self.path}: {describe(exc)}; the session stopped"
+            self._release()
+            raise LogWriteError(self.failure) from None
+
+    sync = flush
+    """Everything so far is in the file once this returns (an alias of :meth:`flush`)."""
+
+    def _release(self) -> None:
+        self.closed = True
+        self._buf.clear()
+        try:
+            os.close(self._fd)
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        """Write what is left, sync it to the disk and close the file. Idempotent.
+
+        Raises:
+            LogWriteError: if a write failed (now or before).
         """
         if self.closed:
+            self._check()
             return
         self.flush()
-        status, reason = self._finish()
-        if status != 0:
-            raise LogWriteError(f"cannot write session log {self.path}: {reason}")
+        try:
+            os.fsync(self._fd)
+        except OSError as exc:
+            if exc.errno not in (errno.EINVAL, errno.EROFS):  # a file system that does not sync
+                self.failure = f"cannot write session log {self.path}: {describe(exc)}"
+                self._release()
+                raise LogWriteError(self.failure) from None
+        self._release()
 
-    def __del__(self) -> None:  # a writer dropped without close: let the process finish
-        proc = getattr(self, "_proc", None)
-        if proc is not None and not self.closed:
+    def __del__(self) -> None:  # a writer dropped without close: keep what it has
+        if not getattr(self, "closed", True) and self.failure is None:
             try:
-                if self._buf:
-                    os.write(self._pipe, self._buf)
-                proc.stdin.close()
-            except (OSError, ValueError):
+                _write_all(self._fd, "".join(self._buf).encode())
+            except OSError:
                 pass
-
-
-def _describe(exc: OSError) -> str:
-    return "the disk is full" if exc.errno == 28 else _reason(exc)
+            self._release()
 
 
 def sessions_dir(explicit: str | Path | None = None) -> Path:
@@ -302,7 +255,7 @@ def new_log_path(folder: Path, config: SessionConfig, *, now: _dt.datetime | Non
     """A fresh ``<UTC timestamp>-<algo>-s<seed>[-<name>].jsonl`` path in ``folder`` (made if missing).
 
     The name never collides with an existing file: ``-2``, ``-3``, … are added if needed (the
-    writer's exclusive create is the final guard).
+    writer's link, which never replaces a file, is the final guard).
 
     Raises:
         LogWriteError: if the folder cannot be made.
@@ -312,27 +265,31 @@ def new_log_path(folder: Path, config: SessionConfig, *, now: _dt.datetime | Non
     except FileExistsError:
         raise LogWriteError(f"sessions folder {folder} is not a folder") from None
     except OSError as exc:
-        raise LogWriteError(f"cannot create sessions folder {folder}: {_reason(exc)}") from None
+        raise LogWriteError(f"cannot create sessions folder {folder}: {describe(exc)}") from None
     if not folder.is_dir():
         raise LogWriteError(f"sessions folder {folder} is not a folder")
     stamp = (now or _dt.datetime.now(_dt.timezone.utc)).strftime("%Y%m%dT%H%M%SZ")
     stem = f"{stamp}-{config.algo}-s{config.seed}" + (f"-{config.name}" if config.name else "")
     path = folder / f"{stem}.jsonl"
     n = 2
-    while path.exists():
+    while os.path.lexists(path):
         path = folder / f"{stem}-{n}.jsonl"
         n += 1
     return path
 
 
 def open_log(config: SessionConfig, folder: str | Path | None = None, *, parent: dict | None = None) -> LogWriter:
-    """Create a new log for ``config`` in the sessions folder, retrying if a name is taken."""
+    """Create a new log for ``config`` in the sessions folder, trying the next name if one is taken.
+
+    Raises:
+        LogWriteError: if the log cannot be created (the message says why: a full disk, …).
+    """
     base = sessions_dir(folder)
     for _ in range(100):
         path = new_log_path(base, config)
         try:
             return LogWriter(path, config, parent=parent)
         except LogWriteError:
-            if not path.exists():
+            if not os.path.lexists(path):  # not a race for the name: a real failure
                 raise
     raise LogWriteError(f"cannot find a free log file name in {base}")
