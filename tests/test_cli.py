@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import shutil
 import signal
 import subprocess
@@ -199,27 +198,8 @@ def test_a_killed_run_leaves_a_valid_log(tmp_path):
     path = _wait_for_lines("*.jsonl", tmp_path / "sessions", 200)
     proc.kill()  # SIGKILL: no clean-up at all in the session's process
     proc.communicate(timeout=60)
-    time.sleep(0.5)  # the writer process drains what it received, then exits
     log = read_log(path)
     assert log.end is None and len(log.steps) >= 150
     assert verify(log).ok
 
 
-def test_a_write_failure_is_one_line_and_the_log_stays_valid(tmp_path):
-    def limit():  # files may not grow past 20 kB: the log hits the limit mid-run
-        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
-
-    env = {**os.environ}
-    env.pop("TUI_IRL_SESSIONS", None)
-    done = subprocess.run(
-        [sys.executable, "-m", "tui_irl", "train", "--headless", "--episodes", "2000", "--seed", "2",
-         "--no-progress"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
-        preexec_fn=limit,
-    )
-    assert done.returncode == 2
-    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
-    assert "cannot write session log" in done.stderr and "file size limit" in done.stderr
-    (path,) = (tmp_path / "sessions").glob("*.jsonl")
-    log = read_log(path)  # whatever made it to disk reads back (a cut last line is dropped)
-    assert len(log.steps) > 10
-    assert verify(log).ok

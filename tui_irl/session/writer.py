@@ -200,9 +200,17 @@ class LogWriter:
         try:
             _write_all(self._fd, data)
         except OSError as exc:
-            self.failure = f"cannot write session log {self.path}: {describe(exc)}; the session stopped"
-            self._release()
-            raise LogWriteError(self.failure) from None
+            self._fail(f"cannot write session log {self.path}: {describe(exc)}; the session stopped")
+
+    def _fail(self, failure: str) -> None:
+        """Stop for good: every later record is refused with ``failure`` (no check on the hot path)."""
+        self.failure = failure
+        self.step = self.undo = self.episode = self._refuse  # type: ignore[method-assign]
+        self._release()
+        raise LogWriteError(failure) from None
+
+    def _refuse(self, *args) -> None:
+        raise LogWriteError(self.failure)
 
     sync = flush
     """Everything so far is in the file once this returns (an alias of :meth:`flush`)."""
@@ -229,9 +237,7 @@ class LogWriter:
             os.fsync(self._fd)
         except OSError as exc:
             if exc.errno not in (errno.EINVAL, errno.EROFS):  # a file system that does not sync
-                self.failure = f"cannot write session log {self.path}: {describe(exc)}"
-                self._release()
-                raise LogWriteError(self.failure) from None
+                self._fail(f"cannot write session log {self.path}: {describe(exc)}")
         self._release()
 
     def __del__(self) -> None:  # a writer dropped without close: keep what it has

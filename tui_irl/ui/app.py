@@ -78,7 +78,7 @@ class IRLApp(App[int]):
         if self._window_at_start:
             self.call_after_refresh(self.toggle_window)
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGTERM, signal.SIGHUP):
+        for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):  # kill, a closed terminal, kill -INT
             try:
                 loop.add_signal_handler(sig, self._on_signal)
             except (NotImplementedError, RuntimeError, ValueError):

@@ -84,7 +84,7 @@ class Controller:
     def proposal(self) -> Proposal | None:
         """The proposal waiting for a decision, or None once the session is finished or closed."""
         s = self.session
-        return None if s.finished or s.closed else s.propose()
+        return None if s.finished or s.closed or self.failure else s.propose()
 
     @property
     def reward_size(self) -> float:
@@ -135,6 +135,7 @@ class Controller:
                 break
         if step is not None:
             self._after(step)
+        self.flush()  # what this frame decided is in the file before the screen shows it
         return done
 
     def _after(self, step: Step) -> Effect:
@@ -189,7 +190,7 @@ class Controller:
 
     def flush(self) -> None:
         """Hand the log's queued records to the writer (when auto-run pauses, and on a timer)."""
-        if self.writer is not None and not self.writer.closed:
+        if self.writer is not None and not self.writer.closed and self.failure is None:
             self.writer.flush()
 
     # --- derived views ----------------------------------------------------------------------------

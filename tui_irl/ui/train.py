@@ -57,7 +57,7 @@ class TrainScreen(BoardScreen):
     def on_mount(self) -> None:
         super().on_mount()
         self._timer = self.set_interval(FRAME_SECONDS, self._tick, pause=True)
-        self.set_interval(0.5, self.controller.flush)
+        self.set_interval(0.5, lambda: self._guard(self.controller.flush))
         self.redraw()
 
     # --- what the board shows ---------------------------------------------------------------------
@@ -66,7 +66,7 @@ class TrainScreen(BoardScreen):
         session = c.session
         p = c.proposal
         changed = (c.effect.step.state, c.effect.step.action) if c.effect is not None else None
-        note = "the episode budget is used up" if session.finished else "the session is closed"
+        note = c.failure or ("the episode budget is used up" if session.finished else "the session is closed")
         self.show_board(session.env.layout, p.state if p else session.env.s, p, session.q,
                         changed=changed, note=note)
 
@@ -97,6 +97,8 @@ class TrainScreen(BoardScreen):
         path = c.log_path
         # On a narrow terminal the file's name is what fits; its folder is in the summary.
         log = "no log" if path is None else (f"log {path}" if self.has_class("-wide") else path.name)
+        if c.failure:  # the log stopped: no more decisions, and the reason stays in sight
+            return StatusState(line1, f"LOG STOPPED, no more decisions: {c.failure}")
         return StatusState(line1, f"h ±{c.reward_size:g}{pending} · last: {effect} · {log}")
 
     def help_keys(self) -> tuple[tuple[str, str], ...]:
@@ -139,7 +141,7 @@ class TrainScreen(BoardScreen):
         if action in ("decide", "pending", "teacher_step", "auto"):
             return c.proposal is not None
         if action == "undo":
-            return c.session.can_undo and not self.running
+            return c.session.can_undo and not self.running and not c.failure
         return super().check_action(action, parameters)
 
     def _changed(self) -> None:
@@ -200,7 +202,7 @@ class TrainScreen(BoardScreen):
         self._changed()
 
     def action_undo(self) -> None:
-        if not self.controller.session.can_undo:
+        if not self.controller.session.can_undo or self.controller.failure:
             return
         self._guard(self.controller.undo)
         self._changed()
@@ -240,8 +242,12 @@ class TrainScreen(BoardScreen):
         except UserError as exc:
             self.running = False
             self.controller.failure = str(exc)
-            self.notify(str(exc), title="tui-irl", severity="error", timeout=10)
+            # Until the person leaves: the status line says it too.
+            self.notify(str(exc), title="tui-irl", severity="error", timeout=86_400)
             self.app.exit_status = 2
+            self.redraw()
+            self.refresh_status()
+            self.refresh_keys()
             return None
 
     def on_unmount(self) -> None:
