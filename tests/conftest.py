@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from tui_irl.session import Session, SessionConfig, open_log, read_log
-from tui_irl.session.logline import LineFormatter
+from tui_irl.session.logline import digest
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -39,8 +39,12 @@ def forge(path: Path, edit) -> None:
     for rec in records:
         rec.pop("hash", None)
     edit(records)
-    fmt = LineFormatter(1)
-    path.write_text("".join(fmt.record(rec) for rec in records))
+    lines, previous = [], b""
+    for rec in records:  # NaN and Infinity are written as a forger's JSON library would
+        body = json.dumps(rec, separators=(",", ":"))[:-1]
+        previous = digest(previous, body.encode()).encode()
+        lines.append(f'{body},"hash":"{previous.decode()}"}}\n')
+    path.write_text("".join(lines))
 
 
 async def run_until(pilot, condition, limit: float = 20.0) -> None:

@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from tui_irl.errors import LogFormatError
-from tui_irl.session.config import PRESETS, ConfigError, SessionConfig
+from tui_irl.errors import LogFormatError, UserError
+from tui_irl.session.config import PRESETS, SessionConfig
 from tui_irl.session.logline import HASH_DIGITS, digest, split_hash
 
 SCHEMA = 2
@@ -70,6 +70,19 @@ _KEY_ORDER_2 = {kind: (*keys, "hash") for kind, keys in _KEY_ORDER.items()}
 _PARENT = {"log": (str,), "step": _INT, "frame": _INT}
 _STUDY = {"name": (str,), "participant": (str,), "condition": (str,), "position": _INT,
           "protocol_sha256": (str,)}
+_LARGEST = 2**1023
+"""Whole numbers beyond this are no doubles: a field that holds a number refuses them."""
+_STR_OR_NULL = (str, type(None))
+_CONFIG: dict[str, tuple] = {
+    "algo": (str,), "episodes": _INT, "max_steps": _INT, "alpha": _NUM, "gamma": _NUM,
+    "epsilon": _NUM, "epsilon_decay": _NUM, "epsilon_min": _NUM, "mode": (str,), "teacher": (str,),
+    "reward_size": _NUM, "seed": _INT, "layout": (dict,), "goal_reward": _NUM, "hazard_reward": _NUM,
+    "step_reward": _NUM, "cell_size": _INT, "preset": _STR_OR_NULL, "name": _STR_OR_NULL,
+}
+_LAYOUT: dict[str, tuple] = {"rows": _INT, "cols": _INT, "goal": (list,), "hazards": (list,),
+                             "shelves": (list,), "start": (list, type(None))}
+_INT64 = 2**63 - 1
+"""The largest count a configuration may hold (what numpy's integers hold)."""
 _TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string", bool: "true or false",
                list: "a list", dict: "an object", type(None): "null"}
 _NONNEGATIVE = {"step": ("step", "episode", "t"), "undo": ("step", "episode", "t"),
@@ -143,15 +156,16 @@ def _show(value: object) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _check_fields(rec: dict, spec: dict[str, tuple], where: str, kind: str) -> None:
+def _check_fields(rec: dict, spec: dict[str, tuple], where: str, kind: str, whole: str | None = None) -> None:
     for key, types in spec.items():
         if key not in rec:
-            raise LogFormatError(f"{where}: {kind} record is missing {key!r}")
+            raise LogFormatError(f"{where}: {whole or kind + ' record'} is missing {key!r}")
         value = rec[key]
         if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
             raise LogFormatError(f"{where}: {kind} field {key!r} must be {_want(types)}, not {_show(value)}")
-        if isinstance(value, float) and not math.isfinite(value):
-            raise LogFormatError(f"{where}: {kind} field {key!r} must be a finite number, not {value!r}")
+        if (isinstance(value, float) and not math.isfinite(value)) or (
+                float in types and isinstance(value, int) and abs(value) > _LARGEST):
+            raise LogFormatError(f"{where}: {kind} field {key!r} must be a finite number, not {_show(value)}")
 
 
 def _check_keys(rec: dict, order: tuple, where: str, kind: str) -> None:
@@ -183,7 +197,8 @@ def _check_record(rec: object, where: str, schema: int) -> dict:
     kind = rec.get("type")
     spec = _RECORDS.get(kind) if isinstance(kind, str) else None
     if spec is None:
-        raise LogFormatError(f"{where}: unknown record type {_show(kind)}")
+        raise LogFormatError(f"{where}: unknown record type {_show(kind)} "
+                             f"(field 'type' must be {', '.join(_RECORDS)})")
     _check_keys(rec, _KEY_ORDER_2[kind] if schema >= 2 else _KEY_ORDER[kind], where, kind)
     _check_fields(rec, spec, where, kind)
     for key in _NONNEGATIVE.get(kind, ()):
@@ -246,13 +261,29 @@ def _check_header(rec: dict, where: str) -> SessionConfig:
     if "study" in rec:
         _sub_object(rec["study"], _STUDY, where, "study", optional=tuple(_STUDY))
     config = rec["config"]
-    names = set(SessionConfig.__dataclass_fields__)
-    missing = sorted(names - set(config))
-    if missing:
-        raise LogFormatError(f"{where}: header field 'config' is missing {missing[0]!r}")
+    for key in config:
+        if key not in _CONFIG:
+            raise LogFormatError(f"{where}: header field 'config' has an unknown field {_show(key)}")
+    _check_fields(config, _CONFIG, where, "config", "header field 'config'")
+    for key in ("episodes", "max_steps", "cell_size", "reward_size"):
+        if abs(config[key]) > _INT64:
+            raise LogFormatError(f"{where}: config field {key!r} is out of range: {_show(config[key])}")
+    layout = config["layout"]
+    for key in layout:
+        if key not in _LAYOUT:
+            raise LogFormatError(f"{where}: config field 'layout' has an unknown field {_show(key)}")
+    _check_fields(layout, _LAYOUT, where, "layout", "config field 'layout'")
+    for key in ("goal", "start", "hazards", "shelves"):
+        cells = [layout[key]] if key in ("goal", "start") else layout[key]
+        for cell in cells:
+            if cell is not None and (len(cell) != 2 or not all(type(v) is int for v in cell)):
+                raise LogFormatError(f"{where}: layout field {key!r} must hold [row, col] pairs of whole numbers, "
+                                     f"not {_show(cell)}")
     try:
         cfg = SessionConfig.from_dict(config)
-    except ConfigError as exc:
+    except UserError as exc:
+        raise LogFormatError(f"{where}: bad configuration: {exc}") from None
+    except (TypeError, ValueError, OverflowError) as exc:  # a value the checks above let through
         raise LogFormatError(f"{where}: bad configuration: {exc}") from None
     if cfg.preset is not None and (not isinstance(cfg.preset, str) or cfg.preset not in PRESETS):
         raise LogFormatError(f"{where}: config field 'preset' must be one of {', '.join(PRESETS)} or null, "
@@ -337,18 +368,20 @@ def read_log(path: str | Path) -> SessionLog:
             raise LogFormatError(f"{where}: not valid JSON ({exc})") from None
         if number == 1:
             if not isinstance(rec, dict) or rec.get("type") != "header" or rec.get("tool") != TOOL:
-                raise LogFormatError(f"{where}: not a tui-irl session log (no header line)")
+                raise LogFormatError(f"{where}: not a tui-irl session log (line 1 is not a header: its "
+                                     "'type' must be \"header\" and its 'tool' \"tui-irl\")")
             schema = rec.get("schema")
             if isinstance(schema, bool) or schema not in SCHEMAS:
                 raise LogFormatError(
-                    f"{where}: unknown log schema {_show(schema)} (this tui-irl reads schemas 1 and 2)"
+                    f"{where}: unknown log schema {_show(schema)} (header field 'schema': this tui-irl "
+                    "reads schemas 1 and 2)"
                 )
             config = _check_header(rec, where)
             header = rec
         else:
-            _check_record(rec, where, schema)
-            if rec["type"] == "header":
+            if isinstance(rec, dict) and rec.get("type") == "header":
                 raise LogFormatError(f"{where}: a second header inside the log")
+            _check_record(rec, where, schema)
             if records and records[-1]["type"] == "end" and rec["type"] != "resume":
                 raise LogFormatError(f"{where}: record after the end record")
             if rec["type"] == "resume" and (not records or records[-1]["type"] != "end"):
@@ -395,10 +428,12 @@ def _settle(log: SessionLog) -> None:
         where = f"{log.path}:{rec['_line']}"
         if kind == "step":
             if rec["step"] != len(steps):
-                raise LogFormatError(f"{where}: step {rec['step']} out of order (expected {len(steps)})")
+                raise LogFormatError(f"{where}: step {_show(rec['step'])} out of order (field 'step': "
+                                     f"expected {len(steps)})")
             if rec["episode"] != len(episodes):
                 raise LogFormatError(
-                    f"{where}: step of episode {rec['episode']} while episode {len(episodes)} is running"
+                    f"{where}: step of episode {_show(rec['episode'])} while episode {len(episodes)} is running "
+                    "(field 'episode')"
                 )
             for key in ("state", "next_state"):
                 if not 0 <= rec[key] < n_states:
@@ -410,7 +445,8 @@ def _settle(log: SessionLog) -> None:
             steps.append(rec)
         elif kind == "undo":
             if not steps or rec["step"] != len(steps) - 1:
-                raise LogFormatError(f"{where}: undo of step {rec['step']}, but the last step is {len(steps) - 1}")
+                raise LogFormatError(f"{where}: undo of step {_show(rec['step'])}, but the last step is "
+                                     f"{len(steps) - 1} (field 'step')")
             undone = steps.pop()
             if (rec["episode"], rec["t"]) != (undone["episode"], undone["t"]):
                 raise LogFormatError(f"{where}: undo record's episode and t differ from those of step {rec['step']}")
@@ -420,7 +456,8 @@ def _settle(log: SessionLog) -> None:
             log.undos += 1
         elif kind == "episode":
             if rec["episode"] != len(episodes):
-                raise LogFormatError(f"{where}: episode {rec['episode']} out of order (expected {len(episodes)})")
+                raise LogFormatError(f"{where}: episode {_show(rec['episode'])} out of order (field 'episode': "
+                                     f"expected {len(episodes)})")
             episodes.append(rec)
         elif kind == "end":
             _check_end(rec, where, steps, episodes, budget, n_states)
