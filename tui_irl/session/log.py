@@ -448,8 +448,10 @@ def _settle(log: SessionLog) -> None:
                 raise LogFormatError(f"{where}: undo of step {_show(rec['step'])}, but the last step is "
                                      f"{len(steps) - 1} (field 'step')")
             undone = steps.pop()
-            if (rec["episode"], rec["t"]) != (undone["episode"], undone["t"]):
-                raise LogFormatError(f"{where}: undo record's episode and t differ from those of step {rec['step']}")
+            for key in ("episode", "t"):
+                if rec[key] != undone[key]:
+                    raise LogFormatError(f"{where}: undo field {key!r} is {_show(rec[key])}, but step "
+                                         f"{rec['step']} has {undone[key]}")
             ended = undone["terminated"] or undone["truncated"]
             if ended and episodes and episodes[-1]["episode"] == undone["episode"]:
                 episodes.pop()
