@@ -202,8 +202,9 @@ def _check_record(rec: object, where: str, schema: int) -> dict:
     _check_keys(rec, _KEY_ORDER_2[kind] if schema >= 2 else _KEY_ORDER[kind], where, kind)
     _check_fields(rec, spec, where, kind)
     for key in _NONNEGATIVE.get(kind, ()):
-        if rec[key] < 0:
-            raise LogFormatError(f"{where}: {kind} field {key!r} must not be negative, not {rec[key]}")
+        if not 0 <= rec[key] <= _INT64:
+            raise LogFormatError(f"{where}: {kind} field {key!r} must be a count from 0 to 2**63-1, "
+                                 f"not {_show(rec[key])}")
     if kind == "step":
         if rec["decision"] not in DECISIONS:
             raise LogFormatError(f"{where}: step field 'decision' must be accept or reject, "
