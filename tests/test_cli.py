@@ -153,11 +153,14 @@ def test_a_broken_log_is_refused_with_file_and_line(tmp_path):
 
 def test_sessions_reports_a_broken_log_and_lists_the_rest(tmp_path):
     assert run("train", "--headless", "--episodes", "2", "--seed", "5", cwd=tmp_path).returncode == 0
-    (tmp_path / "sessions" / "zz-broken.jsonl").write_text("garbage\n")
+    (good,) = (tmp_path / "sessions").glob("*.jsonl")
+    lines = good.read_text().splitlines(keepends=True)
+    (tmp_path / "sessions" / "zz-broken.jsonl").write_text(lines[0] + '{"type":"step"}\n')
     done = run("sessions", cwd=tmp_path)
     assert done.returncode == 2
     assert "-q-s5" in done.stdout
-    assert "zz-broken.jsonl:1: not a tui-irl session log" in done.stderr
+    assert "error: " in done.stderr and "zz-broken.jsonl:2: step record has an unknown field" not in done.stdout
+    assert "zz-broken.jsonl:2: " in done.stderr
 
 
 def _wait_for_lines(path_glob, folder: Path, n: int, timeout: float = 60) -> Path:

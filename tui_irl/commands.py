@@ -10,7 +10,7 @@ from pathlib import Path
 from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig, default_preset, preset_values
-from tui_irl.session.log import read_log
+from tui_irl.session.log import NotASessionLog, read_log
 
 _AGENT_OPTIONS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
                   "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
@@ -125,12 +125,15 @@ def list_sessions(args: argparse.Namespace) -> int:
     folder = sessions_dir(args.sessions_dir)
     if not folder.is_dir():
         raise UserError(f"no sessions folder {folder}")
-    files = sorted(folder.glob("*.jsonl"))
+    files = folder_logs(folder)
     rows: list[tuple[str, ...]] = []
     broken = 0
     for path in files:
         try:
             log = read_log(path)
+        except NotASessionLog as exc:
+            print(f"tui-irl: warning: {exc}; skipped", file=sys.stderr)
+            continue
         except LogFormatError as exc:
             print(f"tui-irl: error: {exc}", file=sys.stderr)
             broken += 1
@@ -162,22 +165,39 @@ def list_sessions(args: argparse.Namespace) -> int:
     return 2 if broken else 0
 
 
-def log_paths(items: list[str]) -> list[Path]:
-    """The logs named on the command line; a folder stands for the ``.jsonl`` files in it.
+def folder_logs(folder: Path) -> list[Path]:
+    """The regular ``.jsonl`` files of a folder.
+
+    Anything else of that name (a folder, a FIFO, a device) is skipped with a warning: reading a
+    FIFO would wait for ever.
+    """
+    found = []
+    for p in sorted(folder.glob("*.jsonl")):
+        if p.is_file():
+            found.append(p)
+        else:
+            print(f"tui-irl: warning: {p}: not a regular file; skipped", file=sys.stderr)
+    return found
+
+
+def log_paths(items: list[str]) -> list[tuple[Path, bool]]:
+    """The logs named on the command line, each with whether it came from a folder.
+
+    A folder stands for the ``.jsonl`` files in it.
 
     Raises:
-        UserError: for a name that is neither, or a folder with no logs.
+        UserError: for a folder with no logs.
     """
-    paths: list[Path] = []
+    paths: list[tuple[Path, bool]] = []
     for item in items:
         p = Path(item)
         if p.is_dir():
-            found = sorted(p.glob("*.jsonl"))
+            found = folder_logs(p)
             if not found:
                 raise UserError(f"no session logs (.jsonl) in {p}")
-            paths.extend(found)
+            paths.extend((f, True) for f in found)
         else:
-            paths.append(p)
+            paths.append((p, False))
     return paths
 
 
@@ -190,8 +210,15 @@ def compare(args: argparse.Namespace) -> int:
     if args.output and args.format == "table":
         raise UserError("-o needs --format csv, json or md")
     runs = []
-    for p in log_paths(args.logs):
-        run = run_from_log(_load(str(p)))
+    for p, listed in log_paths(args.logs):
+        try:
+            log = _load(str(p))
+        except NotASessionLog as exc:
+            if not listed:  # named on the command line: an error
+                raise
+            print(f"tui-irl: warning: {exc}; skipped", file=sys.stderr)
+            continue
+        run = run_from_log(log)
         if run.metrics.episodes == 0:  # nothing to measure: it would only pull the means to zero
             print(f"tui-irl: warning: {p}: no finished episode; left out", file=sys.stderr)
             continue

@@ -19,6 +19,7 @@ import datetime as _dt
 import io
 import json
 import os
+import stat as _stat
 import tempfile
 from pathlib import Path
 
@@ -35,8 +36,17 @@ def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
         UserError: if ``path`` exists and ``force`` is not set, or it cannot be written.
     """
     path = Path(path)
-    if path.exists() and not force:
-        raise UserError(f"{path} exists already; add --force to replace it")
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
+    if mode is not None:
+        if not _stat.S_ISREG(mode):  # --force replaces files, never folders, FIFOs, devices or links
+            raise UserError(f"{path} exists and is {_kind(mode)}, not a file; tui-irl replaces only files")
+        if not force:
+            raise UserError(f"{path} exists already; add --force to replace it")
     folder = path.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -63,6 +73,18 @@ def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
             pass
         reason = "the disk is full" if exc.errno == 28 else (exc.strerror or str(exc))
         raise UserError(f"cannot write {path}: {reason}") from None
+
+
+def _kind(mode: int) -> str:
+    if _stat.S_ISDIR(mode):
+        return "a folder"
+    if _stat.S_ISLNK(mode):
+        return "a symbolic link"
+    if _stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if _stat.S_ISCHR(mode) or _stat.S_ISBLK(mode):
+        return "a device"
+    return "a special file"
 
 
 def cell(stat: Stat | None, kind: str, sep: str = " ") -> str:

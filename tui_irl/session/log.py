@@ -39,6 +39,13 @@ DECISIONS = ("accept", "reject")
 N_ACTIONS = 4
 
 
+class NotASessionLog(LogFormatError):
+    """The file is not a tui-irl session log at all (empty, not JSON Lines, no header line).
+
+    Commands that read every log of a folder skip such a file with a warning.
+    """
+
+
 def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
@@ -341,9 +348,9 @@ def read_log(path: str | Path) -> SessionLog:
     except OSError as exc:
         raise LogFormatError(f"{p}: cannot read: {_reason(exc)}") from None
     if not data.strip():
-        raise LogFormatError(f"{p}: empty file, not a tui-irl session log")
+        raise NotASessionLog(f"{p}: empty file, not a tui-irl session log")
     if data.startswith(b"\xef\xbb\xbf"):
-        raise LogFormatError(f"{p}:1: starts with a byte-order mark; not a session log as tui-irl writes it")
+        raise NotASessionLog(f"{p}:1: starts with a byte-order mark; not a session log as tui-irl writes it")
     lines = data.split(b"\n")
     complete = data.endswith(b"\n")
     if complete:
@@ -365,11 +372,11 @@ def read_log(path: str | Path) -> SessionLog:
                 warnings.append(f"{where}: last line is incomplete (cut off by a crash?); ignored")
                 break
             if number == 1:
-                raise LogFormatError(f"{where}: not a tui-irl session log (not JSON Lines: {exc})") from None
+                raise NotASessionLog(f"{where}: not a tui-irl session log (not JSON Lines: {exc})") from None
             raise LogFormatError(f"{where}: not valid JSON ({exc})") from None
         if number == 1:
             if not isinstance(rec, dict) or rec.get("type") != "header" or rec.get("tool") != TOOL:
-                raise LogFormatError(f"{where}: not a tui-irl session log (line 1 is not a header: its "
+                raise NotASessionLog(f"{where}: not a tui-irl session log (line 1 is not a header: its "
                                      "'type' must be \"header\" and its 'tool' \"tui-irl\")")
             schema = rec.get("schema")
             if isinstance(schema, bool) or schema not in SCHEMAS:
@@ -396,7 +403,7 @@ def read_log(path: str | Path) -> SessionLog:
     if not complete and lines and not warnings:
         warnings.append(f"{p}:{last}: last line has no newline (cut off by a crash?)")
     if header is None or config is None:
-        raise LogFormatError(f"{p}:1: not a tui-irl session log (the header line is cut off)")
+        raise NotASessionLog(f"{p}:1: not a tui-irl session log (the header line is cut off)")
     log = SessionLog(path=p, header=header, config=config, records=records, warnings=warnings, lines=read)
     _settle(log)
     return log
