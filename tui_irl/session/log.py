@@ -284,7 +284,8 @@ def _check_header(rec: dict, where: str) -> SessionConfig:
     for key in ("goal", "start", "hazards", "shelves"):
         cells = [layout[key]] if key in ("goal", "start") else layout[key]
         for cell in cells:
-            if cell is not None and (len(cell) != 2 or not all(type(v) is int for v in cell)):
+            if cell is not None and (not isinstance(cell, list) or len(cell) != 2
+                                     or not all(type(v) is int for v in cell)):
                 raise LogFormatError(f"{where}: layout field {key!r} must hold [row, col] pairs of whole numbers, "
                                      f"not {_show(cell)}")
     try:
