@@ -14,7 +14,8 @@ only ratios measured side by side mean much); the median of the rounds is report
   preset), teacher ``none``, no sink, undo off.
 * session, full log — the same, writing the JSON Lines session log (one ``write`` per decision).
 
-Targets (issue "Foundation"): session without log ≥ 3× the tutorial loop, with the log ≥ 2×.
+Targets: session without log ≥ 3× the tutorial loop (issue "Foundation"); with the log ≥ 1.5×
+(the log is formatted and hash-chained in the session's own process since schema 2).
 """
 
 from __future__ import annotations
@@ -120,14 +121,14 @@ def main() -> None:
             rates["session, no log"].append(session_loop(args.steps, None))
             rates["session, full log"].append(session_loop(args.steps, Path(tmp) / f"r{i}"))
     base = statistics.median(rates["tutorial"])
-    targets = {"session, no log": 3.0, "session, full log": 2.0}
+    targets = {"session, no log": 3.0, "session, full log": 1.5}
     print(f"{args.steps:,} steps x {args.rounds} rounds, median steps/s, ratio to the tutorial loop")
     print(f"{'loop':<20} {'steps/s':>12} {'ratio':>7}  target")
     for name, values in rates.items():
         med = statistics.median(values)
         ratio = med / base
         target = targets.get(name)
-        verdict = "" if target is None else f">= {target:.0f}x  {'met' if ratio >= target else 'NOT met'}"
+        verdict = "" if target is None else f">= {target:g}x  {'met' if ratio >= target else 'NOT met'}"
         print(f"{name:<20} {med:>12,.0f} {ratio:>6.2f}x  {verdict}")
 
 

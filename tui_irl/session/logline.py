@@ -74,6 +74,7 @@ class LineFormatter:
         """The digest of the last line formatted (ASCII), which the next line's digest covers."""
         self._rows: list[list[str] | None] = [None] * n_states
         self._floats: dict[float, str] = {}
+        self._totals: dict[float, str] = {}
         self._who: dict[str, str] = {}
         self._middles: dict[tuple, str] | None = None if exact_zeros else {}
         self._eps_value: float | None = None
@@ -135,20 +136,36 @@ class LineFormatter:
         if middle is None:
             middle = self._middle(key)
         rt = st[18]
-        return self._chain(
+        body = (
             f'{{"type":"step","step":{st[0]},"episode":{st[1]},"t":{st[2]},"state":{state},'
             f'"action":{action},"explored":{_BOOL[st[5]]},"epsilon":{self._eps_text},{middle}'
             f'"q":[{r[0]},{r[1]},{r[2]},{r[3]}],"response_ms":{"null" if rt is None else repr(float(rt))}'
         )
+        h = _sha256(self.last + body.encode()).hexdigest()[:HASH_DIGITS]  # _chain, inlined: the hot path
+        self.last = h.encode()
+        return f'{body},"hash":"{h}"}}\n'
+
+    def _total(self, x: float) -> str:
+        text = self._totals.get(x)
+        if text is None:
+            text = repr(float(x))
+            if len(self._totals) < 4096:
+                self._totals[x] = text
+        return text
 
     def episode(self, ep) -> str:
-        """The line of an :class:`~tui_irl.session.loop.Episode`."""
+        """The line of an :class:`~tui_irl.session.loop.Episode`.
+
+        Its totals and share start from ``0.0`` and only add to it, so they are never ``-0.0``:
+        their texts are kept by value, zeros included.
+        """
         episode, steps, env, human, outcome, epsilon, explored, feedback, decisions = ep
         eps = self._eps_text if epsilon == self._eps_value and epsilon else repr(float(epsilon))
+        t = self._totals
         return self._chain(
             f'{{"type":"episode","episode":{episode},"steps":{steps},'
-            f'"env_reward":{self._float(env)},"human_reward":{self._float(human)},'
-            f'"outcome":"{outcome}","epsilon":{eps},"explored":{self._float(explored)},'
+            f'"env_reward":{t.get(env) or self._total(env)},"human_reward":{t.get(human) or self._total(human)},'
+            f'"outcome":"{outcome}","epsilon":{eps},"explored":{t.get(explored) or self._total(explored)},'
             f'"feedback":{feedback},"decisions":{decisions}'
         )
 

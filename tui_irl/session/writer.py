@@ -134,6 +134,8 @@ class LogWriter:
         self.closed = False
         self._buf: list[str] = []
         self._flushed = _clock()
+        self._add = self._buf.append
+        self._format_step = self._fmt.step
 
     def resume(self, session, episodes: int) -> None:
         """Open the closed log again to record more episodes (a ``resume`` record comes first).
@@ -155,7 +157,7 @@ class LogWriter:
     # --- records ----------------------------------------------------------------------------
     def step(self, st: Step) -> None:
         """Record a ``step`` (written at once unless the last write is under a millisecond old)."""
-        self._buf.append(self._fmt.step(st))
+        self._add(self._format_step(st))
         if _clock() - self._flushed >= FLUSH_SECONDS:
             self.flush()
 
