@@ -12,7 +12,8 @@ only ratios measured side by side mean much); the median of the rounds is report
   ceiling for one tabular agent in pure Python (for context; no target).
 * session, no log — ``tui_irl`` ``Session.teacher_step()`` on the default layout (the paper-q
   preset), teacher ``none``, no sink, undo off.
-* session, full log — the same, writing the JSON Lines session log (one ``write`` per decision).
+* session, full log — the same, writing the JSON Lines session log (schema 2, hash-chained,
+  formatted in this process and written in batches of at most about a millisecond).
 
 Targets: session without log ≥ 3× the tutorial loop (issue "Foundation"); with the log ≥ 1.5×
 (the log is formatted and hash-chained in the session's own process since schema 2).

@@ -239,3 +239,20 @@ def test_resume_refuses_an_open_session(sessions):
     session = Session(SessionConfig(episodes=2))
     with pytest.raises(SessionError, match="not closed"):
         session.resume(1)
+
+
+STUDY = {"name": "pilot", "participant": "P07", "condition": "veto", "position": 2,
+         "protocol_sha256": "ab" * 32}
+
+
+def test_a_study_header_is_written_and_its_types_are_checked(sessions):
+    config = SessionConfig(episodes=1, seed=3)
+    writer = open_log(config, sessions, study=STUDY)
+    Session(config, sink=writer).close()
+    assert read_log(writer.path).header["study"] == STUDY
+    for bad, message in [({**STUDY, "position": "2"}, "'study.position' must be a whole number"),
+                         ({**STUDY, "participant": 7}, "'study.participant' must be a string"),
+                         ({**STUDY, "extra": 1}, "'study' has an unknown field 'extra'")]:
+        forge(writer.path, lambda records, bad=bad: records[0].update(study=bad))
+        with pytest.raises(LogFormatError, match=re.escape(message)):
+            read_log(writer.path)

@@ -147,6 +147,10 @@ def _pairs(pairs: list) -> dict:
     return record
 
 
+class _Damaged(ValueError):
+    """A line that is a log's line, damaged (not a sign of a file that is no log at all)."""
+
+
 class _Duplicate(ValueError):
     """A JSON object names a key twice."""
 
@@ -321,11 +325,11 @@ def _sub_object(value: dict, spec: dict, where: str, name: str, *, optional: tup
 def _parse(raw: bytes, where: str) -> object:
     """One line as JSON; ValueError (with the reason) if it is not."""
     if raw.endswith(b"\r"):
-        raise ValueError("the line ends with a carriage return (CRLF line endings)")
+        raise _Damaged("the line ends with a carriage return (CRLF line endings)")
     try:
         return _decode(raw.decode("utf-8"))
     except _Duplicate as exc:
-        raise ValueError(f"the key {_show(exc.args[0])} appears twice") from None
+        raise _Damaged(f"the key {_show(exc.args[0])} appears twice") from None
     except RecursionError:
         raise ValueError("nested too deeply") from None
     except UnicodeDecodeError:
@@ -351,7 +355,7 @@ def read_log(path: str | Path) -> SessionLog:
     if not data.strip():
         raise NotASessionLog(f"{p}: empty file, not a tui-irl session log")
     if data.startswith(b"\xef\xbb\xbf"):
-        raise NotASessionLog(f"{p}:1: starts with a byte-order mark; not a session log as tui-irl writes it")
+        raise LogFormatError(f"{p}:1: starts with a byte-order mark; not a session log as tui-irl writes it")
     lines = data.split(b"\n")
     complete = data.endswith(b"\n")
     if complete:
@@ -372,7 +376,7 @@ def read_log(path: str | Path) -> SessionLog:
             if number == last and not complete:
                 warnings.append(f"{where}: last line is incomplete (cut off by a crash?); ignored")
                 break
-            if number == 1:
+            if number == 1 and not isinstance(exc, _Damaged):
                 raise NotASessionLog(f"{where}: not a tui-irl session log (not JSON Lines: {exc})") from None
             raise LogFormatError(f"{where}: not valid JSON ({exc})") from None
         if number == 1:

@@ -105,12 +105,15 @@ class LogWriter:
         path: the file to create.
         config: the session's configuration.
         parent: for a branched session, ``{"log": path, "step": n, "frame": f}`` of where it came from.
+        study: for a session of a study, ``{"name", "participant", "condition", "position",
+            "protocol_sha256"}`` (written in the header when given).
 
     Raises:
         LogWriteError: if the file exists or cannot be created or written.
     """
 
-    def __init__(self, path: str | Path, config: SessionConfig, *, parent: dict | None = None) -> None:
+    def __init__(self, path: str | Path, config: SessionConfig, *, parent: dict | None = None,
+                 study: dict | None = None) -> None:
         self.path = Path(path)
         self.closed = True
         self.failure: str | None = None
@@ -121,6 +124,8 @@ class LogWriter:
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z"),
             "seed": config.seed, "config": config.to_dict(), "parent": parent,
         }
+        if study is not None:
+            header["study"] = study
         first = self._fmt.record(header).encode()
         try:
             self._fd = _create_whole(self.path, first)
@@ -286,7 +291,8 @@ def new_log_path(folder: Path, config: SessionConfig, *, now: _dt.datetime | Non
     return path
 
 
-def open_log(config: SessionConfig, folder: str | Path | None = None, *, parent: dict | None = None) -> LogWriter:
+def open_log(config: SessionConfig, folder: str | Path | None = None, *, parent: dict | None = None,
+             study: dict | None = None) -> LogWriter:
     """Create a new log for ``config`` in the sessions folder, trying the next name if one is taken.
 
     Raises:
@@ -296,7 +302,7 @@ def open_log(config: SessionConfig, folder: str | Path | None = None, *, parent:
     for _ in range(100):
         path = new_log_path(base, config)
         try:
-            return LogWriter(path, config, parent=parent)
+            return LogWriter(path, config, parent=parent, study=study)
         except LogWriteError:
             if not os.path.lexists(path):  # not a race for the name: a real failure
                 raise
