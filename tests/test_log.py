@@ -153,6 +153,18 @@ def test_a_decision_at_a_persons_pace_reaches_the_file_before_the_session_ends(s
     session.close()
 
 
+def test_at_a_persons_pace_an_episode_summary_is_written_with_its_last_step(sessions):
+    config = SessionConfig(episodes=3, seed=2, max_steps=3)
+    writer = open_log(config, sessions)
+    session = Session(config, sink=writer)
+    while not session.episodes:
+        time.sleep(0.002)  # slower than the batching window, as a person is
+        session.feedback("accept")
+    kinds = [json.loads(x)["type"] for x in _lines(writer.path)]  # read before anything else is written
+    assert kinds[-2:] == ["step", "episode"]
+    session.close()
+
+
 def test_flush_and_sync_put_a_burst_on_disk(sessions):
     config = SessionConfig(episodes=1000, seed=2)
     writer = open_log(config, sessions)

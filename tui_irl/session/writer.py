@@ -172,9 +172,9 @@ class LogWriter:
         self.flush()
 
     def episode(self, ep: Episode) -> None:
-        """Record an ``episode`` summary."""
+        """Record an ``episode`` summary (at once, too, if the step that ended it just went out)."""
         self._buf.append(self._fmt.episode(ep))
-        if _clock() - self._flushed >= FLUSH_SECONDS:
+        if len(self._buf) == 1 or _clock() - self._flushed >= FLUSH_SECONDS:
             self.flush()
 
     def end(self, session, reason: str) -> None:
