@@ -96,7 +96,13 @@ def _wait(test, timeout: float = 60.0) -> None:
     assert test()
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGHUP, signal.SIGTERM], ids=["INT", "HUP", "TERM"])
+def _ended(path: Path) -> bool:
+    data = path.read_bytes()
+    return data.endswith(b"\n") and b'"type":"end"' in data[data.rfind(b"\n", 0, len(data) - 1):]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGHUP, signal.SIGTERM, "close"],
+                         ids=["INT", "HUP", "TERM", "terminal-closed"])
 def test_a_signal_to_the_apps_process_group_closes_its_log(tmux, tmp_path, sig):
     sessions = tmp_path / "sessions"
     command = (f"exec {sys.executable} -m tui_irl train --seed 5 --teacher oracle --episodes 100000 "
@@ -113,8 +119,12 @@ def test_a_signal_to_the_apps_process_group_closes_its_log(tmux, tmp_path, sig):
     (path,) = sessions.glob("*.jsonl")
     _wait(lambda: path.read_bytes().count(b"\n") > 300)
     pid = int(tmux("display-message", "-p", "-t", "app", "#{pane_pid}").strip())
-    os.killpg(os.getpgid(pid), sig)  # the pane's whole process group
-    _wait(lambda: not tmux("list-sessions"))
+    if sig == "close":  # the terminal goes away: the kernel sends SIGHUP to its process group
+        tmux("kill-session", "-t", "app")
+        _wait(lambda: _ended(path))
+    else:
+        os.killpg(os.getpgid(pid), sig)  # the pane's whole process group
+        _wait(lambda: not tmux("list-sessions"))
     log = read_log(path)
     assert log.warnings == []
     assert log.end is not None and log.end["reason"] == "interrupted"
