@@ -268,3 +268,23 @@ def test_a_study_header_is_written_and_its_types_are_checked(sessions):
         forge(writer.path, lambda records, bad=bad: records[0].update(study=bad))
         with pytest.raises(LogFormatError, match=re.escape(message)):
             read_log(writer.path)
+
+
+@pytest.mark.parametrize("changes", [dict(reward_size=0.0, mode="replace"), dict(step_reward=-0.0, mode="shape"),
+                                     dict(reward_size=0.0, mode="veto")], ids=["size-0", "step-minus-0", "veto-0"])
+def test_negative_zeros_are_written_as_negative_zeros(sessions, changes):
+    config = SessionConfig(teacher="noisy:0.5", episodes=6, alpha=0.5, seed=4, **changes)
+    writer = open_log(config, sessions)
+    memory = MemoryLog(config)
+    session = Session(config, sink=Tee(writer, memory))
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+    on_disk = read_log(writer.path)
+    signs = set()
+    for disk, mem in zip(on_disk.records, memory.records, strict=True):
+        for key in ("human_reward", "env_reward", "reward"):
+            if key in mem:
+                assert float(disk[key]).hex() == float(mem[key]).hex(), (key, disk, mem)
+                signs.add(float(mem[key]).hex())
+    assert "-0x0.0p+0" in signs  # the case this is about did occur
