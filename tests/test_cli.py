@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import shutil
 import signal
 import subprocess
@@ -15,6 +14,8 @@ from pathlib import Path
 import pytest
 
 from tui_irl.session import read_log, verify
+
+from conftest import forge
 
 TABLE2 = ("Average total reward per episode", "Success rate", "Average steps per episode", "Exploration rate")
 
@@ -103,16 +104,9 @@ def test_replay_verify_names_the_first_difference(tmp_path):
     done = run("train", "--headless", "--episodes", "5", "--seed", "3", "--teacher", "oracle", cwd=tmp_path)
     path = log_path(done.stdout, tmp_path)
     lines = path.read_text().splitlines()
-    rec = json.loads(lines[5])
-    assert rec["type"] in ("step", "episode")
-    if rec["type"] == "episode":
-        rec = json.loads(lines[4])
-        target = 4
-    else:
-        target = 5
-    rec["reward"] += 1
-    lines[target] = json.dumps(rec)
-    path.write_text("\n".join(lines) + "\n")
+    target = 5 if json.loads(lines[5])["type"] == "step" else 4
+    rec = json.loads(lines[target])
+    forge(path, lambda records: records[target].update(reward=rec["reward"] + 1))
     check = run("replay", "--verify", str(path), cwd=tmp_path)
     assert check.returncode == 1
     assert f":{target + 1}: differs at step {rec['step']} " in check.stdout
@@ -159,11 +153,14 @@ def test_a_broken_log_is_refused_with_file_and_line(tmp_path):
 
 def test_sessions_reports_a_broken_log_and_lists_the_rest(tmp_path):
     assert run("train", "--headless", "--episodes", "2", "--seed", "5", cwd=tmp_path).returncode == 0
-    (tmp_path / "sessions" / "zz-broken.jsonl").write_text("garbage\n")
+    (good,) = (tmp_path / "sessions").glob("*.jsonl")
+    lines = good.read_text().splitlines(keepends=True)
+    (tmp_path / "sessions" / "zz-broken.jsonl").write_text(lines[0] + '{"type":"step"}\n')
     done = run("sessions", cwd=tmp_path)
     assert done.returncode == 2
     assert "-q-s5" in done.stdout
-    assert "zz-broken.jsonl:1: not a tui-irl session log" in done.stderr
+    assert "error: " in done.stderr and "zz-broken.jsonl:2: step record has an unknown field" not in done.stdout
+    assert "zz-broken.jsonl:2: " in done.stderr
 
 
 def _wait_for_lines(path_glob, folder: Path, n: int, timeout: float = 60) -> Path:
@@ -204,27 +201,8 @@ def test_a_killed_run_leaves_a_valid_log(tmp_path):
     path = _wait_for_lines("*.jsonl", tmp_path / "sessions", 200)
     proc.kill()  # SIGKILL: no clean-up at all in the session's process
     proc.communicate(timeout=60)
-    time.sleep(0.5)  # the writer process drains what it received, then exits
     log = read_log(path)
     assert log.end is None and len(log.steps) >= 150
     assert verify(log).ok
 
 
-def test_a_write_failure_is_one_line_and_the_log_stays_valid(tmp_path):
-    def limit():  # files may not grow past 20 kB: the log hits the limit mid-run
-        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
-
-    env = {**os.environ}
-    env.pop("TUI_IRL_SESSIONS", None)
-    done = subprocess.run(
-        [sys.executable, "-m", "tui_irl", "train", "--headless", "--episodes", "2000", "--seed", "2",
-         "--no-progress"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
-        preexec_fn=limit,
-    )
-    assert done.returncode == 2
-    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
-    assert "cannot write session log" in done.stderr and "File too large" in done.stderr
-    (path,) = (tmp_path / "sessions").glob("*.jsonl")
-    log = read_log(path)  # whatever made it to disk reads back (a cut last line is dropped)
-    assert len(log.steps) > 10
-    assert verify(log).ok

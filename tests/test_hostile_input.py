@@ -3,7 +3,6 @@ files that are not files, files too large, and a goal that some cells cannot rea
 
 from __future__ import annotations
 
-import json
 import os
 import resource
 import subprocess
@@ -53,46 +52,63 @@ def test_shown_escapes_controls_and_leaves_text(raw, text):
     assert shown(raw) == text
 
 
-def _tampered_log(folder: Path, name: str) -> Path:
-    """A real log whose header's preset and end record's reason carry escapes and markup."""
+def _hostile_log(folder: Path, name: str, edit=None) -> Path:
+    """A real log under a hostile file name; ``edit(records)`` changes its content as a forger
+    would (the hash chain recomputed, so only the content checks can object)."""
+    from conftest import forge
+
     done = cli("train", "--headless", "--no-progress", "--episodes", "3", "--seed", "1", "--teacher", "oracle",
                cwd=folder)
     assert done.returncode == 0, done.stderr
     (path,) = (folder / "sessions").glob("*.jsonl")
-    lines = path.read_text().splitlines()
-    header, end = json.loads(lines[0]), json.loads(lines[-1])
-    header["config"]["preset"] = PAYLOAD
-    end["reason"] = PAYLOAD
-    lines[0], lines[-1] = json.dumps(header), json.dumps(end)
+    if edit is not None:
+        forge(path, edit)
     target = path.with_name(name)
-    target.write_text("\n".join(lines) + "\n")
-    path.unlink()
+    path.rename(target)
     return target
 
 
 NAME = "[red]y\\x1b[31m"
-HOSTILE_VIEWS = [
-    (["replay", "--headless", "{log}"], (NAME, SHOWN)),  # the title names the file and the preset
+HOSTILE_VIEWS = [  # a valid log whose file name carries markup and an escape
+    (["replay", "--headless", "{log}"], (NAME,)),  # the title names the file
     (["replay", "--verify", "{log}"], (NAME,)),
-    (["compare", "{log}", "--group-by", "preset"], (SHOWN,)),  # table, charts and their legend
-    (["compare", "{log}", "--group-by", "preset", "--no-charts"], (SHOWN,)),
+    (["compare", "{log}", "--group-by", "preset"], ()),  # table, charts and their legend
+    (["compare", "{log}", "--group-by", "preset", "--no-charts"], ()),
     (["compare", "{log}", "--group-by", "session"], ("Q-learning · replace · oracle · seed 1",)),  # names the run
-    (["sessions"], (NAME, SHOWN)),  # the name and the end record's reason
-    (["compare", "{log}", "--group-by", "preset", "--format", "md"], (SHOWN,)),
-    (["compare", "{log}", "--group-by", "preset", "--format", "csv"], (SHOWN,)),
-    (["compare", "{log}", "--group-by", "preset", "--format", "json"], ("[/x]\\u001b[2J",)),
+    (["sessions"], (NAME,)),
+    (["compare", "{log}", "--group-by", "preset", "--format", "md"], ()),
+    (["compare", "{log}", "--group-by", "preset", "--format", "csv"], ()),
+    (["compare", "{log}", "--group-by", "preset", "--format", "json"], ()),
 ]
 
 
 @pytest.mark.parametrize(("args", "expected"), HOSTILE_VIEWS, ids=[" ".join(a) for a, _ in HOSTILE_VIEWS])
-def test_escapes_and_markup_from_a_log_and_its_name_are_shown_as_text(tmp_path, args, expected):
-    log = _tampered_log(tmp_path, "[red]y\x1b[31m.jsonl")
+def test_escapes_and_markup_in_a_log_name_are_shown_as_text(tmp_path, args, expected):
+    log = _hostile_log(tmp_path, "[red]y\x1b[31m.jsonl")
     done = cli(*[a.format(log=log) for a in args], cwd=tmp_path)
     out = done.stdout.decode() + done.stderr.decode()
-    assert done.returncode in (0, 1) and "Traceback" not in out, out  # verify may say 1: differs
+    assert done.returncode == 0 and "Traceback" not in out, out
     assert b"\x1b" not in done.stdout + done.stderr and b"\x07" not in done.stdout + done.stderr
     for text in expected:  # markup and escapes as text, verbatim
         assert text in out, out
+
+
+HOSTILE_CONTENT = [  # strings a log may not hold: refused, and the refusal shows them as text
+    ("preset", lambda recs: recs[0]["config"].update(preset=PAYLOAD), "config field 'preset'"),
+    ("end reason", lambda recs: recs[-1].update(reason=PAYLOAD), "end field 'reason'"),
+    ("who", lambda recs: recs[1].update(who=PAYLOAD), "step field 'who'"),
+]
+
+
+@pytest.mark.parametrize("command", [["replay", "--headless"], ["replay", "--verify"], ["compare"]])
+@pytest.mark.parametrize(("field", "edit", "message"), HOSTILE_CONTENT, ids=[f for f, _, _ in HOSTILE_CONTENT])
+def test_escapes_and_markup_inside_a_log_are_refused_as_text(tmp_path, command, field, edit, message):
+    log = _hostile_log(tmp_path, "[red]y\x1b[31m.jsonl", edit)
+    done = cli(*command, str(log), cwd=tmp_path)
+    refused(done, message)
+    err = done.stderr.decode()
+    assert NAME in err and SHOWN in err, err
+    assert b"\x1b" not in done.stdout + done.stderr and b"\x07" not in done.stdout + done.stderr
 
 
 def test_an_error_naming_a_hostile_file_is_one_plain_line(tmp_path):
@@ -153,10 +169,10 @@ def test_fifos_and_devices_are_refused_without_reading(tmp_path, fifo, args):
 def test_sessions_lists_the_logs_beside_a_fifo(tmp_path):
     assert cli("train", "--headless", "--no-progress", "--episodes", "2", "--seed", "4", cwd=tmp_path).returncode == 0
     os.mkfifo(tmp_path / "sessions" / "a-pipe.jsonl")
-    done = cli("sessions", cwd=tmp_path, timeout=30)
-    assert done.returncode == 2
+    done = cli("sessions", cwd=tmp_path, timeout=30)  # not blocked by the FIFO: skipped, with a warning
+    assert done.returncode == 0
     assert "-q-s4" in done.stdout.decode()
-    assert "a-pipe.jsonl: cannot read: it is a FIFO (named pipe), not a regular file" in done.stderr.decode()
+    assert "a-pipe.jsonl: not a regular file; skipped" in done.stderr.decode()
 
 
 def test_a_layout_file_over_the_size_limit_is_refused(tmp_path):
@@ -210,7 +226,7 @@ def test_a_file_name_that_is_not_utf8_is_shown_by_its_bytes(tmp_path):
     folder = tmp_path / "sessions"
     folder.mkdir()
     (folder / b"bad\xff\x1b.jsonl".decode("utf-8", "surrogateescape")).write_bytes(b"garbage\n")
-    for args in (["sessions"], ["compare", "sessions"]):
+    for args in (["sessions"], ["compare", "sessions"]):  # a folder-wide command skips it, with a warning
         done = cli(*args, cwd=tmp_path)
-        assert done.returncode == 2 and b"Traceback" not in done.stderr and b"\x1b" not in done.stderr
+        assert done.returncode in (0, 2) and b"Traceback" not in done.stderr and b"\x1b" not in done.stderr
         assert "sessions/bad\\xff\\x1b.jsonl:1: not a tui-irl session log" in done.stderr.decode()

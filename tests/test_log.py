@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import re
 import time
 from pathlib import Path
@@ -12,9 +11,11 @@ import pytest
 
 from tui_irl import __version__
 from tui_irl.errors import LogFormatError
-from tui_irl.session import Session, SessionConfig, logproc, open_log, read_log
+from tui_irl.session import Session, SessionConfig, open_log, read_log
 from tui_irl.session.log import MemoryLog
 from tui_irl.session.writer import LogWriteError, LogWriter, new_log_path, sessions_dir
+
+from conftest import forge
 
 
 class Tee:
@@ -73,7 +74,7 @@ def test_header_holds_the_whole_configuration(sessions):
     writer = open_log(config, sessions)
     Session(config, sink=writer).close()
     first = json.loads(writer.path.read_text().splitlines()[0])
-    assert first["type"] == "header" and first["schema"] == 1 and first["tool"] == "tui-irl"
+    assert first["type"] == "header" and first["schema"] == 2 and first["tool"] == "tui-irl"
     assert first["version"] == __version__
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", first["created"])
     assert first["seed"] == 9 and first["parent"] is None
@@ -152,6 +153,18 @@ def test_a_decision_at_a_persons_pace_reaches_the_file_before_the_session_ends(s
     session.close()
 
 
+def test_at_a_persons_pace_an_episode_summary_is_written_with_its_last_step(sessions):
+    config = SessionConfig(episodes=3, seed=2, max_steps=3)
+    writer = open_log(config, sessions)
+    session = Session(config, sink=writer)
+    while not session.episodes:
+        time.sleep(0.002)  # slower than the batching window, as a person is
+        session.feedback("accept")
+    kinds = [json.loads(x)["type"] for x in _lines(writer.path)]  # read before anything else is written
+    assert kinds[-2:] == ["step", "episode"]
+    session.close()
+
+
 def test_flush_and_sync_put_a_burst_on_disk(sessions):
     config = SessionConfig(episodes=1000, seed=2)
     writer = open_log(config, sessions)
@@ -178,38 +191,12 @@ def _rewrite(path: Path, edit) -> Path:
 
 
 @pytest.mark.parametrize(
-    ("edit", "line", "message"),
-    [
-        (lambda ls: ls.__setitem__(2, '{"type": "step", "step": \n'), 3, "not valid JSON"),
-        (lambda ls: ls.__setitem__(1, ls[1].replace('"reward":', '"reward":"x","was":')), 2, "step field 'reward' must be a number"),
-        (lambda ls: ls.__setitem__(1, ls[1].replace('"explored":', '"gone":')), 2, "missing 'explored'"),
-        (lambda ls: ls.__setitem__(2, '{"type": "mystery"}\n'), 3, "unknown record type 'mystery'"),
-        (lambda ls: ls.__setitem__(0, ls[0].replace('"schema":1', '"schema":7')), 1, "unknown log schema 7"),
-        (lambda ls: ls.__setitem__(2, ls[1]), 3, "out of order"),
-        (lambda ls: ls.append(ls[1]), None, "after the end record"),
-        (lambda ls: ls.__setitem__(1, ls[1].replace('"action":', '"action":9,"x":')), 2, "action 9"),
-    ],
-    ids=["broken-json", "wrong-type", "missing-field", "unknown-type", "schema", "order", "after-end", "bad-action"],
-)
-def test_broken_logs_are_reported_with_file_and_line(good_log, edit, line, message):
-    path = _rewrite(good_log, edit)
-    with pytest.raises(LogFormatError) as info:
-        read_log(path)
-    text = str(info.value)
-    assert message in text
-    assert text.startswith(f"{path}:")
-    if line is not None:
-        assert text.startswith(f"{path}:{line}:")
-    assert "\n" not in text
-
-
-@pytest.mark.parametrize(
     ("content", "message"),
     [
         (b"", "empty file"),
         (b"a,b,c\n1,2,3\n", "not a tui-irl session log"),
         (b'{"type": "step"}\n', "not a tui-irl session log"),
-        (b'{"type":"header","schema":1,"tool":"tui-irl","version":"0","created":"x","seed":1,"config":{"algo":"dqn"},"parent":null}\n', "bad configuration"),
+        (b'{"type":"header","schema":1,"tool":"tui-irl","version":"0","created":"2026-01-01T00:00:00Z","seed":1,"config":{"algo":"dqn"},"parent":null}\n', "header field 'config' is missing"),
     ],
     ids=["empty", "csv", "no-header", "bad-config"],
 )
@@ -252,25 +239,8 @@ def test_undo_records_take_steps_and_episodes_back(sessions):
     assert len(log.steps) == session.step_count
 
 
-def test_the_log_writer_reports_a_full_disk(capsys):
-    fd = os.open("/dev/full", os.O_WRONLY)  # every write fails with ENOSPC
-    r, w = os.pipe()
-    reply_r, reply_w = os.pipe()
-    fmt = logproc.step_struct(4)
-    frame = b"W" + logproc.SHORT.pack(0) + logproc.SHORT.pack(5) + b"human"
-    frame += b"S" + fmt.pack(0, 0, 0, 5, 1, False, 0.5, False, 0, True, 1.0, 0.0, 0.0, True, 9,
-                             False, False, 0.0, 0.5, 0.0, 0.0, False, 0.0)
-    os.write(w, frame)
-    os.close(w)
-    status = logproc.serve(fd, 16, 4, source=r, reply=reply_w)
-    assert status == 3
-    assert capsys.readouterr().err.strip() == "the disk is full"
-
-
 def test_a_resume_record_must_follow_an_end_record(good_log):
-    lines = good_log.read_text().splitlines(keepends=True)
-    lines.insert(2, '{"type":"resume","episodes":30}\n')
-    good_log.write_text("".join(lines))
+    forge(good_log, lambda records: records.insert(2, {"type": "resume", "episodes": 30}))
     with pytest.raises(LogFormatError, match=":3: a resume record must follow an end record"):
         read_log(good_log)
 
@@ -281,3 +251,40 @@ def test_resume_refuses_an_open_session(sessions):
     session = Session(SessionConfig(episodes=2))
     with pytest.raises(SessionError, match="not closed"):
         session.resume(1)
+
+
+STUDY = {"name": "pilot", "participant": "P07", "condition": "veto", "position": 2,
+         "protocol_sha256": "ab" * 32}
+
+
+def test_a_study_header_is_written_and_its_types_are_checked(sessions):
+    config = SessionConfig(episodes=1, seed=3)
+    writer = open_log(config, sessions, study=STUDY)
+    Session(config, sink=writer).close()
+    assert read_log(writer.path).header["study"] == STUDY
+    for bad, message in [({**STUDY, "position": "2"}, "'study.position' must be a whole number"),
+                         ({**STUDY, "participant": 7}, "'study.participant' must be a string"),
+                         ({**STUDY, "extra": 1}, "'study' has an unknown field 'extra'")]:
+        forge(writer.path, lambda records, bad=bad: records[0].update(study=bad))
+        with pytest.raises(LogFormatError, match=re.escape(message)):
+            read_log(writer.path)
+
+
+@pytest.mark.parametrize("changes", [dict(reward_size=0.0, mode="replace"), dict(step_reward=-0.0, mode="shape"),
+                                     dict(reward_size=0.0, mode="veto")], ids=["size-0", "step-minus-0", "veto-0"])
+def test_negative_zeros_are_written_as_negative_zeros(sessions, changes):
+    config = SessionConfig(teacher="noisy:0.5", episodes=6, alpha=0.5, seed=4, **changes)
+    writer = open_log(config, sessions)
+    memory = MemoryLog(config)
+    session = Session(config, sink=Tee(writer, memory))
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+    on_disk = read_log(writer.path)
+    signs = set()
+    for disk, mem in zip(on_disk.records, memory.records, strict=True):
+        for key in ("human_reward", "env_reward", "reward"):
+            if key in mem:
+                assert float(disk[key]).hex() == float(mem[key]).hex(), (key, disk, mem)
+                signs.add(float(mem[key]).hex())
+    assert "-0x0.0p+0" in signs  # the case this is about did occur

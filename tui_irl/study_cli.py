@@ -15,6 +15,7 @@ from pathlib import Path
 
 from tui_irl.errors import UserError
 from tui_irl.options import number
+from tui_irl.textsafe import shown
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -229,7 +230,7 @@ def report(args: argparse.Namespace) -> int:
         raise UserError("-o needs --format csv, json or md")
     rep = build_report(args.folder)
     for warning in rep.warnings:
-        print(f"tui-irl: warning: {warning}", file=sys.stderr)
+        print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
     if args.figures:
         from tui_irl.analysis.study_report import write_figures
 
