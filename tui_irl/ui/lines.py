@@ -9,6 +9,7 @@ API), so a step sends a handful of short pieces of lines.
 
 from __future__ import annotations
 
+from rich.cells import cell_len
 from rich.segment import Segment
 from rich.style import Style
 from textual.geometry import Region, Size
@@ -32,18 +33,58 @@ def merge(runs: list[Run]) -> Line:
     return tuple((t, s) for t, s in out)
 
 
+def cells(line: Line) -> list[tuple[str, Style, int]]:
+    """The terminal cells of ``line``: ``(character, style, part)``, two cells for a wide character.
+
+    ``part`` is 0 for a character's first (or only) cell and 1 for the second cell of a wide one,
+    so that two lines compare column by column as the terminal shows them.
+    """
+    out: list[tuple[str, Style, int]] = []
+    for text, style in line:
+        for c in text:
+            width = cell_len(c)
+            if width == 0:  # a combining mark joins the character before it
+                if out:
+                    prev = out[-1]
+                    out[-1] = (prev[0] + c, prev[1], prev[2])
+                continue
+            out.append((c, style, 0))
+            if width == 2:
+                out.append((c, style, 1))
+    return out
+
+
+def line_width(line: Line) -> int:
+    """The terminal cells ``line`` takes."""
+    return sum(cell_len(text) for text, _ in line)
+
+
 def changed_span(a: Line, b: Line) -> tuple[int, int]:
-    """The columns ``[start, end)`` in which two lines differ (text or style)."""
-    ca = [(c, s) for t, s in a for c in t]
-    cb = [(c, s) for t, s in b for c in t]
-    n = min(len(ca), len(cb))
+    """The terminal columns ``[start, end)`` in which two lines differ (text or style).
+
+    The lines are compared column by column, each padded with blanks to the longer one: text
+    that moved sideways differs wherever it moved, so no common tail of two lines of different
+    lengths is taken for unchanged. A wide character that the span cuts is taken in whole.
+    Returns ``(0, 0)`` when the lines look the same.
+    """
+    ca, cb = cells(a), cells(b)
+    n = max(len(ca), len(cb))
+    blank = (" ", None, 0)
+    ca += [blank] * (n - len(ca))
+    cb += [blank] * (n - len(cb))
     start = 0
     while start < n and ca[start] == cb[start]:
         start += 1
-    tail = 0
-    while tail < n - start and ca[-1 - tail] == cb[-1 - tail]:
-        tail += 1
-    return start, max(len(ca), len(cb)) - tail
+    if start == n:
+        return 0, 0
+    end = n
+    while end > start and ca[end - 1] == cb[end - 1]:
+        end -= 1
+    if ca[start][2] == 1 or cb[start][2] == 1:
+        start -= 1  # the span starts on the right half of a wide character
+    if end < n and (ca[end][2] == 1 or cb[end][2] == 1):
+        end += 1  # ... or ends on the left half of one
+    return start, end
 
 
 class DiffLines(Widget):
@@ -60,7 +101,7 @@ class DiffLines(Widget):
     def set_lines(self, lines: list[Line]) -> None:
         """Show ``lines``; repaint the ones that differ from what is shown."""
         old = self._lines
-        width = max((sum(len(t) for t, _ in line) for line in lines), default=0)
+        width = max((line_width(line) for line in lines), default=0)
         self._lines = lines
         # Only a change of shape re-lays the screen out; the width only ever grows, so that
         # lines of varying length do not make every step a layout.
@@ -73,7 +114,8 @@ class DiffLines(Widget):
             if a != b:
                 self._strips[y] = None
                 start, end = changed_span(a, b)
-                self.refresh(Region(start, y, end - start, 1))
+                if end > start:
+                    self.refresh(Region(start, y, end - start, 1))
 
     def get_content_width(self, container: Size, viewport: Size) -> int:
         return self._width
