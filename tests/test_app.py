@@ -253,3 +253,28 @@ async def test_ctrl_c_quits_and_closes_the_log(sessions):
         await pilot.press("ctrl+c")
     log = read_log(app.controller.log_path)
     assert log.end["reason"] == "quit" and len(log.steps) == 1
+
+
+@pytest.mark.asyncio
+async def test_escape_on_the_summary_goes_back_to_the_session(sessions):
+    """Escape closes the summary dialog; it does not quit (issue 8 part 11). q quits."""
+    app = make_app(config(teacher="oracle", episodes=2), sessions_dir=sessions)
+    async with app.run_test(size=(80, 24)) as pilot:
+        for _ in range(6):
+            await pilot.press("greater_than_sign")
+        await pilot.press("space")
+        await run_until(pilot, lambda: isinstance(app.screen, SummaryScreen))
+        await pilot.press("escape")
+        await pilot.pause()
+        assert app.is_running and app.return_code is None
+        assert not isinstance(app.screen, SummaryScreen)
+        assert "summary" in footer_keys(app) and "decide" not in footer_keys(app)
+        await pilot.press("c")  # the summary again, and continue from it
+        assert isinstance(app.screen, SummaryScreen)
+        await pilot.press("c")
+        assert "decide" in footer_keys(app) and "summary" not in footer_keys(app)
+        await pilot.press("q")
+    assert app.return_code == 0
+    log = read_log(app.controller.log_path)
+    assert [r["type"] for r in log.records if r["type"] in ("end", "resume")] == ["end", "resume", "end"]
+    assert log.end["reason"] == "quit"

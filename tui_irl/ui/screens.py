@@ -25,6 +25,7 @@ TRAIN_KEYS = (
     ("h", "show or hide the value heat map and greedy arrows"),
     ("w", "open or close the pygame window (a, enter, r there too)"),
     ("s", "compare recorded sessions"),
+    ("c", "the summary again (at the end, after escape closed it)"),
     ("v", "next view on a small terminal: Q-table or a chart"),
     ("ctrl+p", "the command palette: every command of the session"),
     ("?", "this help (escape closes it)"),
@@ -62,12 +63,13 @@ class HelpScreen(ModalScreen[None]):
 class SummaryScreen(ModalScreen[str]):
     """The Table 2 metrics when the episode budget is used up.
 
-    Dismissed with ``continue`` or ``quit``.
+    Dismissed with ``continue``, ``quit``, or None (escape: back to the finished session).
     """
 
     BINDINGS = [
         Binding("c", "more", "continue"),
-        Binding("q,escape", "quit_app", "quit"),
+        Binding("q", "quit_app", "quit"),
+        Binding("escape", "back", "back"),
     ]
 
     def __init__(self, metrics: SessionMetrics, title: str, more: int, log: str | None) -> None:
@@ -97,3 +99,6 @@ class SummaryScreen(ModalScreen[str]):
 
     def action_quit_app(self) -> None:
         self.dismiss("quit")
+
+    def action_back(self) -> None:
+        self.dismiss(None)

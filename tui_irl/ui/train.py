@@ -37,6 +37,7 @@ class TrainScreen(BoardScreen):
         Binding("greater_than_sign", "speed(1)", "faster", key_display=">", show=False),
         Binding("u", "undo", "undo"),
         Binding("s", "sessions", "sessions", show=False),
+        Binding("c", "summary", "summary"),
         *BOARD_BINDINGS,
         Binding("q", "quit_session", "quit"),
         Binding("ctrl+c", "quit_session", "quit", show=False, priority=True),
@@ -114,7 +115,8 @@ class TrainScreen(BoardScreen):
 
     def key_state(self) -> tuple:
         c = self.controller
-        return (c.proposal is not None, c.session.can_undo, self.running, self.has_class("-narrow"))
+        return (c.proposal is not None, c.session.can_undo, self.running, self.has_class("-narrow"),
+                c.metrics is not None)
 
     def commands(self) -> list[tuple[str, str, str, tuple]]:
         return [
@@ -128,6 +130,7 @@ class TrainScreen(BoardScreen):
             ("Faster auto-run", "More decisions per second", "speed", (1,)),
             ("Slower auto-run", "Fewer decisions per second", "speed", (-1,)),
             ("Compare sessions", "Pick recorded sessions and compare them", "sessions", ()),
+            ("Show the summary", "The finished session's Table 2 metrics", "summary", ()),
             *super().commands(),
             ("Quit", "Close the log and leave", "quit_session", ()),
         ]
@@ -140,6 +143,8 @@ class TrainScreen(BoardScreen):
             return c.proposal is not None
         if action == "undo":
             return c.session.can_undo and not self.running
+        if action == "summary":
+            return c.metrics is not None
         return super().check_action(action, parameters)
 
     def _changed(self) -> None:
@@ -218,7 +223,12 @@ class TrainScreen(BoardScreen):
     # --- the end ----------------------------------------------------------------------------------
     def _finish(self) -> None:
         self.running = False
-        metrics = self._guard(self.controller.finish)
+        if self._guard(self.controller.finish) is not None:
+            self.action_summary()
+
+    def action_summary(self) -> None:
+        """Show the summary of a finished session (again, after escape closed it)."""
+        metrics = self.controller.metrics
         if metrics is None:
             return
         cfg = self.controller.config
@@ -230,8 +240,10 @@ class TrainScreen(BoardScreen):
         if choice == "continue":
             self._guard(lambda: self.controller.resume(self.controller.config.episodes))
             self._changed()
-        else:
+        elif choice == "quit":
             self.app.close_and_exit(self.controller, "completed")
+        else:  # escape: back to the finished session; c shows the summary again, q quits
+            self.refresh_keys()
 
     def _guard(self, call):
         """Run a controller call; a user-level failure (a full disk, say) becomes a notice."""
