@@ -155,6 +155,13 @@ class IRLApp(App[int]):
         for c in self.controllers:
             self.close_quietly(c, "quit")
 
+    def action_command_palette(self) -> None:
+        """The command palette (one that typed-ahead keys cannot pop twice)."""
+        from tui_irl.ui.screens import Palette
+
+        if self.use_command_palette and not Palette.is_open(self):
+            self.push_screen(Palette(id="--command-palette"))
+
     def get_system_commands(self, screen: Screen):
         yield from super().get_system_commands(screen)
         commands = getattr(screen, "commands", None)

@@ -80,8 +80,14 @@ class Chart(PlotextPlot):
         plt._set_size(width, height)
         plt.theme(theme)
         plt.title(self.TITLE)
-        self.draw(plt, width, *data)
-        picture = Text.from_ansi(plt.build(), no_wrap=True, overflow="crop")
+        try:
+            self.draw(plt, width, *data)
+            picture = Text.from_ansi(plt.build(), no_wrap=True, overflow="crop")
+        except (ValueError, IndexError, ZeroDivisionError):
+            # plotext fails on some small canvases (a bar chart 10 to 13 columns wide, say):
+            # the chart says so instead of ending the app.
+            picture = Text(f"{self.TITLE}\n(too small to draw at {width}×{height})", no_wrap=True,
+                           overflow="crop")
         console = Console(width=width, height=height, color_system="truecolor", force_terminal=True)
         rendered = console.render_lines(picture, console.options.update(width=width, height=height), pad=True)
         self.post_message(self.Drawn(generation, [Strip(line, width) for line in rendered]))

@@ -16,7 +16,6 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
 from textual.reactive import reactive
-from textual.screen import ModalScreen
 from textual.widgets import Input, Static
 
 from tui_irl.errors import UserError
@@ -28,6 +27,7 @@ from tui_irl.ui.controller import SPEEDS, Controller
 from tui_irl.ui.grid import POLICY_ARROWS
 from tui_irl.ui.lines import DiffLines, merge
 from tui_irl.ui.panels import StatusState
+from tui_irl.ui.screens import Dialog
 
 FRAME_SECONDS = 1 / 30
 REPLAY_KEYS = (
@@ -61,7 +61,7 @@ class TimelineBar(DiffLines):
                                (f"  {label}".ljust(len(label) + 3), Style())])])
 
 
-class JumpScreen(ModalScreen[int | None]):
+class JumpScreen(Dialog):
     """Asks for an episode number; dismissed with it (1-based) or None."""
 
     BINDINGS = [Binding("escape", "cancel", "cancel")]

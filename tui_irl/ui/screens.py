@@ -4,11 +4,15 @@ from __future__ import annotations
 
 from rich.table import Table
 from rich.text import Text
+from textual import on
 from textual.app import ComposeResult
+from textual.await_complete import AwaitComplete
 from textual.binding import Binding
+from textual.command import CommandPalette
 from textual.containers import Vertical
+from textual.message import Message
 from textual.screen import ModalScreen
-from textual.widgets import Footer, Static
+from textual.widgets import Button, Footer, Input, OptionList, Static
 
 from tui_irl.analysis.metrics import SessionMetrics
 from tui_irl.term import metric_rows
@@ -33,7 +37,44 @@ TRAIN_KEYS = (
 )
 
 
-class HelpScreen(ModalScreen[None]):
+class DismissedOnce:
+    """A screen that is dismissed once.
+
+    Keys typed ahead (two escapes, ``c`` twice) that reach it after it was dismissed do nothing,
+    instead of running its result twice and popping the screen below it.
+    """
+
+    _dismissed = False
+
+    def dismiss(self, result=None) -> AwaitComplete:
+        if self._dismissed:
+            return AwaitComplete.nothing()
+        self._dismissed = True
+        return super().dismiss(result)
+
+
+class Dialog(DismissedOnce, ModalScreen):
+    """The app's dialogs."""
+
+
+class Palette(DismissedOnce, CommandPalette):
+    """Textual's command palette, dismissed once.
+
+    Two ``enter`` typed ahead both reach the palette's input while one command is listed;
+    Textual's palette would select it twice, run it twice and pop the screen below it the second
+    time (``ScreenStackError``).
+    """
+
+    @on(Input.Submitted)
+    @on(Button.Pressed)
+    @on(OptionList.OptionSelected)
+    def _after_dismissal(self, event: Message) -> None:
+        if self._dismissed:  # the palette's own handler (it runs after this one) is skipped
+            event.prevent_default()
+            event.stop()
+
+
+class HelpScreen(Dialog):
     """Every key of the screen below it."""
 
     BINDINGS = [Binding("escape,question_mark,q", "dismiss", "close")]
@@ -60,7 +101,7 @@ class HelpScreen(ModalScreen[None]):
         self.dismiss(None)
 
 
-class SummaryScreen(ModalScreen[str]):
+class SummaryScreen(Dialog):
     """The Table 2 metrics when the episode budget is used up.
 
     Dismissed with ``continue``, ``quit``, or None (escape: back to the finished session).
