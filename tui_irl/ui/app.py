@@ -24,6 +24,7 @@ from textual.screen import Screen
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.text import printable
 from tui_irl.window.client import WindowClient, unavailable
 
 SWITCH_INTERVAL = 0.001
@@ -101,6 +102,12 @@ class IRLApp(App[int]):
     def close_and_exit(self, controller: Controller, reason: str) -> None:
         self.close_quietly(controller, reason)
         self.exit(self.exit_status)
+
+    def notify(self, message: str, *, title: str = "", severity="information", timeout: float | None = None,
+               markup: bool = True) -> None:
+        """A notice; its text (a file name, a log's warning) is shown as text, never as markup."""
+        super().notify(printable(message), title=printable(title), severity=severity, timeout=timeout,
+                       markup=False)
 
     # --- the pygame window ------------------------------------------------------------------------
     def toggle_window(self) -> None:

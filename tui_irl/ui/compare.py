@@ -15,6 +15,7 @@ from textual.widgets.selection_list import Selection
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.errors import UserError
 from tui_irl.ui.charts import Chart, binned
+from tui_irl.ui.text import plain, printable
 
 
 class GroupsChart(Chart):
@@ -25,7 +26,7 @@ class GroupsChart(Chart):
         for label, values in series:
             if values:
                 x, y = binned(values, 2 * width)
-                plt.plot(x, y, marker="braille", label=label)
+                plt.plot(x, y, marker="braille", label=printable(label))
         plt.xlabel("episode")
 
 
@@ -36,7 +37,8 @@ class GroupsBars(Chart):
 
     def draw(self, plt, width: int, labels: tuple, means: tuple) -> None:
         if labels:
-            plt.multiple_bar([a.title() for a in ACTION_NAMES], [list(m) for m in means], labels=list(labels))
+            plt.multiple_bar([a.title() for a in ACTION_NAMES], [list(m) for m in means],
+                             labels=[printable(label) for label in labels])
 
 
 class CompareScreen(Screen):
@@ -59,8 +61,8 @@ class CompareScreen(Screen):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="compare"):
-            yield Static(f"Sessions in {self.folder} — space picks, c compares, g groups by session or "
-                         "by algorithm · mode · teacher", id="compare-help")
+            yield Static(plain(f"Sessions in {self.folder} — space picks, c compares, g groups by session or "
+                               "by algorithm · mode · teacher"), id="compare-help")
             yield SelectionList[str](id="picks")
             with Horizontal(id="compare-body"):
                 with VerticalScroll(id="compare-table"):
@@ -99,9 +101,9 @@ class CompareScreen(Screen):
         picks = self.query_one(SelectionList)
         self._runs = {key: run for key, _, run in items}
         picks.clear_options()
-        picks.add_options([Selection(label, key) for key, label, _ in items])
+        picks.add_options([Selection(plain(label), key) for key, label, _ in items])
         if not items:
-            self.query_one("#comparison", Static).update(f"No session logs in {self.folder}.")
+            self.query_one("#comparison", Static).update(plain(f"No session logs in {self.folder}."))
         for problem in problems[:3]:
             self.notify(problem, severity="warning", timeout=8)
 

@@ -16,6 +16,7 @@ from tui_irl.core.layout import Layout
 from tui_irl.session.loop import Proposal
 from tui_irl.ui.grid import EXPLORE, GREEDY, POLICY_ARROWS
 from tui_irl.ui.lines import DiffLines, Line, merge
+from tui_irl.ui.text import printable
 
 NORMAL = Style()
 DIM = Style(color="grey50")
@@ -122,5 +123,6 @@ class StatusBar(DiffLines):
     def watch_state(self, st: StatusState | None) -> None:
         if st is not None:
             room = max(10, self.app.size.width - 2)
-            cut = [t if len(t) <= room else t[: room - 1] + "…" for t in (st.line1, st.line2)]
+            lines = [printable(t) for t in (st.line1, st.line2)]  # a log's strings are text
+            cut = [t if len(t) <= room else t[: room - 1] + "…" for t in lines]
             self.set_lines([((cut[0].ljust(room), NORMAL),), ((cut[1].ljust(room), NORMAL),)])

@@ -28,6 +28,7 @@ from tui_irl.ui.grid import POLICY_ARROWS
 from tui_irl.ui.lines import DiffLines, merge
 from tui_irl.ui.panels import StatusState
 from tui_irl.ui.screens import Dialog
+from tui_irl.ui.text import printable
 
 FRAME_SECONDS = 1 / 30
 REPLAY_KEYS = (
@@ -199,7 +200,7 @@ class ReplayScreen(BoardScreen):
         return REPLAY_KEYS
 
     def window_info(self) -> tuple[str, int]:
-        return f"tui-irl replay — {self.session_log.path.name}", self.session_log.config.cell_size
+        return f"tui-irl replay — {printable(self.session_log.path.name)}", self.session_log.config.cell_size
 
     def key_state(self) -> tuple:
         return (self.position == 0, self.position == len(self.timeline), self.playing, self.has_class("-narrow"))

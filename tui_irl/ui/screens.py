@@ -16,6 +16,7 @@ from textual.widgets import Button, Footer, Input, OptionList, Static
 
 from tui_irl.analysis.metrics import SessionMetrics
 from tui_irl.term import metric_rows
+from tui_irl.ui.text import plain
 
 TRAIN_KEYS = (
     ("a, enter", "accept the proposal (human reward +h, or the one set)"),
@@ -130,8 +131,9 @@ class SummaryScreen(Dialog):
         with Vertical(id="summary") as box:
             box.border_title = self.title_text
             yield Static(table)
-            yield Static(Text.from_markup(
-                f"[dim]{saved}[/dim]\n[bold]c[/] continue for {self.more} more episodes · [bold]q[/] quit"
+            yield Static(Text.assemble(
+                plain(saved, "dim"),
+                Text.from_markup(f"\n[bold]c[/] continue for {self.more} more episodes · [bold]q[/] quit"),
             ))
         yield Footer(compact=True)
 

@@ -16,6 +16,7 @@ from tui_irl.ui.controller import Controller
 from tui_irl.ui.grid import POLICY_ARROWS
 from tui_irl.ui.panels import StatusState
 from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
+from tui_irl.ui.text import printable
 
 FRAME_SECONDS = 1 / 30
 """Auto-run's frame: decisions are made in batches, one redraw per frame."""
@@ -105,7 +106,7 @@ class TrainScreen(BoardScreen):
 
     def window_info(self) -> tuple[str, int]:
         c = self.controller
-        name = c.log_path.name if c.log_path else "no log"
+        name = printable(c.log_path.name) if c.log_path else "no log"
         algo = "Q-learning" if c.config.algo == "q" else "SARSA"
         return f"tui-irl — {algo} — {name}", c.config.cell_size
 
