@@ -155,8 +155,15 @@ class BoardScreen(Screen):
         # The grid gets up to 45 % of the width, and the height the proposal panel leaves.
         self._grid.room = (max(13, int(width * 0.45)), max(5, height - 4 - 7 - self.EXTRA_LINES))
         self.refresh_status()
-        self._keys = None
+        self.fit_extra()
         self._charts_dirty = True
+        # The keys that apply depend on the size (v only on a small terminal): the footer is
+        # rebuilt now, not at the next key.
+        self._keys = None
+        self.refresh_keys()
+
+    def fit_extra(self) -> None:
+        """Fit the widgets of :meth:`compose_extra` to a new terminal size."""
 
     def _show_view(self) -> None:
         for name in VIEWS:

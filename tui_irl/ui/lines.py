@@ -9,7 +9,7 @@ API), so a step sends a handful of short pieces of lines.
 
 from __future__ import annotations
 
-from rich.cells import cell_len
+from rich.cells import cell_len, set_cell_size
 from rich.segment import Segment
 from rich.style import Style
 from textual.geometry import Region, Size
@@ -31,6 +31,13 @@ def merge(runs: list[Run]) -> Line:
         else:
             out.append([text, style])
     return tuple((t, s) for t, s in out)
+
+
+def fit(text: str, room: int) -> str:
+    """``text`` padded or cut to ``room`` terminal cells; a cut ends with "…"."""
+    if cell_len(text) <= room:
+        return set_cell_size(text, room)
+    return set_cell_size(text, max(0, room - 1)) + "…"
 
 
 def cells(line: Line) -> list[tuple[str, Style, int]]:

@@ -15,7 +15,7 @@ from tui_irl.core.env import ACTION_NAMES
 from tui_irl.core.layout import Layout
 from tui_irl.session.loop import Proposal
 from tui_irl.ui.grid import EXPLORE, GREEDY, POLICY_ARROWS
-from tui_irl.ui.lines import DiffLines, Line, merge
+from tui_irl.ui.lines import DiffLines, Line, fit, merge
 from tui_irl.ui.text import printable
 
 NORMAL = Style()
@@ -118,11 +118,11 @@ class StatusBar(DiffLines):
     the last decision did (reward used, ΔQ) and the log file. Cut to the terminal's width.
     """
 
-    state: reactive[StatusState | None] = reactive(None, layout=False, repaint=False)
+    state: reactive[StatusState | None] = reactive(None, layout=False, repaint=False, always_update=True)
+    """Set again after a resize: the lines are cut to the terminal's width each time."""
 
     def watch_state(self, st: StatusState | None) -> None:
         if st is not None:
             room = max(10, self.app.size.width - 2)
-            lines = [printable(t) for t in (st.line1, st.line2)]  # a log's strings are text
-            cut = [t if len(t) <= room else t[: room - 1] + "…" for t in lines]
-            self.set_lines([((cut[0].ljust(room), NORMAL),), ((cut[1].ljust(room), NORMAL),)])
+            # A log's strings are text; a line too long for the terminal ends with "…".
+            self.set_lines([((fit(printable(t), room), NORMAL),) for t in (st.line1, st.line2)])

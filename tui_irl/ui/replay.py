@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rich.cells import cell_len
 from rich.style import Style
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -25,7 +26,7 @@ from tui_irl.session.timeline import Timeline
 from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen, Pace
 from tui_irl.ui.controller import SPEEDS, Controller
 from tui_irl.ui.grid import POLICY_ARROWS
-from tui_irl.ui.lines import DiffLines, merge
+from tui_irl.ui.lines import DiffLines, fit, merge
 from tui_irl.ui.panels import StatusState
 from tui_irl.ui.screens import Dialog
 from tui_irl.ui.text import printable
@@ -55,11 +56,17 @@ class TimelineBar(DiffLines):
     """Where the replay is: a bar over all frames, with the position and the episode."""
 
     def show(self, position: int, total: int, label: str, width: int) -> None:
-        room = max(10, width - len(label) - 3)
+        """Draw the bar and ``label`` into ``width`` cells (the padding included).
+
+        The bar takes at least 10 cells; a label that does not fit beside it ends with "…".
+        """
+        inner = max(12, width - 2)
+        label = fit(f"  {label}", max(1, min(cell_len(label) + 3, inner - 10)))
+        room = inner - cell_len(label)
         filled = 0 if total == 0 else round(room * position / total)
         filled = min(filled, room - 1)
         self.set_lines([merge([("━" * filled, DONE), ("●", MARK), ("─" * (room - filled - 1), BAR),
-                               (f"  {label}".ljust(len(label) + 3), Style())])])
+                               (label, Style())])])
 
 
 class JumpScreen(Dialog):
@@ -135,8 +142,8 @@ class ReplayScreen(BoardScreen):
         yield TimelineBar(id="timeline")
 
     def on_mount(self) -> None:
-        super().on_mount()
         self._bar = self.query_one(TimelineBar)
+        super().on_mount()
         self._timer = self.set_interval(FRAME_SECONDS, self._tick, pause=True)
         self.redraw()
         for warning in self.session_log.warnings:  # a log cut off by a crash replays up to the cut
@@ -156,6 +163,11 @@ class ReplayScreen(BoardScreen):
         changed = None if last is None else (last.rec["state"], last.rec["action"])
         note = "the end of the log" if pos == len(tl) else "the next frame is an undo"
         self.show_board(self.session_log.config.layout, tl.robot(pos), proposal, q, changed=changed, note=note)
+        self.fit_extra()
+
+    def fit_extra(self) -> None:
+        """The timeline, drawn to the terminal's width."""
+        tl, pos = self.timeline, self.position
         label = f"{pos}/{len(tl)} · episode {min(tl.n_episodes(pos) + 1, max(1, self._total_episodes))}"
         self._bar.show(pos, len(tl), label, self.app.size.width)
 
