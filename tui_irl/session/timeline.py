@@ -142,6 +142,17 @@ class Timeline:
         last = self.last(position)
         return 0 if last is None else last.n_episodes
 
+    def episode(self, position: int) -> int | None:
+        """The episode (0-based) at ``position``: the one of the decision waiting, else of the last.
+
+        What the replay's timeline and status line both name; None before any record.
+        """
+        rec = self.waiting(position)
+        if rec is None:
+            last = self.last(position)
+            rec = last.rec if last is not None else None
+        return None if rec is None else rec["episode"]
+
     def episode_start(self, episode: int) -> int:
         """The position at which episode ``episode`` (0-based) begins, or the end if it never does."""
         for i, frame in enumerate(self.frames):

@@ -128,7 +128,8 @@ class ReplayScreen(BoardScreen):
         self.speed_index = SPEEDS.index(10)
         self._pace = Pace()
         self._timer = None
-        self._total_episodes = max((f.n_episodes for f in self.timeline.frames), default=0)
+        self._total_episodes = max((f.rec["episode"] + 1 for f in self.timeline.frames), default=0)
+        """Episodes begun in the log (the last may be cut off), for the jump dialog."""
 
     @property
     def moving(self) -> bool:  # noqa: D102
@@ -168,7 +169,8 @@ class ReplayScreen(BoardScreen):
     def fit_extra(self) -> None:
         """The timeline, drawn to the terminal's width."""
         tl, pos = self.timeline, self.position
-        label = f"{pos}/{len(tl)} · episode {min(tl.n_episodes(pos) + 1, max(1, self._total_episodes))}"
+        episode = tl.episode(pos)
+        label = f"{pos}/{len(tl)}" + ("" if episode is None else f" · episode {episode + 1}")
         self._bar.show(pos, len(tl), label, self.app.size.width)
 
     def chart_data(self) -> tuple:
@@ -189,7 +191,8 @@ class ReplayScreen(BoardScreen):
         play = f"▶ {self.speed}/s" if self.playing else f"⏸ {self.speed}/s"
         tl = self.timeline
         rec = tl.waiting(self.position) or (tl.last(self.position).rec if tl.last(self.position) else None)
-        where = "" if rec is None else f" · ep {rec['episode'] + 1} · step {rec['step']} · ε {rec['epsilon']:.4f}"
+        where = "" if rec is None else (f" · ep {tl.episode(self.position) + 1} · step {rec['step']}"
+                                        f" · ε {rec['epsilon']:.4f}")
         name = str(self.session_log.path) if self.has_class("-wide") else self.session_log.path.name
         line1 = f"replay · {algo} · {cfg.mode} · {cfg.teacher}{where} · {play}"
         last = tl.last(self.position)
