@@ -49,3 +49,15 @@ def full_picture(app) -> list[tuple]:
     term = Terminal(app.size.width, app.size.height)
     term.feed(app.screen._compositor.render_update(full=True, screen_stack=app._background_screens))
     return term.picture()
+
+
+async def repainted_picture(app, pilot) -> list[tuple]:
+    """The picture after a forced full repaint: the terminal resized away and back."""
+    width, height = app.size
+    await pilot.resize_terminal(width - 7, height - 3)
+    await pilot.pause(0.3)
+    await pilot.resize_terminal(width, height)
+    await pilot.pause(0.5)
+    await app.workers.wait_for_complete()
+    await pilot.pause(0.3)
+    return full_picture(app)

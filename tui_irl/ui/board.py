@@ -84,7 +84,6 @@ class BoardScreen(Screen):
         super().__init__()
         self._charts_dirty = True
         self._chart_episodes = -1
-        self._chart_data: tuple | None = None
         self._charts_drawn = 0.0
         self._keys: tuple | None = None
 
@@ -199,8 +198,6 @@ class BoardScreen(Screen):
         if done != self._chart_episodes:
             self._chart_episodes = done
             self._charts_dirty = True
-            if not self.moving:  # stepping by hand: the charts show the data of this moment
-                self._chart_data = self.chart_data()
 
     def status_state(self) -> StatusState:
         raise NotImplementedError
@@ -227,6 +224,10 @@ class BoardScreen(Screen):
             self._keys = keys
             self.refresh_bindings()
 
+    def stopped(self) -> None:
+        """Auto-run or playback stopped: the charts are drawn at the next tick, with every episode."""
+        self._charts_dirty = True
+
     def _update_charts(self) -> None:
         if not self._charts_dirty:
             return
@@ -242,9 +243,9 @@ class BoardScreen(Screen):
         """
         self._charts_dirty = False
         self._charts_drawn = time.monotonic()
-        if self.moving or self._chart_data is None:
-            self._chart_data = self.chart_data()
-        steps, rewards, mean, mean_q = self._chart_data
+        # The data of this moment: episodes that ended since the last drawing, while auto-run
+        # or playback went on, are in it even when it has stopped since.
+        steps, rewards, mean, mean_q = self.chart_data()
         wide = self.has_class("-wide")
         if wide or self.view == "steps":
             self.query_one(StepsChart).show((tuple(steps),))

@@ -97,6 +97,8 @@ class Chart(PlotextPlot):
         if message.generation == self._generation:
             self._lines = message.lines
             self.refresh()
+            if self.screen is not self.app.screen:  # behind a dialog: repaint the dialog's backdrop
+                self.app.screen.refresh()
 
     def render_line(self, y: int) -> Strip:
         width = self.size.width

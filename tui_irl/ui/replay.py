@@ -274,7 +274,7 @@ class ReplayScreen(BoardScreen):
             self._timer.resume()
         else:
             self._timer.pause()
-            self._charts_dirty = True
+            self.stopped()
         self.refresh_status()
         self.refresh_keys()
 

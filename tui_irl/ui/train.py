@@ -191,6 +191,7 @@ class TrainScreen(BoardScreen):
         else:
             self._timer.pause()
             self.controller.flush()
+            self.stopped()
         self.refresh_status()
         self.refresh_keys()
 
