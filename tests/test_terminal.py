@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -78,3 +79,136 @@ def test_the_app_in_a_real_terminal(tmux, tmp_path: Path):
     assert {r["who"] for r in log.steps} == {"human"}
     assert log.end["reason"] == "quit"
     assert verify(log).ok
+
+
+TRAIN_KEYS = ["a", "a", "r", "u", ".", ".", "+", "-", "[", "]", "h", "v", "<", ">", "?", "Escape", "Space"]
+REPLAY_KEYS = ["Right", "Right", "Left", "Home", "End", ".", ",", "h", "v", "<", ">", "Space", "?", "Escape"]
+NAMED = {"Escape", "Space", "Enter", "Right", "Left", "Home", "End"}
+
+
+class Pane:
+    """One tmux window running the app: keys in, the screen out (with its colours)."""
+
+    def __init__(self, tmux, name: str, size: tuple[int, int]) -> None:
+        self.tmux, self.name, self.size = tmux, name, size
+
+    def send(self, key: str) -> None:
+        if key in NAMED:
+            self.tmux("send-keys", "-t", self.name, key)
+        else:
+            self.tmux("send-keys", "-t", self.name, "-l", key)
+
+    def capture(self) -> str:
+        return self.tmux("capture-pane", "-p", "-e", "-t", self.name)
+
+    def text(self) -> str:
+        return self.tmux("capture-pane", "-p", "-t", self.name)
+
+    def settled(self, limit: float = 15.0) -> str:
+        """The screen once it stopped changing (the same for 1 s: the app answers a resize or
+        a key within that even on a busy machine)."""
+        deadline = time.monotonic() + limit
+        last, since = self.capture(), time.monotonic()
+        while time.monotonic() < deadline:
+            time.sleep(0.2)
+            now = self.capture()
+            if now != last:
+                last, since = now, time.monotonic()
+            elif time.monotonic() - since >= 1.0:
+                return now
+        raise AssertionError(f"the screen never settled:\n{self.text()}")
+
+    def resize(self, width: int, height: int) -> None:
+        self.tmux("resize-window", "-t", self.name, "-x", str(width), "-y", str(height))
+
+    def checkpoint(self, where: str) -> str:
+        """The screen as drawn step by step must equal the screen after a full repaint."""
+        drawn, drawn_text = self.settled(), self.text()
+        width, height = self.size
+        self.resize(width - 9, height - 3)
+        self.settled()
+        mid = self.text()
+        self.resize(width, height)
+        repainted = self.settled()
+        assert drawn == repainted, f"{where}: stale cells on screen\n{drawn_text}\n---\n{mid}\n---\n{self.text()}"
+        return self.text()
+
+    def pause(self) -> None:
+        """Stop auto-run or playback if it runs (the status line shows ``▶ N/s``)."""
+        time.sleep(0.5)  # the keys typed are answered first
+        for _ in range(3):
+            if not re.search(r"▶ \d+/s", self.text()):
+                return
+            self.send("Space")
+            time.sleep(0.5)
+        assert not re.search(r"▶ \d+/s", self.text()), self.text()
+
+
+def logged_steps(path: Path) -> int:
+    """Step records minus undo records in the log on disk (a line being written is left out)."""
+    count = 0
+    for line in path.read_text().splitlines():
+        try:
+            kind = json.loads(line).get("type")
+        except json.JSONDecodeError:
+            continue
+        count += {"step": 1, "undo": -1}.get(kind, 0)
+    return count
+
+
+def status_step(pane: Pane) -> int:
+    text = pane.text()
+    found = re.findall(r"· step (\d+) ·", text)
+    assert found, text
+    return int(found[-1])
+
+
+@pytest.mark.parametrize("size", [(80, 24), (120, 40)])
+def test_the_terminal_shows_what_the_app_drew(tmux, tmp_path: Path, size):
+    """Seeded random keys on the train, summary and replay screens; at each checkpoint the pane
+    equals the pane after a forced full repaint, and the status line's step count is the log's
+    (steps minus undos)."""
+    import numpy as np
+
+    rng = np.random.default_rng(size[0])
+    sessions = tmp_path / "sessions"
+    width, height = size
+    tmux("new-session", "-d", "-s", "train", "-x", str(width), "-y", str(height),
+         f"{sys.executable} -m tui_irl train --seed 7 --teacher oracle --episodes 30 --sessions-dir {sessions}")
+    pane = Pane(tmux, "train", size)
+    wait_for(pane.text, lambda s: "step 0" in s)
+    (path,) = sessions.glob("*.jsonl")
+    for checkpoint in range(2):
+        for _ in range(int(rng.integers(8, 16))):
+            pane.send(TRAIN_KEYS[rng.integers(len(TRAIN_KEYS))])
+        pane.pause()
+        if "tui-irl keys" in pane.text():  # the help is open: a checkpoint on it, then close it
+            pane.checkpoint(f"help {checkpoint}")
+            pane.send("Escape")
+        pane.checkpoint(f"train {checkpoint}")
+        steps = status_step(pane)
+        wait_for(lambda: str(logged_steps(path)), lambda s, steps=steps: s == str(steps), timeout=10)
+    for _ in range(8):
+        pane.send(">")
+    pane.send("Space")  # auto-run to the end of the budget: the summary
+    wait_for(pane.text, lambda s: "Summary:" in s, timeout=30)
+    pane.checkpoint("summary")
+    pane.send("Escape")  # back to the finished session
+    wait_for(pane.text, lambda s: "Summary:" not in s)
+    pane.checkpoint("after the summary")
+    assert status_step(pane) == logged_steps(path)
+    pane.send("q")
+    wait_for(lambda: tmux("list-sessions"), lambda s: "train" not in s)
+
+    tmux("new-session", "-d", "-s", "replay", "-x", str(width), "-y", str(height),
+         f"{sys.executable} -m tui_irl replay {path}")
+    pane = Pane(tmux, "replay", size)
+    wait_for(pane.text, lambda s: "replay ·" in s)
+    for checkpoint in range(2):
+        for _ in range(int(rng.integers(8, 16))):
+            pane.send(REPLAY_KEYS[rng.integers(len(REPLAY_KEYS))])
+        pane.pause()
+        if "tui-irl keys" in pane.text():
+            pane.send("Escape")
+        pane.checkpoint(f"replay {checkpoint}")
+    pane.send("q")

@@ -145,6 +145,10 @@ class BoardScreen(Screen):
 
     def on_resize(self, event: events.Resize) -> None:
         self._apply_size(event.size.width, event.size.height)
+        # Re-fitting the widgets (and rebuilding the footer) while the terminal is resized can
+        # leave Textual painting only what changed, over a picture of the old size: once the new
+        # layout is in place, the whole screen is painted again.
+        self.call_after_refresh(self.app.screen.refresh)
 
     def _apply_size(self, width: int, height: int) -> None:
         wide = width >= WIDE[0] and height >= WIDE[1]
