@@ -87,10 +87,10 @@ async def storm(app, rng, keys: int) -> int:
     typed = 0
     async with app.run_test(size=(80, 24)) as pilot:
         while typed < keys and app.is_running and app.return_code is None:
-            if rng.random() < 0.03:
+            if rng.random() < 0.05:
                 await pilot.resize_terminal(*STORM_SIZES[rng.integers(len(STORM_SIZES))])
-            burst = [STORM_KEYS[i] for i in rng.integers(len(STORM_KEYS), size=int(rng.integers(1, 6)))]
-            if rng.random() < 0.3:
+            burst = [STORM_KEYS[i] for i in rng.integers(len(STORM_KEYS), size=int(rng.integers(1, 9)))]
+            if rng.random() < 0.85:
                 type_ahead(app, *burst)
                 await pilot.pause()
             else:
