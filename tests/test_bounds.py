@@ -185,14 +185,14 @@ def test_the_greedy_walk_is_capped_by_the_number_of_states(tmp_path):
 
 
 def _log_with(tmp_path: Path, **config) -> Path:
+    """A real log whose header's configuration is edited (its hash chain computed again)."""
+    from conftest import forge
+
     assert cli("train", "--headless", "--no-progress", "--episodes", "2", "--seed", "1", cwd=tmp_path).returncode == 0
     (path,) = (tmp_path / "sessions").glob("*.jsonl")
-    lines = path.read_text().splitlines()
-    header = json.loads(lines[0])
-    header["config"].update(config)
-    lines[0] = json.dumps(header)
     out = tmp_path / "edited.jsonl"
-    out.write_text("\n".join(lines) + "\n")
+    path.rename(out)
+    forge(out, lambda records: records[0]["config"].update(config))
     return out
 
 

@@ -25,6 +25,7 @@ from textual.screen import Screen
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.text import printable
 from tui_irl.window.client import WindowClient, unavailable
 
 SWITCH_INTERVAL = 0.001
@@ -130,6 +131,12 @@ class IRLApp(App[int]):
         self.close_quietly(controller, reason)
         self.exit(self.exit_status)
 
+    def notify(self, message: str, *, title: str = "", severity="information", timeout: float | None = None,
+               markup: bool = True) -> None:
+        """A notice; its text (a file name, a log's warning) is shown as text, never as markup."""
+        super().notify(printable(message), title=printable(title), severity=severity, timeout=timeout,
+                       markup=False)
+
     # --- the pygame window ------------------------------------------------------------------------
     def toggle_window(self) -> None:
         """Open the pygame window, or close it if it is open; a notice says why it cannot open."""
@@ -182,6 +189,13 @@ class IRLApp(App[int]):
         gc.unfreeze()
         for c in self.controllers:
             self.close_quietly(c, "quit")
+
+    def action_command_palette(self) -> None:
+        """The command palette (one that typed-ahead keys cannot pop twice)."""
+        from tui_irl.ui.screens import Palette
+
+        if self.use_command_palette and not Palette.is_open(self):
+            self.push_screen(Palette(id="--command-palette"))
 
     def get_system_commands(self, screen: Screen):
         # One help and one quit: the screens' own (with the session's keys and a clean close)

@@ -85,7 +85,6 @@ class BoardScreen(Screen):
         super().__init__()
         self._charts_dirty = True
         self._chart_episodes = -1
-        self._chart_data: tuple | None = None
         self._charts_drawn = 0.0
         self._keys: tuple | None = None
 
@@ -151,6 +150,10 @@ class BoardScreen(Screen):
     def on_resize(self, event: events.Resize) -> None:
         self._apply_size(event.size.width, event.size.height)
         self.redraw()  # the grid and the column under it are fitted to the new size
+        # Re-fitting the widgets (and rebuilding the footer) while the terminal is resized can
+        # leave Textual painting only what changed, over a picture of the old size: once the new
+        # layout is in place, the whole screen is painted again.
+        self.call_after_refresh(self.app.screen.refresh)
 
     def _apply_size(self, width: int, height: int) -> None:
         wide = width >= WIDE[0] and height >= WIDE[1]
@@ -161,8 +164,15 @@ class BoardScreen(Screen):
         # The palette's key takes room the keys of a narrow terminal need; ? names it there.
         self.query_one(Footer).show_command_palette = width >= 100
         self.refresh_status()
-        self._keys = None
+        self.fit_extra()
         self._charts_dirty = True
+        # The keys that apply depend on the size (v only on a small terminal): the footer is
+        # rebuilt now, not at the next key.
+        self._keys = None
+        self.refresh_keys()
+
+    def fit_extra(self) -> None:
+        """Fit the widgets of :meth:`compose_extra` to a new terminal size."""
 
     def _show_view(self) -> None:
         for name in VIEWS:
@@ -236,8 +246,6 @@ class BoardScreen(Screen):
         if done != self._chart_episodes:
             self._chart_episodes = done
             self._charts_dirty = True
-            if not self.moving:  # stepping by hand: the charts show the data of this moment
-                self._chart_data = self.chart_data()
 
     def status_state(self) -> StatusState:
         raise NotImplementedError
@@ -264,6 +272,10 @@ class BoardScreen(Screen):
             self._keys = keys
             self.refresh_bindings()
 
+    def stopped(self) -> None:
+        """Auto-run or playback stopped: the charts are drawn at the next tick, with every episode."""
+        self._charts_dirty = True
+
     def _update_charts(self) -> None:
         if not self._charts_dirty:
             return
@@ -279,9 +291,9 @@ class BoardScreen(Screen):
         """
         self._charts_dirty = False
         self._charts_drawn = time.monotonic()
-        if self.moving or self._chart_data is None:
-            self._chart_data = self.chart_data()
-        steps, rewards, mean, mean_q = self._chart_data
+        # The data of this moment: episodes that ended since the last drawing, while auto-run
+        # or playback went on, are in it even when it has stopped since.
+        steps, rewards, mean, mean_q = self.chart_data()
         wide = self.has_class("-wide")
         if wide or self.view == "steps":
             self.query_one(StepsChart).show((tuple(steps),))

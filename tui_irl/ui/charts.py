@@ -161,8 +161,14 @@ class Chart(Widget):
         plt._set_size(width, height)
         plt.theme(theme[0])
         plt.title(self.TITLE)
-        self.draw(plt, width, *data)
-        picture = Text.from_ansi(plt.build(), no_wrap=True, overflow="crop")
+        try:
+            self.draw(plt, width, *data)
+            picture = Text.from_ansi(plt.build(), no_wrap=True, overflow="crop")
+        except (ValueError, IndexError, ZeroDivisionError):
+            # plotext fails on some small canvases (a bar chart 10 to 13 columns wide, say):
+            # the chart says so instead of ending the app.
+            picture = Text(f"{self.TITLE}\n(too small to draw at {width}×{height})", no_wrap=True,
+                           overflow="crop")
         console = Console(width=width, height=height, color_system="truecolor", force_terminal=True)
         rendered = console.render_lines(picture, console.options.update(width=width, height=height), pad=True)
         self.post_message(self.Drawn(generation, [Strip(line, width) for line in rendered]))
@@ -172,6 +178,8 @@ class Chart(Widget):
         if message.generation == self._generation:
             self._lines = message.lines
             self.refresh()
+            if self.screen is not self.app.screen:  # behind a dialog: repaint the dialog's backdrop
+                self.app.screen.refresh()
 
     def render_line(self, y: int) -> Strip:
         width = self.size.width

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rich.cells import cell_len
 from rich.style import Style
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
 from textual.reactive import reactive
-from textual.screen import ModalScreen
 from textual.widgets import Input, Static
 
 from tui_irl.errors import UserError
@@ -26,8 +26,10 @@ from tui_irl.session.timeline import Timeline
 from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen, Pace
 from tui_irl.ui.controller import SPEEDS, Controller
 from tui_irl.ui.grid import POLICY_ARROWS
-from tui_irl.ui.lines import DiffLines, merge
+from tui_irl.ui.lines import DiffLines, fit, merge
 from tui_irl.ui.panels import StatusState
+from tui_irl.ui.screens import Dialog
+from tui_irl.ui.text import printable
 
 FRAME_SECONDS = 1 / 30
 REPLAY_KEYS = (
@@ -54,14 +56,20 @@ class TimelineBar(DiffLines):
     """Where the replay is: a bar over all frames, with the position and the episode."""
 
     def show(self, position: int, total: int, label: str, width: int) -> None:
-        room = max(10, width - len(label) - 3)
+        """Draw the bar and ``label`` into ``width`` cells (the padding included).
+
+        The bar takes at least 10 cells; a label that does not fit beside it ends with "…".
+        """
+        inner = max(12, width - 2)
+        label = fit(f"  {label}", max(1, min(cell_len(label) + 3, inner - 10)))
+        room = inner - cell_len(label)
         filled = 0 if total == 0 else round(room * position / total)
         filled = min(filled, room - 1)
         self.set_lines([merge([("━" * filled, DONE), ("●", MARK), ("─" * (room - filled - 1), BAR),
-                               (f"  {label}".ljust(len(label) + 3), Style())])])
+                               (label, Style())])])
 
 
-class JumpScreen(ModalScreen[int | None]):
+class JumpScreen(Dialog):
     """Asks for an episode number; dismissed with it (1-based) or None."""
 
     BINDINGS = [Binding("escape", "cancel", "cancel")]
@@ -120,7 +128,8 @@ class ReplayScreen(BoardScreen):
         self.speed_index = SPEEDS.index(10)
         self._pace = Pace()
         self._timer = None
-        self._total_episodes = max((f.n_episodes for f in self.timeline.frames), default=0)
+        self._total_episodes = max((f.rec["episode"] + 1 for f in self.timeline.frames), default=0)
+        """Episodes begun in the log (the last may be cut off), for the jump dialog."""
 
     @property
     def moving(self) -> bool:  # noqa: D102
@@ -134,8 +143,8 @@ class ReplayScreen(BoardScreen):
         yield TimelineBar(id="timeline")
 
     def on_mount(self) -> None:
-        super().on_mount()
         self._bar = self.query_one(TimelineBar)
+        super().on_mount()
         self._timer = self.set_interval(FRAME_SECONDS, self._tick, pause=True)
         self.redraw()
         for warning in self.session_log.warnings:  # a log cut off by a crash replays up to the cut
@@ -157,7 +166,13 @@ class ReplayScreen(BoardScreen):
         note = ("the end of the log" if pos == len(tl)
                 else f"next: undo (step {tl.frames[pos].rec['step'] + 1} taken back)")
         self.show_board(self.session_log.config.layout, tl.robot(pos), proposal, q, changed=changed, note=note)
-        label = f"{pos}/{len(tl)} · episode {min(tl.n_episodes(pos) + 1, max(1, self._total_episodes))}"
+        self.fit_extra()
+
+    def fit_extra(self) -> None:
+        """The timeline, drawn to the terminal's width."""
+        tl, pos = self.timeline, self.position
+        episode = tl.episode(pos)
+        label = f"{pos}/{len(tl)}" + ("" if episode is None else f" · episode {episode + 1}")
         self._bar.show(pos, len(tl), label, self.app.size.width)
 
     def chart_data(self) -> tuple:
@@ -178,7 +193,8 @@ class ReplayScreen(BoardScreen):
         play = f"▶ {self.speed}/s" if self.playing else f"⏸ {self.speed}/s"
         tl = self.timeline
         rec = tl.waiting(self.position) or (tl.last(self.position).rec if tl.last(self.position) else None)
-        where = "" if rec is None else f" · ep {rec['episode'] + 1} · step {rec['step']} · ε {rec['epsilon']:.4f}"
+        where = "" if rec is None else (f" · ep {tl.episode(self.position) + 1} · step {rec['step']}"
+                                        f" · ε {rec['epsilon']:.4f}")
         name = str(self.session_log.path) if self.has_class("-wide") else self.session_log.path.name
         line1 = f"replay · {algo} · {cfg.mode} · {cfg.teacher}{where} · {play}"
         last = tl.last(self.position)
@@ -201,7 +217,7 @@ class ReplayScreen(BoardScreen):
         return REPLAY_KEYS
 
     def window_info(self) -> tuple[str, int]:
-        return f"tui-irl replay — {self.session_log.path.name}", self.session_log.config.cell_size
+        return f"tui-irl replay — {printable(self.session_log.path.name)}", self.session_log.config.cell_size
 
     def key_state(self) -> tuple:
         return (self.position == 0, self.position == len(self.timeline), self.playing, self.has_class("-narrow"))
@@ -260,7 +276,7 @@ class ReplayScreen(BoardScreen):
             self._timer.resume()
         else:
             self._timer.pause()
-            self._charts_dirty = True
+            self.stopped()
         self.refresh_status()
         self.refresh_keys()
 

@@ -4,15 +4,20 @@ from __future__ import annotations
 
 from rich.table import Table
 from rich.text import Text
+from textual import on
 from textual.app import ComposeResult
+from textual.await_complete import AwaitComplete
 from textual.binding import Binding
+from textual.command import CommandPalette
 from textual.containers import VerticalScroll
+from textual.message import Message
 from textual.screen import ModalScreen
-from textual.widgets import Footer, Static
+from textual.widgets import Button, Footer, Input, OptionList, Static
 
 from tui_irl.analysis.metrics import SessionMetrics
 from tui_irl.ui.guide import CHOOSE_MODE, FAST_TIP, MODES
 from tui_irl.ui.summary import effort_lines, footnote, summary_table
+from tui_irl.ui.text import plain
 
 TRAIN_KEYS = (
     ("a, enter", "accept the proposal (your reward +size, or the one set with + or -)"),
@@ -26,6 +31,7 @@ TRAIN_KEYS = (
     ("h", "show or hide the value heat map and greedy arrows"),
     ("w", "open or close the pygame window (a, enter, r there too)"),
     ("s", "compare recorded sessions"),
+    ("c", "the summary again (at the end, after escape closed it)"),
     ("v", "next view on a small terminal: Q-table or a chart"),
     ("ctrl+p", "the command palette: every command of the session"),
     ("?", "this help (escape closes it)"),
@@ -33,7 +39,44 @@ TRAIN_KEYS = (
 )
 
 
-class HelpScreen(ModalScreen[None]):
+class DismissedOnce:
+    """A screen that is dismissed once.
+
+    Keys typed ahead (two escapes, ``c`` twice) that reach it after it was dismissed do nothing,
+    instead of running its result twice and popping the screen below it.
+    """
+
+    _dismissed = False
+
+    def dismiss(self, result=None) -> AwaitComplete:
+        if self._dismissed:
+            return AwaitComplete.nothing()
+        self._dismissed = True
+        return super().dismiss(result)
+
+
+class Dialog(DismissedOnce, ModalScreen):
+    """The app's dialogs."""
+
+
+class Palette(DismissedOnce, CommandPalette):
+    """Textual's command palette, dismissed once.
+
+    Two ``enter`` typed ahead both reach the palette's input while one command is listed;
+    Textual's palette would select it twice, run it twice and pop the screen below it the second
+    time (``ScreenStackError``).
+    """
+
+    @on(Input.Submitted)
+    @on(Button.Pressed)
+    @on(OptionList.OptionSelected)
+    def _after_dismissal(self, event: Message) -> None:
+        if self._dismissed:  # the palette's own handler (it runs after this one) is skipped
+            event.prevent_default()
+            event.stop()
+
+
+class HelpScreen(Dialog):
     """Every key of the screen below it."""
 
     BINDINGS = [Binding("escape,question_mark,q", "dismiss", "close")]
@@ -73,15 +116,16 @@ class HelpScreen(ModalScreen[None]):
         self.dismiss(None)
 
 
-class SummaryScreen(ModalScreen[str]):
+class SummaryScreen(Dialog):
     """The Table 2 metrics when the episode budget is used up.
 
-    Dismissed with ``continue`` or ``quit``.
+    Dismissed with ``continue``, ``quit``, or None (escape: back to the finished session).
     """
 
     BINDINGS = [
         Binding("c", "more", "continue"),
-        Binding("q,escape", "quit_app", "quit"),
+        Binding("q", "quit_app", "quit"),
+        Binding("escape", "back", "back"),
     ]
 
     def __init__(self, metrics: SessionMetrics, title: str, more: int, log: str | None,
@@ -102,7 +146,7 @@ class SummaryScreen(ModalScreen[str]):
             yield Static(summary_table(self.metrics, self.config))
             yield Static(Text(effort_lines(self.metrics)))
             yield Static(Text(footnote(self.config), style="dim"))
-            yield Static(Text(saved, style="dim"))
+            yield Static(plain(saved, "dim"))
         yield Footer(compact=True)
 
     def action_more(self) -> None:
@@ -110,3 +154,6 @@ class SummaryScreen(ModalScreen[str]):
 
     def action_quit_app(self) -> None:
         self.dismiss("quit")
+
+    def action_back(self) -> None:
+        self.dismiss(None)

@@ -17,6 +17,7 @@ from tui_irl.ui.grid import POLICY_ARROWS
 from tui_irl.ui.guide import decision_lines, first_hint
 from tui_irl.ui.panels import StatusState
 from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
+from tui_irl.ui.text import printable
 
 FRAME_SECONDS = 1 / 30
 """Auto-run's frame: decisions are made in batches, one redraw per frame."""
@@ -38,6 +39,7 @@ class TrainScreen(BoardScreen):
         Binding("greater_than_sign", "speed(1)", "faster", key_display=">", show=False),
         Binding("u", "undo", "undo"),
         Binding("s", "sessions", "sessions", show=False),
+        Binding("c", "summary", "summary"),
         *BOARD_BINDINGS,
         Binding("q", "quit_session", "quit"),
         Binding("ctrl+c", "quit_session", "quit", show=False, priority=True),
@@ -124,7 +126,7 @@ class TrainScreen(BoardScreen):
 
     def window_info(self) -> tuple[str, int]:
         c = self.controller
-        name = c.log_path.name if c.log_path else "no log"
+        name = printable(c.log_path.name) if c.log_path else "no log"
         algo = "Q-learning" if c.config.algo == "q" else "SARSA"
         return f"tui-irl — {algo} — {name}", c.config.cell_size
 
@@ -134,7 +136,8 @@ class TrainScreen(BoardScreen):
 
     def key_state(self) -> tuple:
         c = self.controller
-        return (c.proposal is not None, c.session.can_undo, self.running, self.has_class("-narrow"))
+        return (c.proposal is not None, c.session.can_undo, self.running, self.has_class("-narrow"),
+                c.metrics is not None)
 
     def commands(self) -> list[tuple[str, str, str, tuple]]:
         return [
@@ -148,6 +151,7 @@ class TrainScreen(BoardScreen):
             ("Faster auto-run", "More decisions per second", "speed", (1,)),
             ("Slower auto-run", "Fewer decisions per second", "speed", (-1,)),
             ("Compare sessions", "Pick recorded sessions and compare them", "sessions", ()),
+            ("Show the summary", "The finished session's Table 2 metrics", "summary", ()),
             *super().commands(),
             ("Quit", "Close the log and leave tui-irl", "quit_session", ()),
         ]
@@ -160,6 +164,8 @@ class TrainScreen(BoardScreen):
             return c.proposal is not None
         if action == "undo":
             return c.session.can_undo and not self.running and not c.failure
+        if action == "summary":
+            return c.metrics is not None
         return super().check_action(action, parameters)
 
     def _changed(self) -> None:
@@ -206,6 +212,7 @@ class TrainScreen(BoardScreen):
         else:
             self._timer.pause()
             self.controller.flush()
+            self.stopped()
         self.refresh_status()
         self.refresh_keys()
 
@@ -239,7 +246,12 @@ class TrainScreen(BoardScreen):
     # --- the end ----------------------------------------------------------------------------------
     def _finish(self) -> None:
         self.running = False
-        metrics = self._guard(self.controller.finish)
+        if self._guard(self.controller.finish) is not None:
+            self.action_summary()
+
+    def action_summary(self) -> None:
+        """Show the summary of a finished session (again, after escape closed it)."""
+        metrics = self.controller.metrics
         if metrics is None:
             return
         cfg = self.controller.config
@@ -251,8 +263,10 @@ class TrainScreen(BoardScreen):
         if choice == "continue":
             self._guard(lambda: self.controller.resume(self.controller.config.episodes))
             self._changed()
-        else:
+        elif choice == "quit":
             self.app.close_and_exit(self.controller, "completed")
+        else:  # escape: back to the finished session; c shows the summary again, q quits
+            self.refresh_keys()
 
     def _guard(self, call):
         """Run a controller call; a user-level failure (a full disk, say) becomes a notice."""
