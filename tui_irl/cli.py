@@ -14,8 +14,9 @@ from collections.abc import Sequence
 
 from tui_irl import __version__
 from tui_irl.errors import UserError
+from tui_irl.serve import add_parser as add_serve_parser
 
-SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window")
+SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window", "serve")
 MODES = ("replace", "shape", "veto")
 PRESETS = ("paper-q", "paper-sarsa", "fast")
 TEACHER_HELP = (
@@ -117,6 +118,8 @@ def _parser() -> _Parser:
     g.add_argument("--no-charts", action="store_true", help="with --format table: the table only")
     g.add_argument("--force", action="store_true", help="replace output files that exist")
 
+    add_serve_parser(sub, _agent_options)
+
     sessions = sub.add_parser("sessions", help="list the recorded sessions",
                               description="List the session logs in the sessions folder.")
     sessions.add_argument("--sessions-dir", metavar="DIR", help="the folder (default: $TUI_IRL_SESSIONS or ./sessions)")
@@ -203,6 +206,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tui_irl.commands import sweep
 
             return sweep(args)
+        if args.command == "serve":
+            from tui_irl.serve import serve
+
+            return serve(args)
         if args.command == "window":
             from tui_irl.commands import window_snapshot
 

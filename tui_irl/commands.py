@@ -61,22 +61,35 @@ def train(args: argparse.Namespace) -> int:
         from tui_irl.headless import train_headless
 
         return train_headless(config, args.sessions_dir, log=not args.no_log, progress=not args.no_progress)
-    if not sys.stdout.isatty() or not sys.stdin.isatty():
+    if not _interactive():
         raise UserError("the app needs a terminal; use --headless in scripts")
     from tui_irl.ui.app import make_app
 
     return _run_app(make_app(config, sessions_dir=args.sessions_dir, log=not args.no_log, window=args.window))
 
 
+def _interactive() -> bool:
+    """Whether the app can run: in a terminal, or served to a browser (``tui-irl serve``)."""
+    from tui_irl.ui.served import served
+
+    return (sys.stdout.isatty() and sys.stdin.isatty()) or served()
+
+
 def _run_app(app) -> int:
-    """Run the app, then say where its logs went (or what went wrong)."""
+    """Run the app, then say where its logs went (or what went wrong).
+
+    Served, the standard output is the browser's screen, so the log's path goes to the
+    server's console (standard error) instead.
+    """
+    from tui_irl.ui.served import served
+
     status = app.run()
     failed = [c.failure for c in app.controllers if c.failure]
     for failure in failed:
         print(f"tui-irl: error: {failure}", file=sys.stderr)
     for c in app.controllers:
         if c.log_path is not None:
-            print(f"session log: {c.log_path}")
+            print(f"session log: {c.log_path}", file=sys.stderr if served() else sys.stdout)
     return 2 if failed else (status or 0)
 
 
@@ -101,7 +114,7 @@ def replay(args: argparse.Namespace) -> int:
         where = f"{log.path}:{report.line}" if report.line else str(log.path)
         print(f"{where}: differs at {report.message}")
         return 1
-    if args.headless or not (sys.stdout.isatty() and sys.stdin.isatty()):
+    if args.headless or not _interactive():
         from tui_irl.analysis.metrics import session_metrics
         from tui_irl.term import console, session_title, summary_table
 

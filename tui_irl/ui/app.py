@@ -24,6 +24,7 @@ from textual.screen import Screen
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.served import served_driver
 from tui_irl.window.client import WindowClient, unavailable
 
 SWITCH_INTERVAL = 0.001
@@ -46,7 +47,7 @@ class IRLApp(App[int]):
             self.data = data
 
     def __init__(self, first, *, window: bool = False) -> None:
-        super().__init__()
+        super().__init__(driver_class=served_driver())
         self._first = first
         self.controllers: list[Controller] = []
         """Every session trained in this run of the app (the last one is the live one)."""
@@ -55,6 +56,8 @@ class IRLApp(App[int]):
         self.window: WindowClient | None = None
         """The pygame window, while it is open."""
         self._window_at_start = window
+        self.end_reason = "quit"
+        """Why the sessions still open close when the app ends (``disconnected``: the browser left)."""
 
     @property
     def controller(self) -> Controller | None:
@@ -153,7 +156,7 @@ class IRLApp(App[int]):
         sys.setswitchinterval(self._switch_interval)
         gc.unfreeze()
         for c in self.controllers:
-            self.close_quietly(c, "quit")
+            self.close_quietly(c, self.end_reason)
 
     def get_system_commands(self, screen: Screen):
         yield from super().get_system_commands(screen)

@@ -245,7 +245,7 @@ class TrainScreen(BoardScreen):
             return None
 
     def on_unmount(self) -> None:
-        self.app.close_quietly(self.controller, "quit")
+        self.app.close_quietly(self.controller, self.app.end_reason)
 
 
 __all__ = ["HelpScreen", "TrainScreen"]

@@ -1,0 +1,210 @@
+"""The app served to a browser, without the browser: the web driver's protocol on a pipe, the
+glyphs the browser's font draws, and the serve command's options."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+import pytest
+from fontTools.ttLib import TTFont
+from rich.cells import cell_len
+
+from tui_irl.cli import _parser
+from tui_irl.commands import config_from_args
+from tui_irl.serve import train_argv
+from tui_irl.server import page_url
+from tui_irl.session import SessionConfig, read_log, verify
+from tui_irl.ui.app import make_app
+from tui_irl.ui.served import GLYPHS, in_browser
+
+from conftest import run_until
+
+WEB_DRIVER = "textual.drivers.web_driver:WebDriver"  # what textual-serve sets for the app it runs
+
+
+def packet(kind: bytes, payload: bytes) -> bytes:
+    return kind + len(payload).to_bytes(4, "big") + payload
+
+
+class ServedApp:
+    """``tui-irl train`` run as textual-serve runs it: web driver, packets on stdin and stdout."""
+
+    def __init__(self, sessions: Path, *args: str) -> None:
+        env = {**os.environ, "TEXTUAL_DRIVER": WEB_DRIVER, "COLUMNS": "100", "ROWS": "30"}
+        self.proc = subprocess.Popen([sys.executable, "-m", "tui_irl", "train", "--sessions-dir", str(sessions), *args],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        self.screen = b""
+
+    def read_until(self, text: bytes, timeout: float = 30.0) -> None:
+        """Read the app's screen packets until ``text`` has been drawn."""
+        out = self.proc.stdout
+        line = out.readline()
+        while line and line != b"__GANGLION__\n":  # the web driver's greeting comes first
+            line = out.readline()
+        assert line, f"the app did not start: {self.proc.stderr.read().decode()}"
+        deadline = time.monotonic() + timeout
+        while text not in self.screen and time.monotonic() < deadline:
+            kind, size = out.read(1), int.from_bytes(out.read(4), "big")
+            payload = out.read(size)
+            if kind == b"D":
+                self.screen += payload
+        assert text in self.screen
+
+    def send(self, kind: bytes, payload: bytes) -> None:
+        self.proc.stdin.write(packet(kind, payload))
+        self.proc.stdin.flush()
+
+    def finish(self) -> tuple[int, str]:
+        """Read the screen to its end (the app's exit), then its exit status and standard error."""
+        self.proc.stdout.read()
+        return self.proc.wait(timeout=30), self.proc.stderr.read().decode()
+
+
+def test_a_served_app_starts_without_a_terminal_and_closes_its_log_when_the_browser_goes(tmp_path):
+    app = ServedApp(tmp_path, "--seed", "3")
+    app.read_until(b"episode 1")
+    screen = app.screen.decode()
+    assert "‖ 10/s" in screen and "⏸" not in screen  # auto-run's pause sign, in the browser's font
+    for _ in range(3):
+        app.send(b"D", b"a")
+    (path,) = tmp_path.glob("*.jsonl")
+    deadline = time.monotonic() + 20
+    while len(read_log(path).steps) < 3 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    app.send(b"M", json.dumps({"type": "quit"}).encode())  # textual-serve: the websocket closed
+    status, err = app.finish()
+    assert status == 0, err
+    assert f"session log: {path}" in err  # on the server's console; stdout is the browser's screen
+    log = read_log(path)
+    assert [r["decision"] for r in log.steps] == ["accept"] * 3
+    assert log.end["reason"] == "disconnected"
+    assert verify(log).ok
+
+
+def test_a_served_app_whose_server_is_gone_closes_its_log(tmp_path):
+    app = ServedApp(tmp_path, "--seed", "4")
+    app.read_until(b"episode 1")
+    app.send(b"D", b"a")
+    (path,) = tmp_path.glob("*.jsonl")
+    deadline = time.monotonic() + 20
+    while not read_log(path).steps and time.monotonic() < deadline:
+        time.sleep(0.05)
+    app.proc.stdin.close()  # the server died: the app's input ends
+    status, err = app.finish()
+    assert status == 0, err
+    log = read_log(path)
+    assert len(log.steps) == 1 and log.end["reason"] == "disconnected"
+
+
+def test_without_a_terminal_and_not_served_train_still_refuses(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "TEXTUAL_DRIVER"}
+    done = subprocess.run([sys.executable, "-m", "tui_irl", "train", "--sessions-dir", str(tmp_path)],
+                          capture_output=True, text=True, stdin=subprocess.DEVNULL, env=env, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip() == "tui-irl: error: the app needs a terminal; use --headless in scripts"
+
+
+# --- glyphs -----------------------------------------------------------------------------------------
+BROWSER_FONT = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSansMono.ttf"
+"""Debian's default monospace font (matplotlib carries a copy, so the test needs no system font)."""
+
+
+def drawn_by_xterm(ch: str) -> bool:
+    """xterm.js draws box drawing and block elements itself, whatever the font."""
+    return 0x2500 <= ord(ch) <= 0x259F
+
+
+def test_every_fallback_is_as_wide_as_its_glyph_and_in_the_browser_font():
+    font = TTFont(BROWSER_FONT).getBestCmap()
+    for code, text in GLYPHS.items():
+        assert cell_len(text) == cell_len(chr(code)), chr(code)
+        assert all(ord(c) in font or drawn_by_xterm(c) or c == " " for c in text), chr(code)
+    assert in_browser("auto ⏸ 10/s ⠿⣿") == "auto ‖ 10/s ██"
+
+
+async def screen_glyphs(pilot) -> set[str]:
+    await pilot.pause(0.3)
+    return {ch for strip in pilot.app.screen._compositor.render_strips() for ch in strip.text}
+
+
+async def test_every_glyph_the_app_shows_is_drawn_by_the_browser(tmp_path):
+    """Train (narrow and wide, with charts), help, the command palette, the summary and the sessions list."""
+    config = SessionConfig(episodes=3, teacher="oracle", seed=2, alpha=0.5)
+    app = make_app(config, sessions_dir=tmp_path)
+    seen: set[str] = set()
+    async with app.run_test(size=(150, 45)) as pilot:
+        seen |= await screen_glyphs(pilot)
+        await pilot.press("h", "space")
+        await run_until(pilot, lambda: app.controller.session.finished)
+        seen |= await screen_glyphs(pilot)  # the summary over the board with values, curves drawn
+        await pilot.press("c")
+        await pilot.press("question_mark")
+        seen |= await screen_glyphs(pilot)
+        await pilot.press("escape", "ctrl+p")
+        seen |= await screen_glyphs(pilot)
+        await pilot.press("escape", "s")
+        seen |= await screen_glyphs(pilot)
+        await pilot.resize_terminal(80, 24)
+        await pilot.press("escape")
+        seen |= await screen_glyphs(pilot)
+    font = TTFont(BROWSER_FONT).getBestCmap()
+    shown = {ch for ch in in_browser("".join(seen))}
+    missing = sorted(ch for ch in shown if not (ch.isascii() or ord(ch) in font or drawn_by_xterm(ch)))
+    assert not missing, f"glyphs the browser's monospace font lacks: {missing}"
+    assert any(0x2800 <= ord(ch) <= 0x28FF for ch in seen)  # the charts were drawn (in braille)
+
+
+# --- the serve command's options --------------------------------------------------------------------
+def test_serve_passes_its_train_options_on_to_every_session():
+    options = ["--preset", "paper-sarsa", "--teacher", "noisy:0.1", "--alpha", "0.25", "--hazards",
+               "--name", "lab", "--size", "5", "--goal", "3,3"]
+    served = _parser().parse_args(["serve", "--port", "0", "--max-sessions", "3", *options])
+    argv = train_argv(served)
+    assert not any(a.startswith(("--port", "--max-sessions", "--host")) for a in argv)
+    trained = _parser().parse_args(["train", *argv, "--seed", "9"])
+    served.seed = 9
+    assert config_from_args(trained) == config_from_args(served)
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    (["--port", "70000"], "--port must be between 0 and 65535, not 70000"),
+    (["--max-sessions", "0"], "--max-sessions must be at least 1, not 0"),
+    (["--host", " "], "--host is empty; give an address such as 127.0.0.1 or 0.0.0.0"),
+    (["--episodes", "0"], None),
+])
+def test_bad_serve_options_are_one_line_errors(tmp_path, options, message):
+    done = subprocess.run([sys.executable, "-m", "tui_irl", "serve", "--sessions-dir", str(tmp_path), *options],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+    if message:
+        assert done.stderr.strip() == f"tui-irl: error: {message}"
+
+
+def test_a_port_in_use_is_a_one_line_error(tmp_path):
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([sys.executable, "-m", "tui_irl", "serve", "--port", str(port),
+                               "--sessions-dir", str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.startswith(f"tui-irl: error: cannot listen on 127.0.0.1 port {port}: ")
+    assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_the_url_to_open():
+    import socket
+
+    assert page_url("127.0.0.1", 8000) == "http://127.0.0.1:8000/"
+    assert page_url("::1", 8000) == "http://[::1]:8000/"
+    assert page_url("0.0.0.0", 80) == f"http://{socket.gethostname()}:80/"
+    assert page_url("lab.example.org", 9000) == "http://lab.example.org:9000/"

@@ -1,0 +1,220 @@
+"""The web server behind ``tui-irl serve``: textual-serve, one session process per visitor.
+
+textual-serve's :class:`~textual_serve.server.Server` does the work: its page draws the terminal
+with xterm.js, and every websocket connection runs the app as a process of its own with Textual's
+web driver. :class:`SessionServer` adds what a shared server needs: the session's command run
+without a shell, a page (``tui_irl/web``) that gives the keyboard focus to the app at once and
+fetches nothing from other sites, a cap on concurrent sessions with a page that says the server
+is full, the URL to open on start, and a clean stop in which every open session closes its log.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import html
+import ipaddress
+import signal
+import socket
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from string import Template
+
+from aiohttp import web
+from textual_serve.app_service import AppService
+from textual_serve.server import Server, to_int
+
+STOP_SECONDS = 5.0
+"""How long a session process may take to close its log before it is killed."""
+RETRY_SECONDS = 30
+"""How often the server-full page tries again."""
+HEARTBEAT_SECONDS = 15.0
+"""How often the server pings a browser: a connection that stops answering is dropped."""
+PAGES = Path(__file__).resolve().parent / "web"
+
+
+def page_url(host: str, port: int) -> str:
+    """The address a browser opens for a server listening on ``host``:``port``."""
+    try:
+        address = ipaddress.ip_address(host)
+    except ValueError:
+        return f"http://{host}:{port}/"
+    if address.is_unspecified:  # every interface: this machine's name reaches it from elsewhere
+        return f"http://{socket.gethostname()}:{port}/"
+    return f"http://[{host}]:{port}/" if address.version == 6 else f"http://{host}:{port}/"
+
+
+def local_only(host: str) -> bool:
+    """Whether only this machine reaches a server listening on ``host``."""
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
+
+
+def page(name: str, **values) -> str:
+    """One of the pages in ``tui_irl/web`` with its ``$names`` filled in (values are escaped)."""
+    text = (PAGES / name).read_text(encoding="utf-8")
+    return Template(text).substitute({k: html.escape(str(v)) for k, v in values.items()})
+
+
+class SessionService(AppService):
+    """One visitor's session process: run without a shell, stopped within a bounded time."""
+
+    def __init__(self, argv: Sequence[str], **kwargs) -> None:
+        super().__init__(" ".join(argv), **kwargs)
+        self.argv = list(argv)
+
+    async def _open_app_process(self, width: int = 80, height: int = 24):
+        environment = self._build_environment(width=width, height=height)
+        # A process group of its own: a Ctrl-C at the server's terminal reaches the server alone,
+        # which then stops each session (SIGTERM: the app closes its log as interrupted).
+        self._process = process = await asyncio.create_subprocess_exec(
+            *self.argv, stdin=asyncio.subprocess.PIPE, stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE, env=environment, start_new_session=True)
+        self._stdin = process.stdin
+        return process
+
+    @property
+    def pid(self) -> int | None:
+        """The session process's id (None before it starts)."""
+        return None if self._process is None else self._process.pid
+
+    async def run(self) -> None:
+        """Relay the session's screen until its process ends, then close the browser's socket."""
+        await super().run()
+        with contextlib.suppress(Exception):
+            await self.remote_close()
+
+    def terminate(self) -> None:
+        """Ask the session to close its log and end (the server is stopping)."""
+        if self._process is not None and self._process.returncode is None:
+            with contextlib.suppress(ProcessLookupError):
+                self._process.terminate()
+
+    async def stop(self) -> None:
+        """Tell the app its browser has gone; kill it if it has not ended in time."""
+        task, self._task = self._task, None
+        if task is not None:
+            await self.send_meta({"type": "quit"})
+            try:
+                await asyncio.wait_for(asyncio.shield(task), STOP_SECONDS)
+            except asyncio.TimeoutError:
+                with contextlib.suppress(ProcessLookupError):
+                    self._process.kill()
+                await task
+        if self._process is not None:
+            await self._process.wait()
+
+
+class SessionServer(Server):
+    """textual-serve's server with a session cap, its own pages and a clean stop.
+
+    Args:
+        command: the session process's command line for a websocket request.
+        host: the address to listen on.
+        port: the port (0: any free one; :attr:`port` is the one bound once started).
+        max_sessions: sessions at once; the next visitor gets the server-full page.
+        title: the page's title.
+        about: a line for the console on start.
+    """
+
+    def __init__(self, command: Callable[[web.Request], Sequence[str]], *, host: str, port: int,
+                 max_sessions: int, title: str = "tui-irl", about: str = "") -> None:
+        super().__init__("tui-irl", host=host, port=port, title=title)
+        self.session_command = command
+        self.max_sessions = max_sessions
+        self.about = about
+        self.services: set[SessionService] = set()
+        self.url = ""
+
+    @property
+    def full(self) -> bool:
+        """Whether every session the server runs at once is taken."""
+        return len(self.services) >= self.max_sessions
+
+    async def _make_app(self) -> web.Application:
+        app = web.Application()
+        app.add_routes([
+            web.get("/", self.handle_index, name="index"),
+            web.get("/ws", self.handle_websocket, name="websocket"),
+            web.static("/static", self.statics_path, name="static"),
+        ])
+        return app
+
+    async def handle_index(self, request: web.Request) -> web.Response:
+        headers = {"Cache-Control": "no-store"}
+        if self.full:
+            text = page("full.html", title=self.title, max_sessions=self.max_sessions, retry=RETRY_SECONDS)
+            return web.Response(text=text, content_type="text/html", status=503,
+                                headers={**headers, "Retry-After": str(RETRY_SECONDS)})
+        text = page("index.html", title=self.title, font_size=to_int(request.query.get("fontsize", "16"), 16),
+                    websocket_path=self.websocket_path(request))
+        return web.Response(text=text, content_type="text/html", headers=headers)
+
+    def websocket_path(self, request: web.Request) -> str:
+        """The websocket's path for the page of ``request``."""
+        return "/ws"
+
+    async def handle_websocket(self, request: web.Request) -> web.WebSocketResponse:
+        websocket = web.WebSocketResponse(heartbeat=HEARTBEAT_SECONDS)
+        await websocket.prepare(request)
+        if self.full:  # filled up since the page was served: the page reloads into the full page
+            await websocket.close()
+            return websocket
+        service = SessionService(self.session_command(request), write_bytes=websocket.send_bytes,
+                                 write_str=websocket.send_str, close=websocket.close,
+                                 download_manager=self.download_manager)
+        self.services.add(service)
+        try:
+            await service.start(to_int(request.query.get("width", "80"), 80),
+                                to_int(request.query.get("height", "24"), 24))
+            await self._process_messages(websocket, service)
+        except (asyncio.CancelledError, ConnectionError):
+            pass
+        finally:
+            await service.stop()
+            self.services.discard(service)
+            with contextlib.suppress(Exception):
+                await websocket.close()
+        return websocket
+
+    async def run(self) -> None:
+        """Listen until SIGINT or SIGTERM, then stop every session (each closes its log).
+
+        Raises:
+            OSError: if the address cannot be listened on.
+        """
+        runner = web.AppRunner(await self._make_app(), handle_signals=False, access_log=None)
+        await runner.setup()
+        try:
+            await web.TCPSite(runner, self.host, self.port).start()
+            self.port = runner.addresses[0][1]
+            self.url = page_url(self.host, self.port)
+            self.say_where()
+            stop = asyncio.Event()
+            loop = asyncio.get_running_loop()
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.add_signal_handler(sig, stop.set)
+            await stop.wait()
+            print("tui-irl serve: stopping; every open session closes its log", flush=True)
+            for service in list(self.services):
+                service.terminate()
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(self._all_stopped(), STOP_SECONDS + 1)
+        finally:
+            await runner.cleanup()
+
+    async def _all_stopped(self) -> None:
+        while self.services:
+            await asyncio.sleep(0.05)
+
+    def say_where(self) -> None:
+        """The console's lines on start: the URL to open and who can open it."""
+        reach = ("only this machine can open it (--host 0.0.0.0 serves other machines)"
+                 if local_only(self.host) else "other machines can open it: anyone who reaches this port")
+        lines = [f"tui-irl serve: open {self.url} in a web browser", f"  {reach}"]
+        if self.about:
+            lines.append(f"  {self.about}")
+        lines.append(f"  at most {self.max_sessions} sessions at once; Ctrl-C stops the server")
+        print("\n".join(lines), flush=True)
