@@ -138,9 +138,13 @@ class SessionServer(Server):
         app.add_routes([
             web.get("/", self.handle_index, name="index"),
             web.get("/ws", self.handle_websocket, name="websocket"),
+            web.get("/favicon.ico", self.handle_no_icon),
             web.static("/static", self.statics_path, name="static"),
         ])
         return app
+
+    async def handle_no_icon(self, request: web.Request) -> web.Response:
+        return web.Response(status=204)
 
     async def handle_index(self, request: web.Request) -> web.Response:
         headers = {"Cache-Control": "no-store"}
