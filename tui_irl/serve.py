@@ -10,15 +10,34 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import html
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from string import Template
 
 from tui_irl.errors import UserError
 
 DEFAULT_PORT = 8000
 DEFAULT_MAX_SESSIONS = 8
 SERVER_OPTIONS = ("host", "port", "max_sessions")
+PAGES = Path(__file__).resolve().parent / "web"
+
+
+@dataclass(frozen=True)
+class Visit:
+    """What a visitor of the server gets: a session (its command line), or a page instead."""
+
+    argv: list[str] | None = None
+    page: tuple[int, str] | None = None
+    """The HTTP status and the HTML of the page."""
+
+
+def page(name: str, **values) -> str:
+    """One of the pages in ``tui_irl/web`` with its ``$names`` filled in (values are escaped)."""
+    text = (PAGES / name).read_text(encoding="utf-8")
+    return Template(text).substitute({k: html.escape(str(v)) for k, v in values.items()})
 
 
 def add_server_options(parser: argparse.ArgumentParser) -> None:
@@ -106,7 +125,8 @@ def serve(args: argparse.Namespace) -> int:
     command = [sys.executable, "-m", "tui_irl", "train", *train_argv(args)]
     from tui_irl.server import SessionServer
 
-    server = SessionServer(lambda _request: command, host=args.host, port=args.port, max_sessions=args.max_sessions,
+    server = SessionServer(lambda _participant, _running: Visit(argv=command), host=args.host, port=args.port,
+                           max_sessions=args.max_sessions,
                            about=f"each visitor trains their own session; logs go to {folder}")
     return run_server(server)
 

@@ -12,17 +12,17 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import html
 import ipaddress
 import signal
 import socket
 from collections.abc import Callable, Sequence
-from pathlib import Path
-from string import Template
+from urllib.parse import quote
 
 from aiohttp import web
 from textual_serve.app_service import AppService
 from textual_serve.server import Server, to_int
+
+from tui_irl.serve import Visit, page
 
 STOP_SECONDS = 5.0
 """How long a session process may take to close its log before it is killed."""
@@ -30,7 +30,6 @@ RETRY_SECONDS = 30
 """How often the server-full page tries again."""
 HEARTBEAT_SECONDS = 15.0
 """How often the server pings a browser: a connection that stops answering is dropped."""
-PAGES = Path(__file__).resolve().parent / "web"
 
 
 def page_url(host: str, port: int) -> str:
@@ -50,12 +49,6 @@ def local_only(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return host == "localhost"
-
-
-def page(name: str, **values) -> str:
-    """One of the pages in ``tui_irl/web`` with its ``$names`` filled in (values are escaped)."""
-    text = (PAGES / name).read_text(encoding="utf-8")
-    return Template(text).substitute({k: html.escape(str(v)) for k, v in values.items()})
 
 
 class SessionService(AppService):
@@ -108,24 +101,30 @@ class SessionService(AppService):
 
 
 class SessionServer(Server):
-    """textual-serve's server with a session cap, its own pages and a clean stop.
+    """textual-serve's server with visitors, a session cap, its own pages and a clean stop.
 
     Args:
-        command: the session process's command line for a websocket request.
+        visitor: what a visitor gets, given the ``participant`` of the page's address (or None)
+            and the participants whose sessions run now: a :class:`~tui_irl.serve.Visit` with the
+            session's command, or with a page to show instead.
         host: the address to listen on.
         port: the port (0: any free one; :attr:`port` is the one bound once started).
         max_sessions: sessions at once; the next visitor gets the server-full page.
         title: the page's title.
         about: a line for the console on start.
+        ended: what the page says when the session has ended.
     """
 
-    def __init__(self, command: Callable[[web.Request], Sequence[str]], *, host: str, port: int,
-                 max_sessions: int, title: str = "tui-irl", about: str = "") -> None:
+    def __init__(self, visitor: Callable[[str | None, set[str]], Visit], *, host: str, port: int,
+                 max_sessions: int, title: str = "tui-irl", about: str = "",
+                 ended: str = "The session has ended; its log is kept on the server.") -> None:
         super().__init__("tui-irl", host=host, port=port, title=title)
-        self.session_command = command
+        self.visitor = visitor
         self.max_sessions = max_sessions
         self.about = about
-        self.services: set[SessionService] = set()
+        self.ended = ended
+        self.services: dict[SessionService, str | None] = {}
+        """The running sessions and the participant each is for (None: not a participant)."""
         self.url = ""
 
     @property
@@ -133,11 +132,16 @@ class SessionServer(Server):
         """Whether every session the server runs at once is taken."""
         return len(self.services) >= self.max_sessions
 
+    def running(self) -> set[str]:
+        """The participants whose sessions run now."""
+        return {key for key in self.services.values() if key is not None}
+
     async def _make_app(self) -> web.Application:
         app = web.Application()
         app.add_routes([
             web.get("/", self.handle_index, name="index"),
             web.get("/ws", self.handle_websocket, name="websocket"),
+            web.get("/ws/{participant}", self.handle_websocket),
             web.get("/favicon.ico", self.handle_no_icon),
             web.static("/static", self.statics_path, name="static"),
         ])
@@ -152,24 +156,30 @@ class SessionServer(Server):
             text = page("full.html", title=self.title, max_sessions=self.max_sessions, retry=RETRY_SECONDS)
             return web.Response(text=text, content_type="text/html", status=503,
                                 headers={**headers, "Retry-After": str(RETRY_SECONDS)})
+        participant = request.query.get("participant")
+        visit = self.visitor(participant, self.running())
+        if visit.page is not None:
+            status, text = visit.page
+            return web.Response(text=text, content_type="text/html", status=status, headers=headers)
+        path = "/ws" if participant is None else f"/ws/{quote(participant, safe='')}"
         text = page("index.html", title=self.title, font_size=to_int(request.query.get("fontsize", "16"), 16),
-                    websocket_path=self.websocket_path(request))
-        return web.Response(text=text, content_type="text/html", headers=headers)
-
-    def websocket_path(self, request: web.Request) -> str:
-        """The websocket's path for the page of ``request``."""
-        return "/ws"
+                    websocket_path=path, ended=self.ended)
+        # The page's script asks for this header to tell the session's page from the others.
+        return web.Response(text=text, content_type="text/html", headers={**headers, "X-Tui-Irl-Page": "session"})
 
     async def handle_websocket(self, request: web.Request) -> web.WebSocketResponse:
         websocket = web.WebSocketResponse(heartbeat=HEARTBEAT_SECONDS)
         await websocket.prepare(request)
-        if self.full:  # filled up since the page was served: the page reloads into the full page
+        participant = request.match_info.get("participant")
+        visit = None if self.full else self.visitor(participant, self.running())
+        if visit is None or visit.argv is None:
+            # Full, or the participant runs elsewhere now: closed at once; the page reloads into
+            # the page that says so.
             await websocket.close()
             return websocket
-        service = SessionService(self.session_command(request), write_bytes=websocket.send_bytes,
-                                 write_str=websocket.send_str, close=websocket.close,
-                                 download_manager=self.download_manager)
-        self.services.add(service)
+        service = SessionService(visit.argv, write_bytes=websocket.send_bytes, write_str=websocket.send_str,
+                                 close=websocket.close, download_manager=self.download_manager)
+        self.services[service] = participant
         try:
             await service.start(to_int(request.query.get("width", "80"), 80),
                                 to_int(request.query.get("height", "24"), 24))
@@ -178,7 +188,7 @@ class SessionServer(Server):
             pass
         finally:
             await service.stop()
-            self.services.discard(service)
+            del self.services[service]
             with contextlib.suppress(Exception):
                 await websocket.close()
         return websocket
