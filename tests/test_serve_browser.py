@@ -38,13 +38,13 @@ def browser():
 
 
 class Server:
-    """``tui-irl serve`` on a free port, stopped (with Ctrl-C) at the end of the test."""
+    """``tui-irl serve`` (or ``study serve``) on a free port, stopped with Ctrl-C at the end of the test."""
 
-    def __init__(self, sessions: Path, *options: str) -> None:
+    def __init__(self, sessions: Path, *options: str, command: tuple[str, ...] | None = None) -> None:
         self.sessions = sessions
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tui_irl", "serve", "--port", "0", "--sessions-dir", str(sessions), *options],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        command = command or ("serve", "--sessions-dir", str(sessions))
+        self.proc = subprocess.Popen([sys.executable, "-m", "tui_irl", *command, "--port", "0", *options],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         first = self.proc.stdout.readline()
         assert first.startswith("tui-irl serve: open http://127.0.0.1:"), first + self.proc.stderr.read()
         self.url = first.split()[3]
@@ -82,18 +82,22 @@ class Visitor:
     def __init__(self, browser, url: str) -> None:
         self.page = browser.new_page(viewport=VIEWPORT)
         self.screen = bytearray()
+        self.seen = 0
         self.page.on("websocket", lambda ws: ws.on("framereceived", self._received))
         self.response = self.page.goto(url)
 
     def _received(self, payload) -> None:
         self.screen += payload if isinstance(payload, bytes) else payload.encode()
 
-    def wait_for_app(self, timeout: float = 30.0) -> None:
-        """Until the training screen has been drawn (its proposal line), and no longer."""
+    def wait_for_app(self, text: str = "episode 1", timeout: float = 30.0) -> None:
+        """Until the app has drawn ``text`` (by default the training screen's proposal line) since
+        the last wait, and no longer."""
+        wanted = text.encode()
         deadline = time.monotonic() + timeout
-        while b"episode 1" not in self.screen and time.monotonic() < deadline:
+        while wanted not in self.screen[self.seen:] and time.monotonic() < deadline:
             self.page.wait_for_timeout(50)
-        assert b"episode 1" in self.screen, "the app never showed in the page"
+        assert wanted in self.screen[self.seen:], f"the app never showed {text!r} in the page"
+        self.seen = self.screen.index(wanted, self.seen) + len(wanted)
 
     def press(self, key: str, times: int = 1) -> None:
         for _ in range(times):
@@ -204,3 +208,106 @@ def test_stopping_the_server_closes_every_open_session(browser, serve):
     assert log.end["reason"] == "interrupted" and len(log.steps) == 1
     assert verify(log).ok
     visitor.page.wait_for_selector("#ended", state="visible")  # the page says the session has ended
+
+
+# --- study serve ------------------------------------------------------------------------------------
+PROTOCOL = """
+[study]
+name = "web"
+order = "fixed"
+instructions = "Teach the robot to reach the goal."
+
+[[conditions]]
+name = "first"
+preset = "fast"
+episodes = 5
+
+[[conditions]]
+name = "second"
+preset = "fast"
+episodes = 5
+
+[[questions]]
+text = "How well did the robot learn?"
+scale = [1, 5]
+"""
+
+
+@pytest.fixture
+def study_serve(tmp_path):
+    protocol = tmp_path / "web.toml"
+    protocol.write_text(PROTOCOL)
+    studies = tmp_path / "studies"
+    servers = []
+
+    def start(*options: str) -> Server:
+        servers.append(Server(studies / "web", *options,
+                              command=("study", "serve", str(protocol), "--studies-dir", str(studies))))
+        return servers[-1]
+
+    yield start
+    for s in servers:
+        s.stop()
+
+
+def progress(server: Server, participant: str) -> dict:
+    import json
+
+    return json.loads((server.sessions / participant / "progress.json").read_text())
+
+
+def test_a_study_visitor_is_a_participant_who_resumes_after_closing_the_tab(browser, study_serve):
+    server = study_serve()
+    visitor = Visitor(browser, server.url + "?participant=p1")
+    visitor.wait_for_app("Instructions")
+    visitor.press("Enter")
+    visitor.wait_for_app("Condition 1 of 2")
+    visitor.press("Enter")
+    visitor.wait_for_app()
+    visitor.press("a", 2)
+    (path,) = (server.sessions / "p1").glob("*.jsonl")
+    wait_until(lambda: steps_in(path) == 2)
+
+    other = Visitor(browser, server.url + "?participant=p1")  # the same id cannot run twice at once
+    assert other.response.status == 409
+    assert "Participant p1 is taking part right now" in other.page.inner_text("h1")
+    other.page.close()
+
+    visitor.page.close()  # the participant's tab closes mid-condition
+    wait_until(lambda: ended(path))
+    log = read_log(path)
+    assert log.end["reason"] == "disconnected" and len(log.steps) == 2
+    assert log.header["study"]["participant"] == "p1" and log.header["study"]["condition"] == "first"
+    wait_until(lambda: not (server.sessions / ".locks" / "p1.lock").exists(), what="the participant's lock stayed")
+    wait_until(lambda: fetch(server.url + "?participant=p1")[0] == 200, what="the server still runs p1")
+    first = progress(server, "p1")["sessions"][0]
+    assert first["status"] == "todo"
+    assert [i["reason"] for i in first["interrupted"]] == ["disconnected"]
+
+    back = Visitor(browser, server.url + "?participant=p1")  # the next visit: the condition again
+    back.wait_for_app("Instructions")
+    back.press("Enter")
+    back.wait_for_app("Welcome back")
+    assert b"Condition 1 of 2" in back.screen
+    back.press("Enter")
+    back.wait_for_app()
+    back.press("r")
+    wait_until(lambda: len(list((server.sessions / "p1").glob("*.jsonl"))) == 2)
+    (again,) = set((server.sessions / "p1").glob("*.jsonl")) - {path}
+    wait_until(lambda: steps_in(again) == 1)
+    assert read_log(again).header["study"]["condition"] == "first"
+    back.page.close()
+
+
+def test_the_first_page_asks_for_the_participant_id(browser, study_serve):
+    server = study_serve()
+    visitor = Visitor(browser, server.url)
+    assert visitor.response.status == 200
+    visitor.page.keyboard.type("p2")  # the id field has the focus
+    visitor.press("Enter")
+    visitor.wait_for_app("Instructions")
+    assert visitor.page.url.endswith("/?participant=p2")
+    wait_until(lambda: (server.sessions / ".locks" / "p2.lock").exists())
+    status, text = fetch(server.url + "?participant=..%2Fx")
+    assert status == 400 and "cannot be a participant id" in text
+    visitor.page.close()

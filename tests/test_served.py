@@ -153,11 +153,44 @@ async def test_every_glyph_the_app_shows_is_drawn_by_the_browser(tmp_path):
         await pilot.resize_terminal(80, 24)
         await pilot.press("escape")
         seen |= await screen_glyphs(pilot)
+    assert_browser_draws(seen)
+    assert any(0x2800 <= ord(ch) <= 0x28FF for ch in seen)  # the charts were drawn (in braille)
+
+
+def assert_browser_draws(seen: set[str]) -> None:
     font = TTFont(BROWSER_FONT).getBestCmap()
-    shown = {ch for ch in in_browser("".join(seen))}
+    shown = set(in_browser("".join(seen)))
     missing = sorted(ch for ch in shown if not (ch.isascii() or ord(ch) in font or drawn_by_xterm(ch)))
     assert not missing, f"glyphs the browser's monospace font lacks: {missing}"
-    assert any(0x2800 <= ord(ch) <= 0x28FF for ch in seen)  # the charts were drawn (in braille)
+
+
+async def test_every_glyph_of_a_study_is_drawn_by_the_browser(tmp_path):
+    """Consent, instructions, break, the training screen, the questionnaire, thank-you."""
+    from tui_irl.session.study import Study, load_protocol
+    from tui_irl.ui.study import StudyApp, StudyTrainScreen, ThankYouScreen
+
+    (tmp_path / "s.toml").write_text(
+        '[study]\nname = "g"\norder = "fixed"\ninstructions = "Teach it."\nconsent = "Agree?"\n'
+        '[[conditions]]\nname = "c"\npreset = "fast"\nepisodes = 1\nmax_steps = 3\n'
+        '[[questions]]\ntext = "How well?"\nscale = [1, 5]\n')
+    person = Study(load_protocol(tmp_path / "s.toml"), tmp_path / "studies").participant("p1")
+    app = StudyApp(person, lambda entry: 5)
+    seen: set[str] = set()
+    async with app.run_test(size=(100, 30)) as pilot:
+        for key in ("y", "enter", "enter"):  # consent, instructions, the break before the condition
+            seen |= await screen_glyphs(pilot)
+            await pilot.press(key)
+        await run_until(pilot, lambda: isinstance(app.screen, StudyTrainScreen))
+        while isinstance(app.screen, StudyTrainScreen):
+            seen |= await screen_glyphs(pilot)
+            await pilot.press("a")
+        seen |= await screen_glyphs(pilot)  # the questionnaire
+        await pilot.press("4")
+        await run_until(pilot, lambda: isinstance(app.screen, ThankYouScreen))
+        seen |= await screen_glyphs(pilot)
+    person.close()
+    assert "⏎" in seen  # the footer's enter key, among others
+    assert_browser_draws(seen)
 
 
 # --- the serve command's options --------------------------------------------------------------------

@@ -60,6 +60,10 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
     report.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
     report.add_argument("--force", action="store_true", help="replace output files that exist")
 
+    from tui_irl.study_serve import add_parser as add_serve_parser
+
+    add_serve_parser(actions)
+
 
 def study(args: argparse.Namespace) -> int:
     """Run ``tui-irl study ACTION``."""
@@ -67,6 +71,10 @@ def study(args: argparse.Namespace) -> int:
         return run(args)
     if args.study_command == "status":
         return status(args)
+    if args.study_command == "serve":
+        from tui_irl.study_serve import serve_study
+
+        return serve_study(args)
     return report(args)
 
 
@@ -93,7 +101,7 @@ def seed_for(args: argparse.Namespace, entry: dict) -> int:
 def run(args: argparse.Namespace) -> int:
     """``tui-irl study run``: one participant, headless or in the app."""
     protocol, study_ = _open(args)
-    if not args.headless and not (sys.stdout.isatty() and sys.stdin.isatty()):
+    if not args.headless and not (sys.stdout.isatty() and sys.stdin.isatty()) and not _served():
         raise UserError("a participant needs a terminal; use --headless for a simulated participant")
     with study_.participant(args.participant) as person:
         for log in person.recovered:
@@ -108,6 +116,13 @@ def run(args: argparse.Namespace) -> int:
         from tui_irl.ui.study import run_study_app
 
         return run_study_app(person, lambda entry: seed_for(args, entry))
+
+
+def _served() -> bool:
+    """Whether the app runs served to a browser (``tui-irl study serve``)."""
+    from tui_irl.ui.served import served
+
+    return served()
 
 
 def _run_headless(args: argparse.Namespace, person) -> int:

@@ -246,7 +246,7 @@ class StudyApp(IRLApp):
     def settle(self) -> None:
         """After the app has ended: a session still running is closed and set aside as interrupted."""
         if self.entry is not None:
-            reason = "interrupted" if self.exit_status else "quit"
+            reason = "interrupted" if self.exit_status else self.end_reason
             for c in self.controllers:
                 self.close_quietly(c, reason)
             self.person.interrupt(self.entry, reason)
