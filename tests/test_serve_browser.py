@@ -311,3 +311,19 @@ def test_the_first_page_asks_for_the_participant_id(browser, study_serve):
     status, text = fetch(server.url + "?participant=..%2Fx")
     assert status == 400 and "cannot be a participant id" in text
     visitor.page.close()
+
+
+def test_two_visitors_at_once_for_the_last_session_one_gets_it_and_one_the_full_page(browser, serve):
+    server = serve("--max-sessions", "1")
+    pages = [browser.new_page(viewport=VIEWPORT) for _ in range(2)]
+    for page in pages:  # both pages may be served before either session starts
+        page.goto(server.url, wait_until="commit")
+    full = []
+    deadline = time.monotonic() + 30
+    while len(full) != 1 and time.monotonic() < deadline:
+        pages[0].wait_for_timeout(100)
+        full = [p for p in pages if p.locator("h1", has_text="The server is full").count()]
+    assert len(full) == 1, "not exactly one of the two visitors was told the server is full"
+    wait_until(lambda: len(server.logs()) == 1)
+    for page in pages:
+        page.close()
