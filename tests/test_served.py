@@ -241,3 +241,18 @@ def test_the_url_to_open():
     assert page_url("::1", 8000) == "http://[::1]:8000/"
     assert page_url("0.0.0.0", 80) == f"http://{socket.gethostname()}:80/"
     assert page_url("lab.example.org", 9000) == "http://lab.example.org:9000/"
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    (["missing.toml"], "missing.toml: cannot read: No such file or directory"),
+    (["{protocol}", "--max-sessions", "-1"], "--max-sessions must be at least 1, not -1"),
+])
+def test_bad_study_serve_options_are_one_line_errors(tmp_path, options, message):
+    protocol = tmp_path / "p.toml"
+    protocol.write_text('[study]\nname = "p"\ninstructions = "x"\n[[conditions]]\nname = "c"\n')
+    argv = [o.format(protocol=protocol) for o in options]
+    done = subprocess.run([sys.executable, "-m", "tui_irl", "study", "serve", *argv, "--port", "0",
+                           "--studies-dir", str(tmp_path / "studies")],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.strip() == f"tui-irl: error: {message}"
