@@ -7,12 +7,14 @@ of Debian's chromium (Playwright, 1200×720 pages, as the browser tests open the
 for their session's training screen. Then three phases of ``--seconds`` each:
 
 * idle — nobody presses a key (the app's timers and the websocket heartbeat only);
-* people — every tab accepts twice a second (a brisk person's pace);
+* keys — every tab accepts twice a second (a brisk person's pace; with many tabs the one
+  Playwright thread presses them more slowly, so the decisions made per second are printed too);
 * auto-run — every tab presses ``space``: its session's teacher decides at the app's default
   10 decisions/s, the screen redrawn as it goes.
 
 CPU is the user+system time (``/proc/PID/stat``) of the server and all its descendants — the
-session processes and their log writers — over the phase, as a share of one core; the browser
+session processes and their log writers — over the phase, as a share of one core, beside the
+decisions per second all sessions made (step records added to the logs); the browser
 is not counted (it runs on the visitors' machines). Memory is the resident set of the same
 processes at the end. The first line says how long a tab took from opening the page until the
 app was drawn (median and max over the N tabs).
@@ -22,6 +24,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -34,6 +38,7 @@ from playwright.sync_api import sync_playwright
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run", "--disable-quic"]
 TICK = os.sysconf("SC_CLK_TCK")
+STEP = re.compile(rb'"type": ?"step"')
 
 
 def tree(root: int) -> list[int]:
@@ -100,9 +105,12 @@ def measure(browser, n: int, seconds: float) -> dict:
         pids = tree(server.pid)
         result = {"sessions": n, "start_median": statistics.median(starts), "start_max": max(starts)}
 
+        def decisions() -> int:
+            return sum(len(STEP.findall(f.read_bytes())) for f in Path(folder).glob("*.jsonl"))
+
         def phase(name: str, key: str | None, every: float) -> None:
             pids[:] = tree(server.pid)
-            before, t0 = cpu_seconds(pids), time.perf_counter()
+            steps, before, t0 = decisions(), cpu_seconds(pids), time.perf_counter()
             next_key = t0
             while time.perf_counter() - t0 < seconds:
                 if key is not None and time.perf_counter() >= next_key:
@@ -112,6 +120,8 @@ def measure(browser, n: int, seconds: float) -> dict:
                 pages[0].wait_for_timeout(20)
             elapsed = time.perf_counter() - t0
             result[name] = (cpu_seconds(tree(server.pid)) - before) / elapsed
+            pages[0].wait_for_timeout(1000)  # the writers catch up
+            result[name + "_rate"] = (decisions() - steps) / elapsed
 
         phase("idle", None, 0)
         phase("people", "a", 0.5)
@@ -125,6 +135,7 @@ def measure(browser, n: int, seconds: float) -> dict:
             page.close()
         server.send_signal(2)
         server.wait(timeout=60)
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def main() -> None:
@@ -133,13 +144,15 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0)
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores; CPU as a share of one core, server + sessions (browser not counted)")
-    print(f"{'sessions':>8} {'start med/max s':>16} {'idle':>7} {'2 keys/s':>9} {'auto 10/s':>10} {'RSS MB':>8}")
+    print(f"{'sessions':>8} {'start med/max s':>16} {'idle':>6} {'keys: CPU':>10} {'decisions/s':>12} "
+          f"{'auto: CPU':>10} {'decisions/s':>12} {'RSS MB':>7}")
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
         for n in args.sessions:
             r = measure(browser, n, args.seconds)
-            print(f"{n:>8} {r['start_median']:>7.2f} / {r['start_max']:<6.2f} {r['idle']:>6.0%} "
-                  f"{r['people']:>9.0%} {r['auto']:>10.0%} {r['rss_mb']:>8.0f}", flush=True)
+            print(f"{n:>8} {r['start_median']:>8.2f} / {r['start_max']:<5.2f} {r['idle']:>6.0%} "
+                  f"{r['people']:>10.0%} {r['people_rate']:>12.1f} {r['auto']:>10.0%} {r['auto_rate']:>12.1f} "
+                  f"{r['rss_mb']:>7.0f}", flush=True)
         browser.close()
 
 

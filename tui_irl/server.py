@@ -28,8 +28,10 @@ STOP_SECONDS = 5.0
 """How long a session process may take to close its log before it is killed."""
 RETRY_SECONDS = 30
 """How often the server-full page tries again."""
-HEARTBEAT_SECONDS = 15.0
-"""How often the server pings a browser: a connection that stops answering is dropped."""
+HEARTBEAT_SECONDS = 60.0
+"""How often the server pings a browser; one that has not answered half of it later is dropped.
+Generous, because a browser busy drawing answers late (at 15 s, 24 sessions on 2 cores lost
+some): a closed tab is noticed at once anyway, only a silent network drop waits for this."""
 
 
 def page_url(host: str, port: int) -> str:
