@@ -26,35 +26,7 @@ from tui_irl.session.study import (
     study_status,
 )
 
-BASE = """\
-[study]
-name = "demo"
-order = "latin"
-instructions = "Teach the robot."
-
-[[conditions]]
-name = "a"
-preset = "fast"
-episodes = {episodes}
-max_steps = 20
-
-[[conditions]]
-name = "b"
-preset = "fast"
-algo = "sarsa"
-episodes = {episodes}
-max_steps = 20
-
-[[questions]]
-text = "How well?"
-scale = [1, 7]
-"""
-
-
-def write_protocol(folder: Path, text: str | None = None, *, episodes: int = 3, name: str = "demo.toml") -> Path:
-    path = folder / name
-    path.write_text(text if text is not None else BASE.format(episodes=episodes))
-    return path
+from conftest import BASE, write_protocol
 
 
 def cli(*args: str, cwd: Path, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
@@ -87,6 +59,7 @@ BAD = [
     (VALID.replace('name = "b"', 'name = "practice"'), 13, "'practice' is reserved"),
     (VALID.replace("scale = [1, 7]", "scale = [1, 12]"), 21, "scale must be [LOW, HIGH]"),
     (VALID.replace('text = "How well?"', 'text = ""'), 20, "every question needs a text"),
+    (VALID.replace("scale = [1, 7]", "scale = [1, 7]\nlabels = [\"low\"]"), 22, "labels must be two texts"),
     (VALID.replace('episodes = 3\nmax_steps = 20\n\n[[conditions]]', 'episodes = 3\nmax_steps = 20 20\n\n[[conditions]]'),
      10, "not valid TOML"),
     (VALID + "\n[extras]\nx = 1\n", 23, "unknown table 'extras'"),
@@ -244,6 +217,10 @@ def test_a_participant_held_by_a_live_process_is_refused_and_a_stale_lock_is_tak
     lock = tmp_path / "studies" / "demo" / ".locks" / "p1.lock"
     lock.write_text(json.dumps({"pid": dead.pid, "host": os.uname().nodename, "since": "then"}))
     assert Lock(lock, "p1").holder() is None
+    lock.write_text("")  # being written right now: held
+    assert Lock(lock, "p1").holder() is not None
+    os.utime(lock, (time.time() - 60, time.time() - 60))  # a minute old and still empty: its maker died
+    assert Lock(lock, "p1").holder() is None
     with study.participant("p1") as person:
         assert json.loads(lock.read_text())["pid"] == os.getpid() and person.id == "p1"
     assert not lock.exists()
@@ -279,9 +256,21 @@ def _wait_running(tmp_path: Path, participant: str, limit: float = 60.0) -> dict
     raise AssertionError("the participant did not start a condition in time")
 
 
+def _settled(path: Path, quiet: float = 0.5, limit: float = 30.0) -> bytes:
+    """The file's bytes once it has not changed for ``quiet`` seconds."""
+    data, since, deadline = path.read_bytes(), time.monotonic(), time.monotonic() + limit
+    while time.monotonic() - since < quiet and time.monotonic() < deadline:
+        time.sleep(0.05)
+        now = path.read_bytes()
+        if now != data:
+            data, since = now, time.monotonic()
+    return data
+
+
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP])
 def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set_aside(tmp_path, sig):
-    long_first = BASE.replace("episodes = {episodes}", "episodes = 30000", 1).format(episodes=3)
+    long_first = BASE.replace('preset = "fast"\nepisodes = {episodes}', 'preset = "paper-q"\nepisodes = 10000',
+                              1).format(episodes=3)
     proto = write_protocol(tmp_path, long_first)  # the first condition (a) takes a while
     args = ["-m", "tui_irl", "study", "run", str(proto), "--participant", "p1", "--headless", "--seed", "1",
             "--studies-dir", "studies", "--no-progress"]
@@ -298,9 +287,9 @@ def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set
             proc.wait()
     assert proc.returncode == (-signal.SIGKILL if sig == signal.SIGKILL else 128 + signal.SIGHUP)
     cut = tmp_path / "studies" / "demo" / "p1" / entry["log"]
-    cut_bytes = cut.read_bytes()
+    cut_bytes = _settled(cut)  # the log writer process writes what it had received, then ends
     log = read_log(cut)  # valid up to its last complete step
-    assert len(log.steps) > 0 and len(log.episodes) < 30000
+    assert len(log.steps) > 0 and len(log.episodes) < 10000
     if sig == signal.SIGHUP:
         assert log.end["reason"] == "interrupted"
         assert progress(tmp_path, "p1")["sessions"][0]["interrupted"][0]["reason"] == "interrupted"
@@ -324,13 +313,19 @@ def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set
     assert report["per_condition"]["a"]["success_rate"]["n"] == 1  # the cut log is not analysed
 
 
-def test_status_tells_done_interrupted_and_to_do(tmp_path):
+def started(tmp_path: Path, log: str):
+    """A study with participant p1 whose first condition is being written to ``log``."""
     proto = write_protocol(tmp_path)
     study = Study(load_protocol(proto), tmp_path / "studies")
     with study.participant("p1") as person:
         person.begin()
         kind, entry = person.next_item()
-        person.running(entry, person.folder / "x.jsonl")
+        person.running(entry, person.folder / log)
+    return proto, study, person, entry
+
+
+def test_status_tells_done_interrupted_and_to_do(tmp_path):
+    proto, study, _, _ = started(tmp_path, "x.jsonl")
     with study.participant("p1") as person:  # found running: set aside
         assert person.recovered == ["x.jsonl"]
     assert main(["study", "run", str(proto), "--participant", "p2", "--headless", "--studies-dir",
@@ -343,3 +338,44 @@ def test_status_tells_done_interrupted_and_to_do(tmp_path):
     assert done.returncode == 0 and "1 of 2 finished" in done.stdout
     missing = cli("study", "status", "studies/nothing", cwd=tmp_path)
     assert missing.returncode == 2 and "no such study folder" in missing.stderr
+
+
+def test_a_questionnaire_left_half_way_is_asked_again_and_answers_are_checked(tmp_path):
+    proto, study, person, entry = started(tmp_path, "a.jsonl")
+    person.complete(entry, 3)
+    assert person.next_item() == ("questions", entry)
+    with study.participant("p1") as person:  # the questionnaire was not answered: asked again
+        kind, entry = person.next_item()
+        assert kind == "questions" and entry["status"] == "done"
+        with pytest.raises(StudyError, match="not on its scale 1-7"):
+            person.answer(entry, [8])
+        with pytest.raises(StudyError, match="1 answers expected, not 2"):
+            person.answer(entry, [1, 2])
+        person.answer(entry, [None])  # skipped
+        assert person.next_item()[0] == "session"
+    assert [p.name for p in (tmp_path / "studies" / "demo" / "p1").iterdir()] == ["progress.json"]  # no temporaries
+
+
+def test_a_forced_protocol_without_a_participants_condition_is_a_one_line_error(tmp_path):
+    proto = write_protocol(tmp_path)
+    study = Study(load_protocol(proto), tmp_path / "studies")
+    with study.participant("p1") as person:
+        person.begin()
+    proto.write_text(BASE.format(episodes=3).replace('name = "b"', 'name = "c"'))
+    done = cli("study", "run", str(proto), "--participant", "p1", "--headless", "--force", "--studies-dir", "studies",
+               cwd=tmp_path)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "participant p1's condition 'b' is not in" in done.stderr
+
+
+def test_participants_arriving_at_once_get_distinct_indices(tmp_path):
+    proto = write_protocol(tmp_path)
+    procs = [subprocess.Popen([sys.executable, "-m", "tui_irl", "study", "run", str(proto), "--participant", f"q{i}",
+                               "--headless", "--studies-dir", "studies", "--no-progress"], cwd=tmp_path,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for i in range(4)]
+    errors = [p.communicate(timeout=120)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0, 0], errors
+    registry = json.loads((tmp_path / "studies" / "demo" / "study.json").read_text())
+    assert sorted(registry["participants"]) == ["q0", "q1", "q2", "q3"]
+    assert sorted(progress(tmp_path, p)["index"] for p in registry["participants"]) == [0, 1, 2, 3]
+    assert [progress(tmp_path, p)["index"] for p in registry["participants"]] == [0, 1, 2, 3]

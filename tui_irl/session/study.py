@@ -38,6 +38,7 @@ import datetime as _dt
 import json
 import os
 import socket
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -57,6 +58,8 @@ PROGRESS_FILE = "progress.json"
 STUDY_FORMAT = "tui-irl-study"
 PROGRESS_FORMAT = "tui-irl-study-participant"
 TODO, RUNNING, DONE = "todo", "running", "done"
+FRESH_LOCK_SECONDS = 5.0
+"""A lock file that cannot be read yet is taken as held for this long (its maker may be writing it)."""
 
 
 class StudyError(UserError):
@@ -141,8 +144,12 @@ class Lock:
             pid, host = int(info["pid"]), str(info["host"])
         except FileNotFoundError:
             return None
-        except (OSError, ValueError, KeyError, TypeError):
-            return None  # half-written or damaged: its writer died before finishing it
+        except (OSError, ValueError, KeyError, TypeError):  # being written now, or its writer died
+            try:
+                young = time.time() - self.path.stat().st_mtime < FRESH_LOCK_SECONDS
+            except OSError:
+                return None
+            return {"pid": "?", "host": "?", "since": "just now"} if young else None
         if host != socket.gethostname():
             return info  # cannot tell from here: assume it is alive
         try:
@@ -186,7 +193,7 @@ class Lock:
                 pass
 
     def __enter__(self) -> Lock:
-        return self.acquire()
+        return self if self.held else self.acquire()
 
     def __exit__(self, *exc) -> None:
         self.release()
@@ -233,7 +240,17 @@ class Study:
 
     def _register(self, participant: str) -> int:
         """Add ``participant`` in order of arrival; returns its index (from 0)."""
-        with self._lock("_study", f"study {self.protocol.name}'s registry"):
+        lock = self._lock("_study", f"study {self.protocol.name}'s registry")
+        deadline = time.monotonic() + FRESH_LOCK_SECONDS
+        while True:  # another participant registering holds it for a moment
+            try:
+                lock.acquire()
+                break
+            except StudyError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.02)
+        with lock:
             data = self.registry()
             if data["protocol_sha256"] != self.protocol.sha256:  # allowed by force in __init__
                 data["history"].append({"protocol_sha256": data["protocol_sha256"], "until": _now()})
@@ -328,7 +345,8 @@ class Participant:
             "protocol_sha256": protocol.sha256, "simulated": simulated,
             "consent": _now() if protocol.consent and not simulated else None,
             "created": _now(), "updated": _now(), "finished": None,
-            "questions": [{"text": q.text, "low": q.low, "high": q.high} for q in protocol.questions],
+            "questions": [{"text": q.text, "low": q.low, "high": q.high, "labels": list(q.labels)}
+                          for q in protocol.questions],
             "sessions": sessions,
         }
         self.save()
@@ -365,7 +383,12 @@ class Participant:
             ``(config, header)`` for :func:`~tui_irl.session.writer.open_log` (``study=header``).
         """
         protocol = self.study.protocol
-        config = protocol.condition(entry["condition"]).config(seed, teacher=teacher)
+        try:
+            condition = protocol.condition(entry["condition"])
+        except KeyError:
+            raise StudyError(f"participant {self.id}'s condition {entry['condition']!r} is not in "
+                             f"{protocol.path} any more") from None
+        config = condition.config(seed, teacher=teacher)
         header = {"name": protocol.name, "participant": self.id, "condition": entry["condition"],
                   "position": entry["position"], "protocol_sha256": protocol.sha256}
         return config, header

@@ -9,6 +9,7 @@ half-way, or cut off by a closed terminal, is set aside as interrupted and run a
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 
 from rich.text import Text
@@ -18,10 +19,25 @@ from textual.containers import Vertical, VerticalScroll
 from textual.screen import Screen
 from textual.widgets import Footer, Static
 
+from tui_irl.errors import UserError
 from tui_irl.session.study import Participant
 from tui_irl.ui.app import IRLApp
 from tui_irl.ui.controller import Controller
 from tui_irl.ui.train import TrainScreen
+
+
+def reflow(text: str) -> str:
+    """Join the lines of each paragraph, as Markdown reads them, so the text wraps to the screen.
+
+    Blocks whose lines are indented or start like list items (``-``, ``*``, ``1.``) keep their
+    line breaks.
+    """
+    blocks = []
+    for block in re.split(r"\n\s*\n", text.strip()):
+        lines = block.splitlines()
+        keep = any(re.match(r"\s|[-*+] |\d+[.)] ", line) for line in lines)
+        blocks.append(block if keep else " ".join(line.strip() for line in lines))
+    return "\n\n".join(blocks)
 
 
 class StudyPage(Screen[object]):
@@ -45,7 +61,7 @@ class StudyPage(Screen[object]):
         with Vertical(id="page") as box:
             box.border_title = self.title_text
             with VerticalScroll(id="page-text"):
-                yield Static(Text(self.body), id="body")
+                yield Static(Text(reflow(self.body)), id="body")
             yield Static(Text.from_markup(self.keys_text), id="page-keys")
         yield Footer(compact=True)
 
@@ -126,8 +142,8 @@ class QuestionnaireScreen(StudyPage):
         self.query_one("#body", Static).update(Text(q.text))
         scale = "  ".join(str(v) for v in range(q.low, q.high + 1))
         self.query_one("#page-keys", Static).update(Text.assemble(
-            (f"{scale}\n", "bold"), f"{q.low} = not at all … {q.high} = completely   ·   a key from {q.low} to "
-            f"{q.high} answers · backspace goes back · q leaves"))
+            (f"{scale}\n", "bold"), f"{q.low} = {q.labels[0]} … {q.high} = {q.labels[1]}\n",
+            f"a key from {q.low} to {q.high} answers · backspace goes back · q leaves"))
 
     def check_action(self, action: str, parameters: tuple) -> bool | None:
         if action == "answer" and self.answers is not None and len(self.answers) < len(self.questions):
@@ -193,6 +209,8 @@ class StudyApp(IRLApp):
         self.entry: dict | None = None
         """The entry whose session is running, if any."""
         self.resumed = person.started
+        self.failure: str | None = None
+        """Why the study could not go on, if it could not."""
 
     def on_mount(self) -> None:
         super().on_mount()
@@ -236,17 +254,27 @@ class StudyApp(IRLApp):
 
     def _start(self, entry: dict) -> None:
         seed = self.seed_for(entry)
-        config, header = self.person.start(entry, seed=seed)
-        controller = Controller(config, sessions_dir=self.person.folder, study=header)
+        try:
+            config, header = self.person.start(entry, seed=seed)
+            controller = Controller(config, sessions_dir=self.person.folder, study=header)
+        except UserError as exc:  # the log cannot be made (a full disk, say): say so on the way out
+            self.failure = str(exc)
+            self.exit_status = 2
+            self.exit(2)
+            return
         self.person.running(entry, controller.log_path)
         self.controllers.append(controller)
         self.entry = entry
         self.push_screen(StudyTrainScreen(controller), lambda done: self._trained(entry, seed, done))
 
-    def settle(self) -> None:
-        """After the app has ended: a session still running is closed and set aside as interrupted."""
+    def settle(self, reason: str | None = None) -> None:
+        """After the app has ended: a session still running is closed and set aside as interrupted.
+
+        ``reason`` is the log's end reason (default: ``interrupted`` after a signal, else the
+        app's :attr:`end_reason`: ``quit``, or ``disconnected`` when the browser has gone).
+        """
         if self.entry is not None:
-            reason = "interrupted" if self.exit_status else self.end_reason
+            reason = reason or ("interrupted" if self.exit_status else self.end_reason)
             for c in self.controllers:
                 self.close_quietly(c, reason)
             self.person.interrupt(self.entry, reason)
@@ -263,10 +291,17 @@ def run_study_app(person: Participant, seed_for: Callable[[dict], int]) -> int:
 
     A session still running when the app ends (``q``, a closed terminal, ``SIGTERM``) is set
     aside as interrupted, so that the next ``study run`` starts that condition again.
+
+    Raises:
+        UserError: if a session's log could not be made or written (after the app has ended).
     """
     app = StudyApp(person, seed_for)
     try:
         app.run()
     finally:
         app.settle()
+    failures = [app.failure, *(c.failure for c in app.controllers)]
+    failure = next((f for f in failures if f), None)
+    if failure is not None:
+        raise UserError(failure)
     return app.exit_status
