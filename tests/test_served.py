@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import subprocess
 import sys
 import time
@@ -38,23 +39,38 @@ class ServedApp:
     def __init__(self, sessions: Path, *args: str) -> None:
         env = {**os.environ, "TEXTUAL_DRIVER": WEB_DRIVER, "COLUMNS": "100", "ROWS": "30"}
         self.proc = subprocess.Popen([sys.executable, "-m", "tui_irl", "train", "--sessions-dir", str(sessions), *args],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                                     bufsize=0)
         self.screen = b""
+        self.started = False
+
+    def _read(self, n: int, deadline: float) -> bytes:
+        """``n`` bytes of the app's output (fewer if it ends, or at the deadline)."""
+        data = b""
+        while len(data) < n and select.select([self.proc.stdout], [], [], max(0.0, deadline - time.monotonic()))[0]:
+            chunk = os.read(self.proc.stdout.fileno(), n - len(data))
+            if not chunk:
+                break
+            data += chunk
+        return data
 
     def read_until(self, text: bytes, timeout: float = 30.0) -> None:
-        """Read the app's screen packets until ``text`` has been drawn."""
-        out = self.proc.stdout
-        line = out.readline()
-        while line and line != b"__GANGLION__\n":  # the web driver's greeting comes first
-            line = out.readline()
-        assert line, f"the app did not start: {self.proc.stderr.read().decode()}"
+        """Read the app's screen packets until ``text`` has been drawn (at most ``timeout`` s)."""
         deadline = time.monotonic() + timeout
+        if not self.started:  # the web driver's greeting comes first
+            greeting = b""
+            while not greeting.endswith(b"__GANGLION__\n") and (byte := self._read(1, deadline)):
+                greeting += byte
+            assert greeting.endswith(b"__GANGLION__\n"), f"the app did not start: {greeting!r}"
+            self.started = True
         while text not in self.screen and time.monotonic() < deadline:
-            kind, size = out.read(1), int.from_bytes(out.read(4), "big")
-            payload = out.read(size)
-            if kind == b"D":
+            head = self._read(5, deadline)
+            if len(head) < 5:
+                break
+            payload = self._read(int.from_bytes(head[1:], "big"), deadline)
+            if head[:1] == b"D":
                 self.screen += payload
-        assert text in self.screen
+        assert text in self.screen, f"the app never drew {text!r}"
 
     def send(self, kind: bytes, payload: bytes) -> None:
         self.proc.stdin.write(packet(kind, payload))
@@ -62,12 +78,29 @@ class ServedApp:
 
     def finish(self) -> tuple[int, str]:
         """Read the screen to its end (the app's exit), then its exit status and standard error."""
-        self.proc.stdout.read()
+        while self.proc.stdout.read(65536):
+            pass
         return self.proc.wait(timeout=30), self.proc.stderr.read().decode()
 
 
-def test_a_served_app_starts_without_a_terminal_and_closes_its_log_when_the_browser_goes(tmp_path):
-    app = ServedApp(tmp_path, "--seed", "3")
+@pytest.fixture
+def served(tmp_path):
+    """Start served apps (logs in ``tmp_path``); any still running at the end is killed."""
+    apps: list[ServedApp] = []
+
+    def start(*args: str) -> ServedApp:
+        apps.append(ServedApp(tmp_path, *args))
+        return apps[-1]
+
+    yield start
+    for app in apps:
+        if app.proc.poll() is None:
+            app.proc.kill()
+            app.proc.wait()
+
+
+def test_a_served_app_starts_without_a_terminal_and_closes_its_log_when_the_browser_goes(tmp_path, served):
+    app = served("--seed", "3")
     app.read_until(b"episode 1")
     screen = app.screen.decode()
     assert "‖ 10/s" in screen and "⏸" not in screen  # auto-run's pause sign, in the browser's font
@@ -87,8 +120,18 @@ def test_a_served_app_starts_without_a_terminal_and_closes_its_log_when_the_brow
     assert verify(log).ok
 
 
-def test_a_served_app_whose_server_is_gone_closes_its_log(tmp_path):
-    app = ServedApp(tmp_path, "--seed", "4")
+def test_a_served_app_opens_no_pygame_window_on_the_server(served):
+    app = served("--seed", "6")
+    app.read_until(b"episode 1")
+    app.send(b"D", b"w")
+    app.read_until(b"the pygame window does not open in a browser")  # a notice, no window on the server
+    app.send(b"M", json.dumps({"type": "quit"}).encode())
+    status, err = app.finish()
+    assert status == 0, err
+
+
+def test_a_served_app_whose_server_is_gone_closes_its_log(tmp_path, served):
+    app = served("--seed", "4")
     app.read_until(b"episode 1")
     app.send(b"D", b"a")
     (path,) = tmp_path.glob("*.jsonl")

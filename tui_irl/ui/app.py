@@ -24,7 +24,7 @@ from textual.screen import Screen
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.controller import Controller
-from tui_irl.ui.served import served_driver
+from tui_irl.ui.served import served, served_driver
 from tui_irl.window.client import WindowClient, unavailable
 
 SWITCH_INTERVAL = 0.001
@@ -112,6 +112,10 @@ class IRLApp(App[int]):
             window, self.window = self.window, None
             window.close()
             self.notify("the pygame window is closed; w opens it again", timeout=4)
+            return
+        if served():  # it would open on the server's display, not the visitor's
+            self.notify("the pygame window does not open in a browser; the session goes on here",
+                        severity="warning", timeout=8)
             return
         reason = unavailable()
         if reason is not None:
