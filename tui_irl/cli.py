@@ -16,8 +16,9 @@ from tui_irl import __version__
 from tui_irl.errors import UserError
 from tui_irl.options import Parser as _Parser
 from tui_irl.options import number, refuse_empty_text
+from tui_irl.serve import add_parser as add_serve_parser
 
-SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window", "study")
+SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window", "study", "serve")
 MODES = ("replace", "shape", "veto")
 PRESETS = ("paper-q", "paper-sarsa", "fast")
 TEACHER_HELP = (
@@ -115,6 +116,8 @@ def _parser() -> _Parser:
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.add_argument("--no-charts", action="store_true", help="with --format table: the table only")
     g.add_argument("--force", action="store_true", help="replace output files that exist")
+
+    add_serve_parser(sub, _agent_options)
 
     sessions = sub.add_parser("sessions", help="list the recorded sessions",
                               description="List the session logs in the sessions folder.")
@@ -214,6 +217,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tui_irl.study_cli import study
 
             return study(args)
+        if args.command == "serve":
+            from tui_irl.serve import serve
+
+            return serve(args)
         if args.command == "window":
             from tui_irl.commands import window_snapshot
 

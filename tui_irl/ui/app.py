@@ -25,6 +25,7 @@ from textual.screen import Screen
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.served import served, served_driver
 from tui_irl.ui.text import printable
 from tui_irl.window.client import WindowClient, unavailable
 
@@ -52,7 +53,7 @@ class IRLApp(App[int]):
             self.data = data
 
     def __init__(self, first, *, window: bool = False) -> None:
-        super().__init__()
+        super().__init__(driver_class=served_driver())
         self._first = first
         self.controllers: list[Controller] = []
         """Every session trained in this run of the app (the last one is the live one)."""
@@ -65,6 +66,8 @@ class IRLApp(App[int]):
         """The exception that ended the app, if one did (:meth:`_handle_exception`)."""
         self.crash_traceback = ""
         """Its traceback, for the command line to save beside the log."""
+        self.end_reason = "quit"
+        """Why the sessions still open close when the app ends (``disconnected``: the browser left)."""
 
     @property
     def controller(self) -> Controller | None:
@@ -145,6 +148,10 @@ class IRLApp(App[int]):
             window.close()
             self.notify("the pygame window is closed; w opens it again", timeout=4)
             return
+        if served():  # it would open on the server's display, not the visitor's
+            self.notify("the pygame window does not open in a browser; the session goes on here",
+                        severity="warning", timeout=8)
+            return
         reason = unavailable()
         if reason is not None:
             self.notify(f"{reason}; the session goes on in the terminal", severity="warning", timeout=8)
@@ -188,7 +195,7 @@ class IRLApp(App[int]):
         sys.setswitchinterval(self._switch_interval)
         gc.unfreeze()
         for c in self.controllers:
-            self.close_quietly(c, "quit")
+            self.close_quietly(c, self.end_reason)
 
     def action_command_palette(self) -> None:
         """The command palette (one that typed-ahead keys cannot pop twice)."""

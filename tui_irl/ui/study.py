@@ -270,11 +270,11 @@ class StudyApp(IRLApp):
     def settle(self, reason: str | None = None) -> None:
         """After the app has ended: a session still running is closed and set aside as interrupted.
 
-        ``reason`` is the log's end reason (default: ``interrupted`` after a signal, else
-        ``quit``; a server whose browser connection dropped passes ``disconnected``).
+        ``reason`` is the log's end reason (default: ``interrupted`` after a signal, else the
+        app's :attr:`end_reason`: ``quit``, or ``disconnected`` when the browser has gone).
         """
         if self.entry is not None:
-            reason = reason or ("interrupted" if self.exit_status else "quit")
+            reason = reason or ("interrupted" if self.exit_status else self.end_reason)
             for c in self.controllers:
                 self.close_quietly(c, reason)
             self.person.interrupt(self.entry, reason)

@@ -1,0 +1,329 @@
+"""``tui-irl serve`` in a real browser: Debian's chromium driven by Playwright.
+
+The browser is the system's (``.ci/run`` installs chromium with apt-get; Playwright never
+downloads one). Each test runs its own server on a free port, so the tests run in parallel.
+``TUI_IRL_SERVE_SCREENSHOT=docs/serve.png`` saves the first test's page as the README's picture.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import sync_playwright
+
+from tui_irl.session import read_log, verify
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", "--disable-quic"]
+VIEWPORT = {"width": 1200, "height": 720}
+
+
+@pytest.fixture(scope="module")
+def browser():
+    assert shutil.which(CHROMIUM), "chromium is needed for this test (.ci/run installs it with apt-get)"
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+class Server:
+    """``tui-irl serve`` (or ``study serve``) on a free port, stopped with Ctrl-C at the end of the test."""
+
+    def __init__(self, sessions: Path, *options: str, command: tuple[str, ...] | None = None) -> None:
+        self.sessions = sessions
+        command = command or ("serve", "--sessions-dir", str(sessions))
+        self.proc = subprocess.Popen([sys.executable, "-m", "tui_irl", *command, "--port", "0", *options],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        first = self.proc.stdout.readline()
+        assert first.startswith("tui-irl serve: open http://127.0.0.1:"), first + self.proc.stderr.read()
+        self.url = first.split()[3]
+        self.console = [first]
+        while "Ctrl-C stops the server" not in self.console[-1]:  # the rest of what it says on start
+            self.console.append(self.proc.stdout.readline())
+
+    def stop(self) -> tuple[int, str]:
+        """Ctrl-C; the exit status and everything the server printed."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        out, err = self.proc.communicate(timeout=30)
+        return self.proc.returncode, "".join(self.console) + out + err
+
+    def logs(self) -> list[Path]:
+        return sorted(self.sessions.glob("*.jsonl"))
+
+
+@pytest.fixture
+def serve(tmp_path):
+    servers = []
+
+    def start(*options: str) -> Server:
+        servers.append(Server(tmp_path / "sessions", *options))
+        return servers[-1]
+
+    yield start
+    for s in servers:
+        s.stop()
+
+
+class Visitor:
+    """A browser tab on the served page; it records what the app's websocket sends."""
+
+    def __init__(self, browser, url: str) -> None:
+        self.page = browser.new_page(viewport=VIEWPORT)
+        self.screen = bytearray()
+        self.seen = 0
+        self.page.on("websocket", lambda ws: ws.on("framereceived", self._received))
+        self.response = self.page.goto(url)
+
+    def _received(self, payload) -> None:
+        self.screen += payload if isinstance(payload, bytes) else payload.encode()
+
+    def wait_for_app(self, text: str = "episode 1", timeout: float = 30.0) -> None:
+        """Until the app has drawn ``text`` (by default the training screen's proposal line) since
+        the last wait, and no longer."""
+        wanted = text.encode()
+        deadline = time.monotonic() + timeout
+        while wanted not in self.screen[self.seen:] and time.monotonic() < deadline:
+            self.page.wait_for_timeout(50)
+        assert wanted in self.screen[self.seen:], f"the app never showed {text!r} in the page"
+        self.seen = self.screen.index(wanted, self.seen) + len(wanted)
+
+    def press(self, key: str, times: int = 1) -> None:
+        for _ in range(times):
+            self.page.keyboard.press(key)
+
+
+def wait_until(condition, timeout: float = 30.0, what: str = "") -> None:
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert condition(), what
+
+
+def steps_in(path: Path) -> int:
+    return len(read_log(path).steps)
+
+
+def ended(path: Path) -> bool:
+    return read_log(path).end is not None
+
+
+def test_keys_work_without_a_click_and_the_log_verifies(browser, serve):
+    server = serve("--seed", "7", "--episodes", "20")
+    visitor = Visitor(browser, server.url)
+    visitor.wait_for_app()
+    focused = visitor.page.evaluate("document.activeElement.classList.contains('xterm-helper-textarea')")
+    assert focused, "the terminal does not hold the keyboard focus"
+    visitor.press("a", 6)  # no click anywhere first
+    (path,) = server.logs()
+    wait_until(lambda: steps_in(path) == 6, what="the six accepts did not reach the log")
+    visitor.page.wait_for_timeout(300)  # the screen catches up with the last step
+    picture = os.environ.get("TUI_IRL_SERVE_SCREENSHOT")
+    if picture:
+        visitor.page.screenshot(path=picture)
+    visitor.page.close()  # the tab is closed
+    wait_until(lambda: ended(path), what="the log was not closed after the tab was")
+    log = read_log(path)
+    assert [r["decision"] for r in log.steps] == ["accept"] * 6
+    assert {r["who"] for r in log.steps} == {"human"}
+    assert log.header["seed"] == 7
+    assert log.end["reason"] == "disconnected"
+    assert verify(log).ok
+    done = subprocess.run([sys.executable, "-m", "tui_irl", "replay", "--verify", str(path)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stdout + done.stderr
+    status, console = server.stop()
+    assert status == 0
+    assert f"session log: {path}" in console
+    assert "only this machine can open it" in console
+
+
+def test_two_pages_at_once_are_two_sessions_with_two_logs(browser, serve):
+    server = serve("--preset", "fast")
+    first, second = Visitor(browser, server.url), Visitor(browser, server.url)
+    first.wait_for_app()
+    second.wait_for_app()
+    wait_until(lambda: len(server.logs()) == 2, what="two pages did not make two logs")
+    first.press("a", 2)
+    second.press("r", 3)
+    wait_until(lambda: sorted(steps_in(p) for p in server.logs()) == [2, 3], what="the keys did not reach both logs")
+    first.page.close()
+    second.page.close()
+    wait_until(lambda: all(ended(p) for p in server.logs()))
+    logs = {tuple(r["decision"] for r in read_log(p).steps): read_log(p) for p in server.logs()}
+    assert set(logs) == {("accept", "accept"), ("reject",) * 3}  # each tab's keys in its own log
+    assert all(log.header["config"]["preset"] == "fast" for log in logs.values())
+    assert {log.end["reason"] for log in logs.values()} == {"disconnected"}
+
+
+def fetch(url: str) -> tuple[int, str]:
+    try:
+        with urllib.request.urlopen(url, timeout=10) as r:
+            return r.status, r.read().decode()
+    except urllib.error.HTTPError as e:
+        return e.code, e.read().decode()
+
+
+def test_a_full_server_says_so_and_takes_the_next_visitor_when_a_session_ends(browser, serve):
+    server = serve("--max-sessions", "1")
+    first = Visitor(browser, server.url)
+    first.wait_for_app()
+    status, text = fetch(server.url)
+    assert status == 503 and "The server is full" in text
+    second = Visitor(browser, server.url)  # the page answers at once; it does not hang
+    assert second.response.status == 503
+    assert "The server is full" in second.page.inner_text("h1")
+    assert "Every session this server runs at once is taken (it runs at most 1)" in second.page.inner_text("main")
+    first.press("q")  # the first visitor quits: the log says so, the slot is free again
+    (path,) = server.logs()
+    wait_until(lambda: ended(path))
+    assert read_log(path).end["reason"] == "quit"
+    wait_until(lambda: fetch(server.url)[0] == 200, what="the slot did not become free")
+    second.page.reload()
+    second.wait_for_app()
+    wait_until(lambda: len(server.logs()) == 2)
+
+
+def test_stopping_the_server_closes_every_open_session(browser, serve):
+    server = serve()
+    visitor = Visitor(browser, server.url)
+    visitor.wait_for_app()
+    visitor.press("a")
+    (path,) = server.logs()
+    wait_until(lambda: steps_in(path) == 1)
+    status, console = server.stop()
+    assert status == 0, console
+    log = read_log(path)
+    assert log.end["reason"] == "interrupted" and len(log.steps) == 1
+    assert verify(log).ok
+    visitor.page.wait_for_selector("#ended", state="visible")  # the page says the session has ended
+
+
+# --- study serve ------------------------------------------------------------------------------------
+PROTOCOL = """
+[study]
+name = "web"
+order = "fixed"
+instructions = "Teach the robot to reach the goal."
+
+[[conditions]]
+name = "first"
+preset = "fast"
+episodes = 5
+
+[[conditions]]
+name = "second"
+preset = "fast"
+episodes = 5
+
+[[questions]]
+text = "How well did the robot learn?"
+scale = [1, 5]
+"""
+
+
+@pytest.fixture
+def study_serve(tmp_path):
+    protocol = tmp_path / "web.toml"
+    protocol.write_text(PROTOCOL)
+    studies = tmp_path / "studies"
+    servers = []
+
+    def start(*options: str) -> Server:
+        servers.append(Server(studies / "web", *options,
+                              command=("study", "serve", str(protocol), "--studies-dir", str(studies))))
+        return servers[-1]
+
+    yield start
+    for s in servers:
+        s.stop()
+
+
+def progress(server: Server, participant: str) -> dict:
+    import json
+
+    return json.loads((server.sessions / participant / "progress.json").read_text())
+
+
+def test_a_study_visitor_is_a_participant_who_resumes_after_closing_the_tab(browser, study_serve):
+    server = study_serve()
+    visitor = Visitor(browser, server.url + "?participant=p1")
+    visitor.wait_for_app("Instructions")
+    visitor.press("Enter")
+    visitor.wait_for_app("Condition 1 of 2")
+    visitor.press("Enter")
+    visitor.wait_for_app()
+    visitor.press("a", 2)
+    (path,) = (server.sessions / "p1").glob("*.jsonl")
+    wait_until(lambda: steps_in(path) == 2)
+
+    other = Visitor(browser, server.url + "?participant=p1")  # the same id cannot run twice at once
+    assert other.response.status == 409
+    assert "Participant p1 is taking part right now" in other.page.inner_text("h1")
+    other.page.close()
+
+    visitor.page.close()  # the participant's tab closes mid-condition
+    wait_until(lambda: ended(path))
+    log = read_log(path)
+    assert log.end["reason"] == "disconnected" and len(log.steps) == 2
+    assert log.header["study"]["participant"] == "p1" and log.header["study"]["condition"] == "first"
+    wait_until(lambda: not (server.sessions / ".locks" / "p1.lock").exists(), what="the participant's lock stayed")
+    wait_until(lambda: fetch(server.url + "?participant=p1")[0] == 200, what="the server still runs p1")
+    first = progress(server, "p1")["sessions"][0]
+    assert first["status"] == "todo"
+    assert [i["reason"] for i in first["interrupted"]] == ["disconnected"]
+
+    back = Visitor(browser, server.url + "?participant=p1")  # the next visit: the condition again
+    back.wait_for_app("Instructions")
+    back.press("Enter")
+    back.wait_for_app("Welcome back")
+    assert b"Condition 1 of 2" in back.screen
+    back.press("Enter")
+    back.wait_for_app()
+    back.press("r")
+    wait_until(lambda: len(list((server.sessions / "p1").glob("*.jsonl"))) == 2)
+    (again,) = set((server.sessions / "p1").glob("*.jsonl")) - {path}
+    wait_until(lambda: steps_in(again) == 1)
+    assert read_log(again).header["study"]["condition"] == "first"
+    back.page.close()
+
+
+def test_the_first_page_asks_for_the_participant_id(browser, study_serve):
+    server = study_serve()
+    visitor = Visitor(browser, server.url)
+    assert visitor.response.status == 200
+    visitor.page.keyboard.type("p2")  # the id field has the focus
+    visitor.press("Enter")
+    visitor.wait_for_app("Instructions")
+    assert visitor.page.url.endswith("/?participant=p2")
+    wait_until(lambda: (server.sessions / ".locks" / "p2.lock").exists())
+    status, text = fetch(server.url + "?participant=..%2Fx")
+    assert status == 400 and "cannot be a participant id" in text
+    visitor.page.close()
+
+
+def test_two_visitors_at_once_for_the_last_session_one_gets_it_and_one_the_full_page(browser, serve):
+    server = serve("--max-sessions", "1")
+    pages = [browser.new_page(viewport=VIEWPORT) for _ in range(2)]
+    for page in pages:  # both pages may be served before either session starts
+        page.goto(server.url, wait_until="commit")
+    full = []
+    deadline = time.monotonic() + 30
+    while len(full) != 1 and time.monotonic() < deadline:
+        pages[0].wait_for_timeout(100)
+        full = [p for p in pages if p.locator("h1", has_text="The server is full").count()]
+    assert len(full) == 1, "not exactly one of the two visitors was told the server is full"
+    wait_until(lambda: len(server.logs()) == 1)
+    for page in pages:
+        page.close()
