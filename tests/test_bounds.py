@@ -91,6 +91,10 @@ COMMANDS = {
     "compare": ([], ["missing.jsonl"], "missing.jsonl: cannot read", {"--seed": SEED}),
     "window": (["--snapshot", "x.png"], ["missing.jsonl"], "missing.jsonl: cannot read",
                {"--frame": whole_cases(0, MAX_SEED), "--cell-size": whole_cases(4, 1000)}),
+    # An address that cannot be listened on: every check of the options comes first.
+    "serve": (["--host", "256.0.0.1", "--sessions-dir", "served"], [], "cannot listen on 256.0.0.1",
+              {**{option: edges(cases) for option, cases in AGENT.items()}, "--seed": edges(SEED),
+               "--port": whole_cases(0, 65535), "--max-sessions": whole_cases(1, 1000)}),
 }
 TABLE = [(command, option, value, expect)
          for command, (_, _, _, options) in COMMANDS.items()

@@ -82,8 +82,9 @@ async def test_the_help_explains_the_three_modes_and_how_to_choose_one():
         shown = screen_text(app)
         for mode in ("replace", "shape", "veto"):
             assert f" {mode} " in shown
-        assert "--mode replace|shape|veto" in shown and "robot still moves" in shown and "robot stays" in shown
-        assert "--preset fast" in shown
+        flat = " ".join(" ".join(line.strip(" │╭╮╰╯─▁▇█").split()) for line in shown.splitlines())  # unwrapped
+        assert "--mode replace|shape|veto" in flat and "robot still moves" in flat and "robot stays" in flat
+        assert "--preset fast" in flat
 
 
 # 2 -------------------------------------------------------------------------------------------
@@ -313,7 +314,8 @@ async def test_the_summary_gives_each_figure_a_meaning_and_the_studys_yardstick(
         assert row("Average steps per episode").split()[-1] == figures[2]
         assert row("Exploration rate").split()[-2:] == figures[3].split()
         assert "100 % = every one" in shown and "100 % = all" in shown and "0 = nothing" in shown
-        assert "--preset fast" in shown
+        flat = " ".join(" ".join(line.strip(" │╭╮╰╯─▁▇█").split()) for line in shown.splitlines())  # unwrapped
+        assert "--preset fast" in flat
 
 
 # 10 ------------------------------------------------------------------------------------------

@@ -124,7 +124,7 @@ def test_a_served_app_opens_no_pygame_window_on_the_server(served):
     app = served("--seed", "6")
     app.read_until(b"episode 1")
     app.send(b"D", b"w")
-    app.read_until(b"the pygame window does not open in a browser")  # a notice, no window on the server
+    app.read_until(b"pygame window does")  # a notice (wrapped in its toast), no window on the server
     app.send(b"M", json.dumps({"type": "quit"}).encode())
     status, err = app.finish()
     assert status == 0, err
@@ -249,9 +249,9 @@ def test_serve_passes_its_train_options_on_to_every_session():
 
 
 @pytest.mark.parametrize(("options", "message"), [
-    (["--port", "70000"], "--port must be between 0 and 65535, not 70000"),
-    (["--max-sessions", "0"], "--max-sessions must be at least 1, not 0"),
-    (["--host", " "], "--host is empty; give an address such as 127.0.0.1 or 0.0.0.0"),
+    (["--port", "70000"], "argument --port: must be at most 65535, not 70000"),
+    (["--max-sessions", "0"], "argument --max-sessions: must be at least 1, not 0"),
+    (["--host", " "], "argument --host: must not be empty"),
     (["--episodes", "0"], None),
 ])
 def test_bad_serve_options_are_one_line_errors(tmp_path, options, message):
@@ -260,7 +260,7 @@ def test_bad_serve_options_are_one_line_errors(tmp_path, options, message):
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
     if message:
-        assert done.stderr.strip() == f"tui-irl: error: {message}"
+        assert f"error: {message}" in done.stderr
 
 
 def test_a_port_in_use_is_a_one_line_error(tmp_path):
@@ -288,7 +288,7 @@ def test_the_url_to_open():
 
 @pytest.mark.parametrize(("options", "message"), [
     (["missing.toml"], "missing.toml: cannot read: No such file or directory"),
-    (["{protocol}", "--max-sessions", "-1"], "--max-sessions must be at least 1, not -1"),
+    (["{protocol}", "--max-sessions", "-1"], "argument --max-sessions: must be at least 1, not -1"),
 ])
 def test_bad_study_serve_options_are_one_line_errors(tmp_path, options, message):
     protocol = tmp_path / "p.toml"
@@ -298,4 +298,4 @@ def test_bad_study_serve_options_are_one_line_errors(tmp_path, options, message)
                            "--studies-dir", str(tmp_path / "studies")],
                           capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert done.returncode == 2
-    assert done.stderr.strip() == f"tui-irl: error: {message}"
+    assert len(done.stderr.strip().splitlines()) == 1 and f"error: {message}" in done.stderr

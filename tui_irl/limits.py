@@ -139,6 +139,8 @@ BOUNDS: dict[str, Whole | Number] = {
     "seed_start": SEED,
     "frame": Whole(0, MAX_SEED),
     "bootstrap_seed": SEED,
+    "port": Whole(0, 65535),
+    "max_sessions": Whole(1, 1000),
 }
 """The bounds of every number, by configuration field or option name."""
 

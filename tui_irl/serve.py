@@ -18,6 +18,7 @@ from pathlib import Path
 from string import Template
 
 from tui_irl.errors import UserError
+from tui_irl.options import number
 
 DEFAULT_PORT = 8000
 DEFAULT_MAX_SESSIONS = 8
@@ -45,9 +46,9 @@ def add_server_options(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("server")
     g.add_argument("--host", default="127.0.0.1",
                    help="the address to listen on (default 127.0.0.1: this machine only; 0.0.0.0: every network)")
-    g.add_argument("--port", type=int, default=DEFAULT_PORT, metavar="N",
+    g.add_argument("--port", type=number("port"), default=DEFAULT_PORT, metavar="N",
                    help=f"the port (default {DEFAULT_PORT}; 0: any free one)")
-    g.add_argument("--max-sessions", type=int, default=DEFAULT_MAX_SESSIONS, metavar="N",
+    g.add_argument("--max-sessions", type=number("max_sessions"), default=DEFAULT_MAX_SESSIONS, metavar="N",
                    help="sessions at once; the next visitor is told the server is full "
                    f"(default {DEFAULT_MAX_SESSIONS})")
 
@@ -63,7 +64,7 @@ def add_parser(sub, agent_options: Callable[..., None]) -> None:
     add_server_options(serve)
     agent_options(serve, many=False)
     g = serve.add_argument_group("session")
-    g.add_argument("--seed", type=int, metavar="N", help="the same seed for every session (default: a fresh one each)")
+    g.add_argument("--seed", type=number("seed"), metavar="N", help="the same seed for every session (default: a fresh one each)")
     g.add_argument("--name", help="a label for the sessions, added to their log file names")
     g.add_argument("--sessions-dir", metavar="DIR", help="where logs go (default: $TUI_IRL_SESSIONS or ./sessions)")
     # The options that make a train command line again (argparse lists its actions in _actions only).
