@@ -226,6 +226,25 @@ def test_a_participant_held_by_a_live_process_is_refused_and_a_stale_lock_is_tak
     assert not lock.exists()
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="zombies are told apart through /proc")
+def test_a_lock_whose_killed_holder_is_not_reaped_yet_is_stale(tmp_path):
+    """A holder killed (SIGKILL) whose parent has not collected it yet holds nothing any more."""
+    lock = tmp_path / "p1.lock"
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        lock.write_text(json.dumps({"pid": child.pid, "host": os.uname().nodename, "since": "then"}))
+        assert Lock(lock, "p1").holder() is not None  # alive: held
+        os.kill(child.pid, signal.SIGKILL)
+        stat = Path(f"/proc/{child.pid}/stat")
+        deadline = time.monotonic() + 30
+        while stat.read_text().rsplit(")", 1)[1].split()[0] != "Z" and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert Lock(lock, "p1").holder() is None  # a zombie: its pid still answers kill(pid, 0)
+    finally:
+        child.kill()
+        child.wait()
+
+
 def test_bad_participant_ids_and_teachers_are_one_line_errors(tmp_path):
     proto = write_protocol(tmp_path)
     for extra, message in ((["--participant", "../x", "--headless"], "participant id must be"),

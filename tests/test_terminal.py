@@ -6,6 +6,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -83,9 +84,28 @@ def test_the_app_in_a_real_terminal(tmux, tmp_path: Path):
     assert verify(log).ok
 
 
-def test_a_participant_whose_terminal_closes_mid_condition_resumes_there(tmux, tmp_path: Path):
-    """A study in a real terminal; the terminal goes away (SIGHUP, as when SSH drops), then a
-    second run resumes at the interrupted condition."""
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` is still running (a zombie has ended)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def wait_gone(pid: int, timeout: float = 30.0) -> None:
+    """Wait for process ``pid`` to end; kill it and fail if it does not."""
+    deadline = time.monotonic() + timeout
+    while alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if alive(pid):
+        os.kill(pid, signal.SIGKILL)
+        pytest.fail(f"the app (pid {pid}) did not end after its terminal closed")
+
+
+@pytest.mark.parametrize("end", ["hangup", "kill"])
+def test_a_participant_whose_terminal_closes_mid_condition_resumes_there(tmux, tmp_path: Path, end: str):
+    """A study in a real terminal; the terminal goes away (SIGHUP, as when SSH drops) or the app is
+    killed (SIGKILL: nothing can be settled), then a second run resumes at the interrupted condition."""
     proto = write_protocol(tmp_path, BASE.format(episodes=2).replace(
         'instructions = "Teach the robot."', 'instructions = "Teach the robot."\nconsent = "You agree."'))
     command = f"{sys.executable} -m tui_irl study run {proto} --participant p1 --studies-dir {tmp_path / 'studies'}"
@@ -100,21 +120,32 @@ def test_a_participant_whose_terminal_closes_mid_condition_resumes_there(tmux, t
     wait_for(screen, lambda s: "step 0" in s and "reject" in s)
     tmux("send-keys", "-t", "study", "a")
     wait_for(screen, lambda s: "step 1" in s)
-    tmux("kill-server")  # the terminal is gone: the app gets SIGHUP
+    lock = tmp_path / "studies" / "demo" / ".locks" / "p1.lock"
+    pid = json.loads(lock.read_text())["pid"]
     progress = tmp_path / "studies" / "demo" / "p1" / "progress.json"
     first = lambda: json.loads(progress.read_text())["sessions"][0]  # noqa: E731
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not first()["interrupted"]:  # the app closes up, then ends
-        time.sleep(0.05)
-    first = first()
-    assert first["status"] == "todo" and [g["reason"] for g in first["interrupted"]] == ["interrupted"]
-    cut = read_log(progress.parent / first["interrupted"][0]["log"])
-    assert cut.end["reason"] == "interrupted" and [s["decision"] for s in cut.steps] == ["accept"]
-    assert not (tmp_path / "studies" / "demo" / ".locks" / "p1.lock").exists()
+    if end == "kill":
+        os.kill(pid, signal.SIGKILL)
+    tmux("kill-server")  # the terminal is gone: the app gets SIGHUP
+    wait_gone(pid)
+    if end == "hangup":  # the app closed the log, set the condition aside and let go of the lock
+        assert first()["status"] == "todo" and [g["reason"] for g in first()["interrupted"]] == ["interrupted"]
+        cut = read_log(progress.parent / first()["interrupted"][0]["log"])
+        assert cut.end["reason"] == "interrupted" and [s["decision"] for s in cut.steps] == ["accept"]
+        assert not lock.exists()
+    else:  # nothing settled: the next run finds the condition running under a dead lock holder
+        assert first()["status"] == "running" and lock.exists()
+        running_log = first()["log"]
 
-    tmux("new-session", "-d", "-s", "study", "-x", "80", "-y", "24", command)
+    start = lambda: tmux("new-session", "-d", "-s", "study", "-x", "80", "-y", "24", command) or tmux(  # noqa: E731
+        "list-sessions")  # a server still going down refuses the new session: try again
+    wait_for(start, lambda s: "study" in s)
     wait_for(screen, lambda s: "Teach the robot." in s)  # consent was given already
     tmux("send-keys", "-t", "study", "Enter")
     text = wait_for(screen, lambda s: "Condition 1 of 2" in s)
     assert "Welcome back" in text
+    if end == "kill":  # the second run set the killed run's condition aside, its log kept
+        assert first()["status"] == "todo"
+        assert [(g["log"], g["reason"]) for g in first()["interrupted"]] == [(running_log, "interrupted")]
+        assert (progress.parent / running_log).exists() and json.loads(lock.read_text())["pid"] != pid
     tmux("send-keys", "-t", "study", "q")

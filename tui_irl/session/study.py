@@ -122,6 +122,14 @@ def read_json(path: Path, kind: str) -> dict:
     return data
 
 
+def _ended(pid: int) -> bool:
+    """Whether ``pid`` is a process that has ended and waits to be reaped (a zombie, Linux)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
+
+
 class Lock:
     """An exclusive lock file holding ``{"pid", "host", "since"}``.
 
@@ -158,7 +166,7 @@ class Lock:
             return None
         except PermissionError:
             return info
-        return info
+        return None if _ended(pid) else info
 
     def acquire(self) -> Lock:
         self.path.parent.mkdir(parents=True, exist_ok=True)

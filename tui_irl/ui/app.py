@@ -70,6 +70,15 @@ class IRLApp(App[int]):
         """The session being trained (None in a replay that has not branched)."""
         return self.controllers[-1] if self.controllers else None
 
+    def get_driver_class(self):
+        """Textual's driver; on Linux one safe for a terminal that closes (:mod:`tui_irl.ui.driver`)."""
+        driver = super().get_driver_class()
+        if driver.__name__ == "LinuxDriver":
+            from tui_irl.ui.driver import HangupSafeDriver
+
+            return HangupSafeDriver
+        return driver
+
     def get_default_screen(self) -> Screen:
         return self._first()
 

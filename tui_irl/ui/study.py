@@ -280,6 +280,10 @@ class StudyApp(IRLApp):
             self.person.interrupt(self.entry, reason)
             self.entry = None
 
+    def _on_signal(self) -> None:
+        super()._on_signal()
+        self.settle()  # at once: the progress file must not wait for the terminal to be let go
+
     def _trained(self, entry: dict, seed: int, done: bool | None) -> None:
         self.entry = None
         self.person.complete(entry, seed)
