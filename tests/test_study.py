@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -398,3 +399,38 @@ def test_participants_arriving_at_once_get_distinct_indices(tmp_path):
     assert sorted(registry["participants"]) == ["q0", "q1", "q2", "q3"]
     assert sorted(progress(tmp_path, p)["index"] for p in registry["participants"]) == [0, 1, 2, 3]
     assert [progress(tmp_path, p)["index"] for p in registry["participants"]] == [0, 1, 2, 3]
+
+
+HOSTILE = "[red]x\x1b[2J"
+"""Markup and a control sequence (clear the screen), as a name or a text may hold them."""
+
+
+def test_study_output_shows_names_and_texts_as_text(tmp_path):
+    """run --headless, status and report (table and md) show markup literally and escape controls."""
+    text = BASE.format(episodes=2).replace('text = "How well?"', 'text = "How well? [red]x\\u001b[2J"')
+    proto = write_protocol(tmp_path, text)
+    studies = tmp_path / HOSTILE  # the studies folder's name reaches every path printed
+    done = cli("study", "run", str(proto), "--participant", "p1", "--headless", "--seed", "1", "--no-progress",
+               "--studies-dir", str(studies), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    folder = studies / "demo"
+    edited = tmp_path / "edited" / HOSTILE  # a study folder so named, whose progress file names a condition so
+    shutil.copytree(folder, edited)
+    data = json.loads((edited / "p1" / "progress.json").read_text())
+    data["sessions"][0]["condition"] = HOSTILE
+    (edited / "p1" / "progress.json").write_text(json.dumps(data))
+    empty = tmp_path / "empty" / HOSTILE  # a study with no participants yet
+    empty.mkdir(parents=True)
+    shutil.copy(folder / "study.json", empty / "study.json")
+    outputs = {
+        "run": done.stdout,
+        "status of an edited folder": cli("study", "status", str(edited), cwd=tmp_path).stdout,
+        "status of an empty folder": cli("study", "status", str(empty), cwd=tmp_path).stdout,
+        "report": cli("study", "report", str(folder), cwd=tmp_path).stdout,
+        "report --format md": cli("study", "report", str(folder), "--format", "md", cwd=tmp_path).stdout,
+    }
+    for what, out in outputs.items():
+        assert "\x1b" not in out, what
+        assert "[red]x\\x1b[2J" in out, (what, out)
+    assert outputs["status of an edited folder"].count("[red]x\\x1b[2J") == 2  # the title and the condition
+    assert "How well? [red]x\\x1b[2J" in outputs["report"] and "How well? [red]x\\x1b[2J" in outputs["report --format md"]

@@ -71,6 +71,16 @@ async def finish_session(pilot, app) -> None:
         await pilot.pause()
 
 
+async def through_the_first_condition(pilot, app) -> None:
+    """From the instructions to the questionnaire after the first condition."""
+    await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
+    await pilot.press("enter")
+    await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
+    await pilot.press("enter")
+    await finish_session(pilot, app)
+    await run_until(pilot, lambda: isinstance(app.screen, QuestionnaireScreen))
+
+
 def make_app(tmp_path, **kw):
     protocol = load_protocol(protocol_file(tmp_path, **kw))
     study = Study(protocol, tmp_path / "studies")
@@ -138,12 +148,7 @@ async def test_declining_consent_records_nothing(tmp_path):
 async def test_quitting_mid_condition_sets_it_aside_and_the_next_run_resumes_there(tmp_path):
     app, person = make_app(tmp_path, consent=False, practice=False)
     async with app.run_test(size=(80, 24)) as pilot:
-        await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
-        await pilot.press("enter")
-        await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
-        await pilot.press("enter")
-        await finish_session(pilot, app)
-        await run_until(pilot, lambda: isinstance(app.screen, QuestionnaireScreen))
+        await through_the_first_condition(pilot, app)
         await pilot.press("4", "4")
         await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
         await pilot.press("enter")
@@ -197,3 +202,23 @@ async def test_a_log_that_cannot_be_made_ends_the_app_with_the_reason(tmp_path, 
     app.settle()
     assert app.exit_status == 2 and "the disk is full" in app.failure
     assert person.sessions[0]["status"] == "todo" and person.sessions[0]["log"] is None  # nothing half-recorded
+
+
+@pytest.mark.asyncio
+async def test_protocol_texts_are_shown_as_text_with_controls_escaped(tmp_path):
+    path = protocol_file(tmp_path, practice=False)
+    path.write_text(path.read_text().replace("I agree to [red]be recorded[/].", "I agree [red]x\\u001b[2J.")
+                    .replace("How well did it learn?", "How well [red]x\\u001b[2J?"))
+    protocol = load_protocol(path)
+    app = StudyApp(Study(protocol, tmp_path / "studies").participant("p01"), lambda entry: 3)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await run_until(pilot, lambda: isinstance(app.screen, ConsentScreen))
+        text = screen_text(app)
+        assert "I agree [red]x\\x1b[2J." in text and "\x1b" not in text
+        await pilot.press("y")
+        await through_the_first_condition(pilot, app)
+        text = screen_text(app)
+        assert "How well [red]x\\x1b[2J?" in text and "\x1b" not in text
+        await pilot.press("q")
+    app.settle()
+    app.person.close()

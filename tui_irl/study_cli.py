@@ -99,11 +99,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("a participant needs a terminal; use --headless for a simulated participant")
     with study_.participant(args.participant) as person:
         for log in person.recovered:
-            print(f"tui-irl: {args.participant}: {log} was interrupted; it is kept, left out of the "
+            print(f"tui-irl: {args.participant}: {shown(log)} was interrupted; it is kept, left out of the "
                   "analysis, and its condition runs again", file=sys.stderr)
         if person.finished:
             print(f"participant {args.participant} has finished study {protocol.name} already; nothing new "
-                  f"is recorded (see tui-irl study status {study_.folder})")
+                  f"is recorded (see tui-irl study status {shown(study_.folder)})")
             return 0
         if args.headless:
             return _run_headless(args, person)
@@ -113,12 +113,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_headless(args: argparse.Namespace, person) -> int:
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from tui_irl.session.log import read_log
     from tui_irl.session.loop import Session
     from tui_irl.session.writer import open_log
-    from tui_irl.term import console
+    from tui_irl.term import console, plain
 
     person.begin(simulated=True)
     err = console(stderr=True)
@@ -137,8 +138,9 @@ def _run_headless(args: argparse.Namespace, person) -> int:
             session = Session(config, sink=writer, undo_depth=0)
             position, k = person.progress(entry)
             label = "practice" if position == 0 else f"condition {position} of {k}"
-            with Progress(TextColumn(f"[bold]{label}[/] {entry['condition']}"), BarColumn(), MofNCompleteColumn(),
-                          TextColumn("episodes"), console=err, transient=True, disable=args.no_progress) as bar:
+            title = f"[bold]{label}[/] {escape(shown(entry['condition']))}"
+            with Progress(TextColumn(title), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"), console=err,
+                          transient=True, disable=args.no_progress) as bar:
                 task = bar.add_task("run", total=config.episodes)
                 step = session.teacher_step
                 while not session.finished and not stop:
@@ -147,19 +149,19 @@ def _run_headless(args: argparse.Namespace, person) -> int:
             if stop:
                 session.close("interrupted")
                 person.interrupt(entry)
-                err.print(f"interrupted in {label}; the log is kept and set aside, and `study run` resumes here")
+                err.print(plain(f"interrupted in {label}; the log is kept and set aside, and `study run` resumes here"))
                 return 128 + stop[0]
             session.close("completed")
             person.complete(entry, seed)
             episodes = read_log(writer.path).episodes
             success = sum(e["outcome"] == "goal" for e in episodes) / max(1, len(episodes))
-            print(f"{person.id}: {label}: {entry['condition']}: {len(episodes)} episodes, success "
-                  f"{100 * success:.0f} %, log {writer.path}")
+            print(shown(f"{person.id}: {label}: {entry['condition']}: {len(episodes)} episodes, success "
+                        f"{100 * success:.0f} %, log {writer.path}"))
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    print(f"participant {person.id} finished study {person.study.protocol.name} "
-          f"(order: {', '.join(person.order)})")
+    print(shown(f"participant {person.id} finished study {person.study.protocol.name} "
+                f"(order: {', '.join(person.order)})"))
     return 0
 
 
@@ -169,22 +171,23 @@ def status(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from tui_irl.session.study import study_status
-    from tui_irl.term import console
+    from tui_irl.term import console, plain
 
     rows = study_status(args.folder)
     out = console()
     if not rows:
-        out.print(f"no participants in {args.folder} yet")
+        out.print(plain(f"no participants in {args.folder} yet"))
         return 0
     names: list[str] = []
     for r in rows:
         names += [c for c in r["conditions"] if c not in names]
     practice = any(r["practice"] is not None for r in rows)
     plural = "s" if len(rows) != 1 else ""
-    table = Table(title=f"Study {Path(args.folder).name}: {len(rows)} participant{plural}", title_justify="left",
+    table = Table(title=plain(f"Study {Path(args.folder).name}: {len(rows)} participant{plural}"), title_justify="left",
                   header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
     for col in ("#", "participant", "order", *(["practice"] if practice else []), *names, "interrupted", "state"):
-        table.add_column(col, no_wrap=col != "order", overflow="fold", min_width=len(col) if col != "order" else None)
+        table.add_column(plain(col), no_wrap=col != "order", overflow="fold",
+                         min_width=len(col) if col != "order" else None)
     for r in rows:
         state = "running now" if r["running"] else ("finished" if r["finished"] else "unfinished")
         cells = [str(r["index"] + 1), r["participant"], " → ".join(r["order"])]
@@ -192,7 +195,7 @@ def status(args: argparse.Namespace) -> int:
             cells.append(r["practice"] or "—")
         cells += [r["conditions"].get(n, "—") for n in names]
         cells += [str(r["interrupted"]), state]
-        table.add_row(*cells)
+        table.add_row(*(plain(cell) for cell in cells))
     out.print(table)
     done = sum(1 for r in rows if r["finished"])
     out.print(f"{done} of {len(rows)} finished")
@@ -203,20 +206,20 @@ def report_tables(rep) -> list:
     """The report's sections as rich tables (every string shown as text)."""
     from rich import box
     from rich.table import Table
-    from rich.text import Text
 
     from tui_irl.analysis.study_report import sections
+    from tui_irl.term import plain
 
     tables = []
     for title, headers, rows in sections(rep):
-        table = Table(title=Text(title), title_justify="left", header_style="bold", box=box.SIMPLE_HEAD,
+        table = Table(title=plain(title), title_justify="left", header_style="bold", box=box.SIMPLE_HEAD,
                       pad_edge=False)
         for i, h in enumerate(headers):
-            table.add_column(Text(h), justify="left" if i == 0 else "right", overflow="fold")
+            table.add_column(plain(h), justify="left" if i == 0 else "right", overflow="fold")
         for r in rows:
-            table.add_row(*(Text(cell) for cell in r))
+            table.add_row(*(plain(cell) for cell in r))
         if not rows:
-            table.add_row(*(Text("—") for _ in headers))
+            table.add_row(*(plain("—") for _ in headers))
         tables.append(table)
     return tables
 
@@ -235,7 +238,7 @@ def report(args: argparse.Namespace) -> int:
         from tui_irl.analysis.study_report import write_figures
 
         written = write_figures(rep, args.figures, force=args.force)
-        print(f"figures: {len(written)} files in {args.figures}", file=sys.stderr)
+        print(f"figures: {len(written)} files in {shown(args.figures)}", file=sys.stderr)
     if args.format == "table":
         from tui_irl.term import console
 
@@ -246,7 +249,7 @@ def report(args: argparse.Namespace) -> int:
     text = {"csv": to_csv, "json": to_json, "md": to_markdown}[args.format](rep)
     if args.output:
         write_atomic(Path(args.output), text.encode(), force=args.force)
-        print(f"wrote {args.output}", file=sys.stderr)
+        print(f"wrote {shown(args.output)}", file=sys.stderr)
     else:
         sys.stdout.write(text)
     return 0

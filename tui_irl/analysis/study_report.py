@@ -51,6 +51,7 @@ from tui_irl.session.study import (
     participant_files,
     read_json,
 )
+from tui_irl.textsafe import shown
 
 LEVEL = 0.95
 METRICS: tuple[tuple[str, str], ...] = (
@@ -345,9 +346,11 @@ def sections(rep: StudyReport) -> list[tuple[str, list[str], list[list[str]]]]:
 
 def to_markdown(rep: StudyReport) -> str:
     """The report as Markdown."""
-    lines = [f"# Study report: {rep.name}", ""]
+    lines = [f"# Study report: {shown(rep.name)}", ""]
     for title, headers, rows in sections(rep):
-        lines += [f"## {title}", ""]
+        headers = [shown(h) for h in headers]
+        rows = [[shown(cell) for cell in row] for row in rows]
+        lines += [f"## {shown(title)}", ""]
         if not rows:
             lines += ["none", ""]
             continue

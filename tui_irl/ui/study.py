@@ -21,6 +21,8 @@ from textual.widgets import Footer, Static
 
 from tui_irl.errors import UserError
 from tui_irl.session.study import Participant
+from tui_irl.term import plain
+from tui_irl.textsafe import shown, shown_lines
 from tui_irl.ui.app import IRLApp
 from tui_irl.ui.controller import Controller
 from tui_irl.ui.train import TrainScreen
@@ -61,7 +63,7 @@ class StudyPage(Screen[object]):
         with Vertical(id="page") as box:
             box.border_title = self.title_text
             with VerticalScroll(id="page-text"):
-                yield Static(Text(reflow(self.body)), id="body")
+                yield Static(Text(shown_lines(reflow(self.body))), id="body")
             yield Static(Text.from_markup(self.keys_text), id="page-keys")
         yield Footer(compact=True)
 
@@ -139,10 +141,10 @@ class QuestionnaireScreen(StudyPage):
         i = len(self.answers)
         q = self.questions[i]
         self.query_one("#page").border_title = f"{self.heading}: question {i + 1} of {len(self.questions)}"
-        self.query_one("#body", Static).update(Text(q.text))
+        self.query_one("#body", Static).update(plain(q.text))
         scale = "  ".join(str(v) for v in range(q.low, q.high + 1))
         self.query_one("#page-keys", Static).update(Text.assemble(
-            (f"{scale}\n", "bold"), f"{q.low} = {q.labels[0]} … {q.high} = {q.labels[1]}\n",
+            (f"{scale}\n", "bold"), shown(f"{q.low} = {q.labels[0]} … {q.high} = {q.labels[1]}") + "\n",
             f"a key from {q.low} to {q.high} answers · backspace goes back · q leaves"))
 
     def check_action(self, action: str, parameters: tuple) -> bool | None:
