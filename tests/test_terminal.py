@@ -110,7 +110,9 @@ def test_a_participant_whose_terminal_closes_mid_condition_resumes_there(tmux, t
         'instructions = "Teach the robot."', 'instructions = "Teach the robot."\nconsent = "You agree."'))
     command = f"{sys.executable} -m tui_irl study run {proto} --participant p1 --studies-dir {tmp_path / 'studies'}"
     screen = lambda: tmux("capture-pane", "-p", "-t", "study")  # noqa: E731
-    tmux("new-session", "-d", "-s", "study", "-x", "80", "-y", "24", command)
+    start = lambda: tmux("new-session", "-d", "-s", "study", "-x", "80", "-y", "24", command) or tmux(  # noqa: E731
+        "list-sessions")  # a server still going down refuses the new session: try again
+    wait_for(start, lambda s: "study" in s)
     wait_for(screen, lambda s: "You agree." in s and "I agree" in s)
     tmux("send-keys", "-t", "study", "y")
     wait_for(screen, lambda s: "Teach the robot." in s)
@@ -137,8 +139,6 @@ def test_a_participant_whose_terminal_closes_mid_condition_resumes_there(tmux, t
         assert first()["status"] == "running" and lock.exists()
         running_log = first()["log"]
 
-    start = lambda: tmux("new-session", "-d", "-s", "study", "-x", "80", "-y", "24", command) or tmux(  # noqa: E731
-        "list-sessions")  # a server still going down refuses the new session: try again
     wait_for(start, lambda s: "study" in s)
     wait_for(screen, lambda s: "Teach the robot." in s)  # consent was given already
     tmux("send-keys", "-t", "study", "Enter")
