@@ -64,7 +64,8 @@ def add_parser(sub, agent_options: Callable[..., None]) -> None:
     add_server_options(serve)
     agent_options(serve, many=False)
     g = serve.add_argument_group("session")
-    g.add_argument("--seed", type=number("seed"), metavar="N", help="the same seed for every session (default: a fresh one each)")
+    g.add_argument("--seed", type=number("seed"), metavar="N",
+                   help="the same seed for every session (default: a fresh one each)")
     g.add_argument("--name", help="a label for the sessions, added to their log file names")
     g.add_argument("--sessions-dir", metavar="DIR", help="where logs go (default: $TUI_IRL_SESSIONS or ./sessions)")
     # The options that make a train command line again (argparse lists its actions in _actions only).
