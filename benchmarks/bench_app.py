@@ -85,9 +85,13 @@ class PtyApp:
 
     Use as a context manager: leaving it quits the app with ``q`` (killing it if it does not end).
     ``argv`` runs another program in the same terminal instead (``bench_startup.py``'s bare app).
+    ``pycache`` is a folder for the programs' bytecode (``PYTHONPYCACHEPREFIX``, written even if
+    ``PYTHONDONTWRITEBYTECODE`` is set): launches after the first load compiled modules, as from
+    an installed package, instead of compiling every source file again.
     """
 
-    def __init__(self, cols: int, rows: int, sessions_dir: Path, argv: list[str] | None = None) -> None:
+    def __init__(self, cols: int, rows: int, sessions_dir: Path, argv: list[str] | None = None,
+                 pycache: Path | None = None) -> None:
         self.sessions_dir = sessions_dir
         sessions_dir.mkdir(parents=True, exist_ok=True)
         if argv is None:
@@ -96,6 +100,9 @@ class PtyApp:
         env = dict(os.environ, TERM="xterm-256color", COLORTERM="truecolor")
         for name in ("NO_COLOR", "TEXTUAL", "TEXTUAL_DRIVER"):
             env.pop(name, None)
+        if pycache is not None:  # compiled bytecode, as an installed package has; not in the checkout
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            env["PYTHONPYCACHEPREFIX"] = str(pycache)
         self.master, slave = os.openpty()
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
         self.buf = bytearray()

@@ -14,7 +14,10 @@ terminal driver, TERM=xterm-256color, a reader thread stamping every chunk of ou
 
 The time is from spawning the process (Python's start-up included) until that text arrived;
 beside it the CPU time the process had used by then (``/proc/PID/task/*/schedstat``), which a
-busy machine disturbs less. The launches alternate (bare, tui-irl, bare, …) so both see the
+busy machine disturbs less. Both load compiled bytecode, as an installed package does
+(a temporary ``PYTHONPYCACHEPREFIX`` that the warm-up launches fill, even where
+``PYTHONDONTWRITEBYTECODE`` is set), not every source file compiled again. The launches
+alternate (bare, tui-irl, bare, …) so both see the
 same machine load; the medians and their ratios are printed. Target (issue "Fit the
 ecosystem", part 5): time ratio ≤ 1.5.
 """
@@ -53,7 +56,7 @@ def launch(argv: list[str] | None, texts: tuple[bytes, ...], cols: int, rows: in
            folder: Path) -> tuple[float, float]:
     """Seconds from spawning the program until every one of ``texts`` arrived, and the CPU
     seconds the program's process had used when they had (read right after)."""
-    with PtyApp(cols, rows, folder, argv=argv) as app:
+    with PtyApp(cols, rows, folder, argv=argv, pycache=folder.parent / "pycache") as app:
         wall = app.wait_text(*texts, timeout=20.0) - app.started
         return wall, app.cpu_ns() / 1e9
 
