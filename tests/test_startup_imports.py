@@ -79,3 +79,48 @@ def test_the_model_and_the_gymnasium_env_draw_the_same_starts():
         model, env = Warehouse(layout="shelves-6x6"), WarehouseEnv(layout="shelves-6x6")
         assert [model.reset(seed=seed)[0]] + [model.reset()[0] for _ in range(5)] == \
             [env.reset(seed=seed)[0]] + [env.reset()[0] for _ in range(5)]
+
+
+async def test_the_first_screen_builds_its_footer_once_with_the_keys_that_apply(tmp_path, monkeypatch):
+    from tui_irl.session.config import SessionConfig
+    from tui_irl.ui.app import make_app
+    from tui_irl.ui.footer import KeysFooter
+
+    builds, changes = [], []
+    recompose, bindings_changed = KeysFooter.recompose, KeysFooter.bindings_changed
+
+    async def counted(self):
+        builds.append(self)
+        await recompose(self)
+
+    def changed(self, screen):
+        changes.append(screen)
+        bindings_changed(self, screen)
+
+    monkeypatch.setattr(KeysFooter, "recompose", counted)
+    monkeypatch.setattr(KeysFooter, "bindings_changed", changed)
+    app = make_app(SessionConfig(seed=1, teacher="none"), sessions_dir=tmp_path)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        footer = app.screen.query_one(KeysFooter)
+        shown = " ".join(str(key.render()) for key in footer.children)
+        # the bindings changed several times while the screen was laid out (mount, size, the keys
+        # that size allows); a burst of changes before a refresh got one rebuild, not one each
+        assert len(changes) >= 4 and 1 <= len(builds) <= len(changes) // 2
+        assert "accept" in shown and "reject" in shown and "quit" in shown
+        await pilot.press("q")
+
+
+async def test_the_heap_is_frozen_once_the_first_screen_is_up(tmp_path):
+    import gc
+
+    from tui_irl.session.config import SessionConfig
+    from tui_irl.ui.app import make_app
+
+    app = make_app(SessionConfig(seed=1, teacher="none"), sessions_dir=tmp_path)
+    assert gc.get_freeze_count() == 0
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        assert gc.get_freeze_count() > 0  # the screen's objects are out of the full sweeps
+        await pilot.press("q")
+    assert gc.get_freeze_count() == 0

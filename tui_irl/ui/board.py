@@ -20,6 +20,7 @@ from textual.widgets import Footer
 from tui_irl.core.layout import Layout
 from tui_irl.session.loop import Proposal
 from tui_irl.ui.charts import MeanQChart, RewardChart, StepsChart
+from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.grid import GridState, GridView, cell_size, greedy_sets, wanted_size
 from tui_irl.ui.guide import heat_key, legend
 from tui_irl.ui.lines import DiffLines
@@ -134,7 +135,7 @@ class BoardScreen(Screen):
         yield from self.compose_extra()
         yield DiffLines(id="guide")
         yield StatusBar(id="status")
-        yield Footer(compact=True)
+        yield KeysFooter(compact=True)
 
     def on_mount(self) -> None:
         self._grid = self.query_one(GridView)

@@ -9,12 +9,13 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.screen import Screen
-from textual.widgets import Footer, SelectionList, Static
+from textual.widgets import SelectionList, Static
 from textual.widgets.selection_list import Selection
 
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.errors import UserError
 from tui_irl.ui.charts import Chart, binned, episode_axis
+from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.text import plain, printable
 
 
@@ -102,7 +103,7 @@ class CompareScreen(Screen):
                     yield GroupsChart(id="c-steps")
                     yield GroupsChart(id="c-reward")
                     yield GroupsBars(id="c-meanq")
-        yield Footer(compact=True)
+        yield KeysFooter(compact=True)
 
     def on_mount(self) -> None:
         self.load()

@@ -12,9 +12,10 @@ from textual.command import CommandPalette
 from textual.containers import VerticalScroll
 from textual.message import Message
 from textual.screen import ModalScreen
-from textual.widgets import Button, Footer, Input, OptionList, Static
+from textual.widgets import Button, Input, OptionList, Static
 
 from tui_irl.analysis.metrics import SessionMetrics
+from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.guide import CHOOSE_MODE, FAST_TIP, MODES
 from tui_irl.ui.summary import effort_lines, footnote, summary_table
 from tui_irl.ui.text import plain
@@ -110,7 +111,7 @@ class HelpScreen(Dialog):
             yield Static(Text("Keys", style="bold"))
             yield Static(table)
             yield Static(note)
-        yield Footer(compact=True)
+        yield KeysFooter(compact=True)
 
     def action_dismiss(self) -> None:
         self.dismiss(None)
@@ -147,7 +148,7 @@ class SummaryScreen(Dialog):
             yield Static(Text(effort_lines(self.metrics)))
             yield Static(Text(footnote(self.config), style="dim"))
             yield Static(plain(saved, "dim"))
-        yield Footer(compact=True)
+        yield KeysFooter(compact=True)
 
     def action_more(self) -> None:
         self.dismiss("continue")

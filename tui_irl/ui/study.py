@@ -17,12 +17,13 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical, VerticalScroll
 from textual.screen import Screen
-from textual.widgets import Footer, Static
+from textual.widgets import Static
 
 from tui_irl.errors import UserError
 from tui_irl.session.study import Participant
 from tui_irl.ui.app import IRLApp
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.train import TrainScreen
 
 
@@ -63,7 +64,7 @@ class StudyPage(Screen[object]):
             with VerticalScroll(id="page-text"):
                 yield Static(Text(reflow(self.body)), id="body")
             yield Static(Text.from_markup(self.keys_text), id="page-keys")
-        yield Footer(compact=True)
+        yield KeysFooter(compact=True)
 
     def action_leave(self) -> None:
         self.dismiss(None)
