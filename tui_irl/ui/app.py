@@ -81,10 +81,10 @@ class IRLApp(App[int]):
 
     def on_mount(self) -> None:
         sys.setswitchinterval(SWITCH_INTERVAL)
-        # Everything made so far (Textual's widgets and styles, the modules) lives as long as the
-        # app: keep it out of the collector's full sweeps, which would otherwise stall a frame.
-        gc.collect()
-        gc.freeze()
+        # Everything made by the first screen (Textual's widgets and styles, the modules) lives as
+        # long as the app: keep it out of the collector's full sweeps, which would otherwise stall
+        # a frame. Done once that screen is painted, so the first picture does not wait for it.
+        self.call_after_refresh(self._freeze_heap)
         if self._window_at_start:
             self.call_after_refresh(self.toggle_window)
         loop = asyncio.get_running_loop()
@@ -93,6 +93,11 @@ class IRLApp(App[int]):
                 loop.add_signal_handler(sig, self._on_signal)
             except (NotImplementedError, RuntimeError, ValueError):
                 pass  # not in the main thread (tests) or not on this platform
+
+    @staticmethod
+    def _freeze_heap() -> None:
+        gc.collect()
+        gc.freeze()
 
     def _on_signal(self) -> None:
         self.exit_status = 130
