@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+from conftest import run_until
+
 NOT_FOR_THE_FIRST_SCREEN = ("gymnasium", "plotext", "textual_plotext", "matplotlib", "pygame",
                             "tui_irl.session.batch", "tui_irl.session.replay", "tui_irl.session.timeline",
                             "tui_irl.analysis.sweep", "tui_irl.analysis.compare", "tui_irl.core.gym_env",
@@ -120,7 +122,6 @@ async def test_the_heap_is_frozen_once_the_first_screen_is_up(tmp_path):
     app = make_app(SessionConfig(seed=1, teacher="none"), sessions_dir=tmp_path)
     assert gc.get_freeze_count() == 0
     async with app.run_test(size=(120, 40)) as pilot:
-        await pilot.pause()
-        assert gc.get_freeze_count() > 0  # the screen's objects are out of the full sweeps
+        await run_until(pilot, lambda: gc.get_freeze_count() > 0)  # out of the full sweeps
         await pilot.press("q")
     assert gc.get_freeze_count() == 0

@@ -33,6 +33,10 @@ SWITCH_INTERVAL = 0.001
 (the default 5 ms would let a drawing hold keys back for several frames)."""
 
 
+FREEZE_AFTER = 0.5
+"""Seconds after the app's start when the heap made by its first screen is frozen."""
+
+
 TEXTUAL_DUPLICATES = ("Keys", "Quit")
 """Textual's palette commands that the app's own help and quit replace."""
 
@@ -83,8 +87,9 @@ class IRLApp(App[int]):
         sys.setswitchinterval(SWITCH_INTERVAL)
         # Everything made by the first screen (Textual's widgets and styles, the modules) lives as
         # long as the app: keep it out of the collector's full sweeps, which would otherwise stall
-        # a frame. Done once that screen is painted, so the first picture does not wait for it.
-        self.call_after_refresh(self._freeze_heap)
+        # a frame. Done once that screen is up (its footer's keys come a few frames after its
+        # first paint), so the first usable picture does not wait for the collection.
+        self.set_timer(FREEZE_AFTER, self._freeze_heap)
         if self._window_at_start:
             self.call_after_refresh(self.toggle_window)
         loop = asyncio.get_running_loop()
