@@ -125,3 +125,24 @@ async def test_the_heap_is_frozen_once_the_first_screen_is_up(tmp_path):
         await run_until(pilot, lambda: gc.get_freeze_count() > 0)  # out of the full sweeps
         await pilot.press("q")
     assert gc.get_freeze_count() == 0
+
+
+async def test_the_board_is_set_up_once_on_a_training_and_a_replay_screen(tmp_path):
+    from tui_irl.session import read_log
+    from tui_irl.session.config import SessionConfig
+    from tui_irl.ui.app import make_app, make_replay_app
+
+    def chart_timers(screen) -> int:
+        return sum(1 for t in list(screen._timers) if getattr(t, "_callback", None) == screen._update_charts)
+
+    app = make_app(SessionConfig(seed=1, teacher="none", episodes=1), sessions_dir=tmp_path)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        assert chart_timers(app.main_screen) == 1
+        await pilot.press("a", "q")
+    log = next(tmp_path.glob("*.jsonl"))
+    replay = make_replay_app(read_log(log), sessions_dir=tmp_path)
+    async with replay.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        assert chart_timers(replay.main_screen) == 1
+        await pilot.press("q")

@@ -85,6 +85,7 @@ class BoardScreen(Screen):
     def __init__(self) -> None:
         super().__init__()
         self._charts_dirty = True
+        self._board_mounted = False
         self._chart_episodes = -1
         self._charts_drawn = 0.0
         self._keys: tuple | None = None
@@ -138,6 +139,12 @@ class BoardScreen(Screen):
         yield KeysFooter(compact=True)
 
     def on_mount(self) -> None:
+        # Textual runs the on_mount of every class of the screen (the subclass's first), and a
+        # subclass calls this one through super() because it needs the board's widgets: the
+        # second call finds the board set up (a second chart timer, a second fit, are not made).
+        if self._board_mounted:
+            return
+        self._board_mounted = True
         self._grid = self.query_one(GridView)
         self._proposal = self.query_one(ProposalPanel)
         self._table = self.query_one(QTable)
