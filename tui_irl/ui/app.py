@@ -34,6 +34,10 @@ SWITCH_INTERVAL = 0.001
 (the default 5 ms would let a drawing hold keys back for several frames)."""
 
 
+FREEZE_AFTER = 0.5
+"""Seconds after the app's start when the heap made by its first screen is frozen."""
+
+
 TEXTUAL_DUPLICATES = ("Keys", "Quit")
 """Textual's palette commands that the app's own help and quit replace."""
 
@@ -93,10 +97,11 @@ class IRLApp(App[int]):
 
     def on_mount(self) -> None:
         sys.setswitchinterval(SWITCH_INTERVAL)
-        # Everything made so far (Textual's widgets and styles, the modules) lives as long as the
-        # app: keep it out of the collector's full sweeps, which would otherwise stall a frame.
-        gc.collect()
-        gc.freeze()
+        # Everything made by the first screen (Textual's widgets and styles, the modules) lives as
+        # long as the app: keep it out of the collector's full sweeps, which would otherwise stall
+        # a frame. Done once that screen is up (its footer's keys come a few frames after its
+        # first paint), so the first usable picture does not wait for the collection.
+        self.set_timer(FREEZE_AFTER, self._freeze_heap)
         if self._window_at_start:
             self.call_after_refresh(self.toggle_window)
         loop = asyncio.get_running_loop()
@@ -105,6 +110,11 @@ class IRLApp(App[int]):
                 loop.add_signal_handler(sig, self._on_signal)
             except (NotImplementedError, RuntimeError, ValueError):
                 pass  # not in the main thread (tests) or not on this platform
+
+    @staticmethod
+    def _freeze_heap() -> None:
+        gc.collect()
+        gc.freeze()
 
     def _on_signal(self) -> None:
         self.exit_status = 130

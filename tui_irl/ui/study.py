@@ -17,7 +17,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical, VerticalScroll
 from textual.screen import Screen
-from textual.widgets import Footer, Static
+from textual.widgets import Static
 
 from tui_irl.errors import UserError
 from tui_irl.session.study import Participant
@@ -25,6 +25,7 @@ from tui_irl.term import plain
 from tui_irl.textsafe import shown, shown_lines
 from tui_irl.ui.app import IRLApp
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.train import TrainScreen
 
 
@@ -65,7 +66,7 @@ class StudyPage(Screen[object]):
             with VerticalScroll(id="page-text"):
                 yield Static(Text(shown_lines(reflow(self.body))), id="body")
             yield Static(Text.from_markup(self.keys_text), id="page-keys")
-        yield Footer(compact=True)
+        yield KeysFooter(compact=True)
 
     def action_leave(self) -> None:
         self.dismiss(None)
