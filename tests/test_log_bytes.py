@@ -1,0 +1,100 @@
+"""The bytes of a session log do not change when the writer is made faster.
+
+Each case runs a fixed, seeded session with a fixed ``created`` time and version, and compares
+the SHA-256 of the whole file with the one the writer produced before its hot path was tuned
+(recorded from that code). Any change to any byte of any line — a float's text, a key's order,
+a digest of the hash chain — changes it. Every log also passes ``replay --verify``.
+"""
+
+from __future__ import annotations
+
+import datetime as real_dt
+import hashlib
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from tui_irl.session import Session, SessionConfig, open_log, read_log, verify
+from tui_irl.session import writer as writer_module
+
+
+class _FixedDatetime(real_dt.datetime):
+    @classmethod
+    def now(cls, tz=None):
+        return cls(2026, 1, 2, 3, 4, 5, 678000, tzinfo=tz)
+
+
+@pytest.fixture
+def fixed_header(monkeypatch):
+    """Freeze the two header fields that vary between runs: ``created`` and ``version``."""
+    monkeypatch.setattr(writer_module, "_dt", types.SimpleNamespace(datetime=_FixedDatetime,
+                                                                    timezone=real_dt.timezone))
+    monkeypatch.setattr(writer_module, "__version__", "0.0.0-fixed")
+
+
+def _teacher_run(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> Path:
+    writer = open_log(config, folder)
+    session = Session(config, sink=writer)
+    k = 0
+    while not session.finished:
+        session.teacher_step()
+        k += 1
+        if undo_every and k % undo_every == 0:
+            session.undo()
+            session.undo()
+    session.close()
+    return writer.path
+
+
+def _person_run(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> Path:
+    writer = open_log(config, folder)
+    session = Session(config, sink=writer)
+    k = 0
+    while not session.finished:
+        p = session.propose()
+        decision = "reject" if (p.action + k) % 3 == 0 else "accept"
+        session.feedback(decision, human_reward=[None, 2.5, -0.75, 1e-300][k % 4],
+                         response_ms=[100.0 + k, 0.1 * k, 1234.5][k % 3])
+        k += 1
+        if k % 11 == 0:
+            session.undo()
+    session.extend(2)
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+    return writer.path
+
+
+CASES = {
+    # the benchmark's loop: teacher none, default preset
+    "none": (_teacher_run, dict(teacher="none", seed=1, episodes=40), 0,
+             "50a4ae4f86653d95847abb79537792fc39aadcb0a541327a8ba002294b8979fb"),
+    "noisy-undo": (_teacher_run, dict(teacher="noisy:0.3", alpha=0.5, epsilon=0.6, seed=5, episodes=15), 13,
+                   "95b427a2b61074c895c7361b13636e625de86a3aa192a13bcbb53dc9217edd7d"),
+    "sarsa-veto": (_teacher_run, dict(algo="sarsa", mode="veto", teacher="noisy:0.2", alpha=0.5, seed=7,
+                                      episodes=12), 9, "c30578f19a73ef1714a41b1c7ee2a87c652b845d26319ea29f8a0c76e0ec0980"),
+    "negative-zero": (_teacher_run, dict(teacher="noisy:0.5", reward_size=0.0, alpha=0.5, seed=4, episodes=8),
+                      0, "525f01aa946d67932e7e1a18e0b1ec97c09339e55f1de1ef5921f87b63df6602"),
+    "person": (_person_run, dict(mode="shape", alpha=0.5, seed=8, episodes=3), 0, "0d45480575cd67b4a2605e9c8248a73c96a4007fd8ef3889559d29b469d846f7"),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_a_seeded_session_writes_exactly_the_same_bytes(fixed_header, tmp_path, name):
+    run, changes, undo_every, expected = CASES[name]
+    path = run(SessionConfig(**changes), tmp_path, undo_every=undo_every)
+    data = path.read_bytes()
+    assert hashlib.sha256(data).hexdigest() == expected, data[:300]
+    report = verify(read_log(path))
+    assert report.ok, report.message
+
+
+def test_the_fixed_benchmark_log_passes_replay_verify(fixed_header, tmp_path):
+    run, changes, undo_every, _ = CASES["noisy-undo"]
+    path = run(SessionConfig(**changes), tmp_path, undo_every=undo_every)
+    check = subprocess.run([sys.executable, "-m", "tui_irl", "replay", "--verify", str(path)],
+                           capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert check.returncode == 0, check.stdout + check.stderr
