@@ -70,8 +70,8 @@ class LineFormatter:
     """
 
     def __init__(self, n_states: int, *, exact_zeros: bool = True) -> None:
-        self.last = b""
-        """The digest of the last line formatted (ASCII), which the next line's digest covers."""
+        self.last = ""
+        """The digest of the last line formatted (32 hex digits), which the next line's digest covers."""
         self._rows: list[list[str] | None] = [None] * n_states
         self._floats: dict[float, str] = {}
         self._totals: dict[float, str] = {}
@@ -81,8 +81,7 @@ class LineFormatter:
         self._eps_text = ""
 
     def _chain(self, body: str) -> str:
-        h = _sha256(self.last + body.encode()).hexdigest()[:HASH_DIGITS]
-        self.last = h.encode()
+        self.last = h = _sha256((self.last + body).encode()).hexdigest()[:HASH_DIGITS]
         return f'{body},"hash":"{h}"}}\n'
 
     def record(self, record: dict) -> str:
@@ -118,13 +117,11 @@ class LineFormatter:
 
     def step(self, st) -> str:
         """The line of a :class:`~tui_irl.session.loop.Step`."""
-        state = st[3]
-        action = st[4]
-        epsilon = st[6]
+        # The hot path of a logged session: one unpacking, cached texts, one hash call.
+        number, episode, t, state, action, explored, epsilon, _, _, _, _, _, _, _, _, _, _, q, rt, _ = st
         if epsilon != self._eps_value or not epsilon:  # (a zero's sign counts)
             self._eps_value = epsilon
             self._eps_text = repr(float(epsilon))
-        q = st[17]
         r = self._rows[state]
         if r is None:
             r = self._rows[state] = [repr(float(v)) for v in q]
@@ -135,14 +132,12 @@ class LineFormatter:
         middle = middles.get(key) if middles is not None else None
         if middle is None:
             middle = self._middle(key)
-        rt = st[18]
         body = (
-            f'{{"type":"step","step":{st[0]},"episode":{st[1]},"t":{st[2]},"state":{state},'
-            f'"action":{action},"explored":{_BOOL[st[5]]},"epsilon":{self._eps_text},{middle}'
+            f'{{"type":"step","step":{number},"episode":{episode},"t":{t},"state":{state},'
+            f'"action":{action},"explored":{_BOOL[explored]},"epsilon":{self._eps_text},{middle}'
             f'"q":[{r[0]},{r[1]},{r[2]},{r[3]}],"response_ms":{"null" if rt is None else repr(float(rt))}'
         )
-        h = _sha256(self.last + body.encode()).hexdigest()[:HASH_DIGITS]  # _chain, inlined: the hot path
-        self.last = h.encode()
+        self.last = h = _sha256((self.last + body).encode()).hexdigest()[:HASH_DIGITS]  # _chain, inlined
         return f'{body},"hash":"{h}"}}\n'
 
     def _total(self, x: float) -> str:
@@ -162,12 +157,14 @@ class LineFormatter:
         episode, steps, env, human, outcome, epsilon, explored, feedback, decisions = ep
         eps = self._eps_text if epsilon == self._eps_value and epsilon else repr(float(epsilon))
         t = self._totals
-        return self._chain(
+        body = (
             f'{{"type":"episode","episode":{episode},"steps":{steps},'
             f'"env_reward":{t.get(env) or self._total(env)},"human_reward":{t.get(human) or self._total(human)},'
             f'"outcome":"{outcome}","epsilon":{eps},"explored":{t.get(explored) or self._total(explored)},'
             f'"feedback":{feedback},"decisions":{decisions}'
         )
+        self.last = h = _sha256((self.last + body).encode()).hexdigest()[:HASH_DIGITS]  # _chain, inlined
+        return f'{body},"hash":"{h}"}}\n'
 
     def undo(self, step: int, episode: int, t: int, state: int) -> str:
         """The line of an undo of step ``step`` (whose Q row, of ``state``, is restored)."""
