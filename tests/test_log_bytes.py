@@ -20,6 +20,8 @@ import pytest
 from tui_irl.session import Session, SessionConfig, open_log, read_log, verify
 from tui_irl.session import writer as writer_module
 
+from conftest import run_logged
+
 
 class _FixedDatetime(real_dt.datetime):
     @classmethod
@@ -33,20 +35,6 @@ def fixed_header(monkeypatch):
     monkeypatch.setattr(writer_module, "_dt", types.SimpleNamespace(datetime=_FixedDatetime,
                                                                     timezone=real_dt.timezone))
     monkeypatch.setattr(writer_module, "__version__", "0.0.0-fixed")
-
-
-def _teacher_run(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> Path:
-    writer = open_log(config, folder)
-    session = Session(config, sink=writer)
-    k = 0
-    while not session.finished:
-        session.teacher_step()
-        k += 1
-        if undo_every and k % undo_every == 0:
-            session.undo()
-            session.undo()
-    session.close()
-    return writer.path
 
 
 def _person_run(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> Path:
@@ -70,13 +58,13 @@ def _person_run(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> 
 
 CASES = {
     # the benchmark's loop: teacher none, default preset
-    "none": (_teacher_run, dict(teacher="none", seed=1, episodes=40), 0,
+    "none": (run_logged, dict(teacher="none", seed=1, episodes=40), 0,
              "50a4ae4f86653d95847abb79537792fc39aadcb0a541327a8ba002294b8979fb"),
-    "noisy-undo": (_teacher_run, dict(teacher="noisy:0.3", alpha=0.5, epsilon=0.6, seed=5, episodes=15), 13,
+    "noisy-undo": (run_logged, dict(teacher="noisy:0.3", alpha=0.5, epsilon=0.6, seed=5, episodes=15), 13,
                    "95b427a2b61074c895c7361b13636e625de86a3aa192a13bcbb53dc9217edd7d"),
-    "sarsa-veto": (_teacher_run, dict(algo="sarsa", mode="veto", teacher="noisy:0.2", alpha=0.5, seed=7,
+    "sarsa-veto": (run_logged, dict(algo="sarsa", mode="veto", teacher="noisy:0.2", alpha=0.5, seed=7,
                                       episodes=12), 9, "c30578f19a73ef1714a41b1c7ee2a87c652b845d26319ea29f8a0c76e0ec0980"),
-    "negative-zero": (_teacher_run, dict(teacher="noisy:0.5", reward_size=0.0, alpha=0.5, seed=4, episodes=8),
+    "negative-zero": (run_logged, dict(teacher="noisy:0.5", reward_size=0.0, alpha=0.5, seed=4, episodes=8),
                       0, "525f01aa946d67932e7e1a18e0b1ec97c09339e55f1de1ef5921f87b63df6602"),
     "person": (_person_run, dict(mode="shape", alpha=0.5, seed=8, episodes=3), 0, "0d45480575cd67b4a2605e9c8248a73c96a4007fd8ef3889559d29b469d846f7"),
 }
