@@ -278,3 +278,26 @@ async def test_escape_on_the_summary_goes_back_to_the_session(sessions):
     log = read_log(app.controller.log_path)
     assert [r["type"] for r in log.records if r["type"] in ("end", "resume")] == ["end", "resume", "end"]
     assert log.end["reason"] == "quit"
+
+
+@pytest.mark.asyncio
+async def test_a_summary_left_open_after_continue_quits_with_reason_quit(sessions):
+    """The summary opens once however often it is asked for; quitting from a summary after the
+    session went on (its budget raised, not yet used up) ends with reason quit, not completed —
+    a key storm found a log whose end said completed after 15 of 18 episodes."""
+    app = make_app(config(teacher="oracle", episodes=2), sessions_dir=sessions)
+    async with app.run_test(size=(80, 24)) as pilot:
+        for _ in range(6):
+            await pilot.press("greater_than_sign")
+        await pilot.press("space")
+        await run_until(pilot, lambda: isinstance(app.screen, SummaryScreen))
+        board = app.main_screen
+        board.action_summary()  # asked for again while it is open: still one summary
+        await pilot.pause()
+        assert sum(isinstance(s, SummaryScreen) for s in app.screen_stack) == 1
+        await pilot.press("c")  # continue: the budget goes up, the session is open again
+        assert not app.controller.session.finished
+        board._after_summary("quit")  # a late "quit" from a summary
+    log = read_log(app.controller.log_path)
+    assert log.end["reason"] == "quit"
+    assert verify(log).ok

@@ -81,7 +81,7 @@ def test_a_file_size_limit_mid_run_is_one_line_and_the_log_stays_valid(tmp_path)
         preexec_fn=limit,
     )
     assert done.returncode == 2
-    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+    assert done.stderr.strip().count("\n") == 0 and "Traceback" not in done.stderr  # one line
     assert "file size limit" in done.stderr and "the session stopped" in done.stderr
     (path,) = (tmp_path / "sessions").glob("*.jsonl")
     assert path.stat().st_size <= 30_000

@@ -11,6 +11,7 @@ from gymnasium.wrappers import TimeLimit
 from tui_irl.core import QLearning, Sarsa, greedy_path, load_q, train
 from tui_irl.core.agents import AgentConfigError
 
+CLIFF = "CliffWalking-v1" if "CliffWalking-v1" in gym.registry else "CliffWalking-v0"  # v0 in Gymnasium 1.0
 COLS = 12  # CliffWalking: 4 x 12, start (3, 0), goal (3, 11), the cliff between them on row 3
 
 
@@ -23,7 +24,7 @@ def cliff_runs():
     """Sutton & Barto's Example 6.6: both agents, ε = 0.1, 500 episodes, seeded."""
     out = {}
     for cls in (QLearning, Sarsa):
-        env = gym.make("CliffWalking-v1")
+        env = gym.make(CLIFF)
         agent = _cliff_agent(cls)
         returns = train(agent, env, 500, np.random.default_rng(100))
         out[cls.name] = (agent, returns, [divmod(s, COLS) for s in greedy_path(agent, env)])
@@ -73,7 +74,7 @@ class _Log(gym.Wrapper):
 
 @pytest.mark.parametrize("cls", [QLearning, Sarsa])
 def test_updates_follow_the_learning_rule_with_the_action_actually_taken(cls):
-    env = _Log(gym.make("CliffWalking-v1"))
+    env = _Log(gym.make(CLIFF))
     agent = _cliff_agent(cls, seed=3)
     train(agent, env, 30, np.random.default_rng(4))
     q = np.zeros((48, 4))
@@ -120,7 +121,7 @@ def test_truncation_bootstraps_termination_does_not(cls, terminal, expected):
 
 
 def test_max_steps_bounds_episodes_of_an_env_without_time_limit():
-    env = gym.make("CliffWalking-v1")
+    env = gym.make(CLIFF)
     agent = _cliff_agent(QLearning)
     agent.epsilon = 1.0
     lengths = []
@@ -157,7 +158,7 @@ def test_train_is_repeatable_with_the_same_seeds():
 def test_train_refuses_mismatched_or_continuous_spaces():
     agent = QLearning(n_states=16, n_actions=4, alpha=0.5, gamma=0.9, epsilon=0.1, rng=np.random.default_rng(0))
     with pytest.raises(ValueError, match="sized for 16 states"):
-        train(agent, gym.make("CliffWalking-v1"), 1)
+        train(agent, gym.make(CLIFF), 1)
     with pytest.raises(ValueError, match="Discrete observation"):
         train(agent, gym.make("CartPole-v1"), 1)
     with pytest.raises(ValueError, match="episodes"):
@@ -175,7 +176,7 @@ def test_save_and_load_round_trip(tmp_path, cls, cliff_runs):
     loaded = cls.load(written, alpha=0.5, gamma=1.0, epsilon=0.0, rng=np.random.default_rng(0))
     assert type(loaded) is cls
     np.testing.assert_array_equal(loaded.q, agent.q)
-    env = gym.make("CliffWalking-v1")
+    env = gym.make(CLIFF)
     assert greedy_path(loaded, env) == greedy_path(agent, env)
     # a plain numpy file any tool reads, no pickle
     np.testing.assert_array_equal(np.load(written, allow_pickle=False), agent.q)

@@ -241,7 +241,11 @@ class TrainScreen(BoardScreen):
         self.app.push_screen(CompareScreen(folder))
 
     def action_quit_session(self) -> None:
-        self.app.close_and_exit(self.controller, "completed" if self.controller.session.finished else "quit")
+        self.app.close_and_exit(self.controller, self._quit_reason())
+
+    def _quit_reason(self) -> str:
+        """``completed`` only while the episode budget is used up (not after a continue)."""
+        return "completed" if self.controller.session.finished else "quit"
 
     # --- the end ----------------------------------------------------------------------------------
     def _finish(self) -> None:
@@ -252,8 +256,8 @@ class TrainScreen(BoardScreen):
     def action_summary(self) -> None:
         """Show the summary of a finished session (again, after escape closed it)."""
         metrics = self.controller.metrics
-        if metrics is None:
-            return
+        if metrics is None or any(isinstance(s, SummaryScreen) for s in self.app.screen_stack):
+            return  # nothing finished, or its summary is open already
         cfg = self.controller.config
         title = f"Summary: {'Q-learning' if cfg.algo == 'q' else 'SARSA'}, {metrics.episodes} episodes"
         log = str(self.controller.log_path) if self.controller.log_path else None
@@ -264,7 +268,7 @@ class TrainScreen(BoardScreen):
             self._guard(lambda: self.controller.resume(self.controller.config.episodes))
             self._changed()
         elif choice == "quit":
-            self.app.close_and_exit(self.controller, "completed")
+            self.app.close_and_exit(self.controller, self._quit_reason())
         else:  # escape: back to the finished session; c shows the summary again, q quits
             self.refresh_keys()
 
