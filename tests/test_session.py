@@ -598,3 +598,26 @@ def test_unbuffered_rng_same_in_other_modes(mode):
     b = Session(config, buffered_rng=False)
     assert run_recording(a) == run_recording(b)
     assert a.q.tobytes() == b.q.tobytes() and a.episodes == b.episodes
+
+
+def test_an_undo_across_a_resume_keeps_the_raised_budget(tmp_path):
+    """Finish, resume, then undo back over the step that ended the budget: the session goes on
+    to the raised budget, and its log verifies (an undo once restored the old budget, so the
+    session ended as "completed" at 6 of 12 episodes — found by the key storm)."""
+    from tui_irl.session import open_log, read_log, verify
+
+    config = SessionConfig(teacher="oracle", alpha=0.5, episodes=2, seed=4, max_steps=5)
+    writer = open_log(config, tmp_path)
+    session = Session(config, sink=writer, undo_depth=100)
+    while not session.finished:
+        session.teacher_step()
+    session.close("completed")
+    session.resume(2)
+    session.undo()  # the step that ended episode 2, taken back after the resume
+    assert not session.finished and session.episodes_target == 4
+    while not session.finished:
+        session.teacher_step()
+    assert len(session.episodes) == 4
+    session.close()
+    log = read_log(writer.path)
+    assert log.end["reason"] == "completed" and verify(log).ok

@@ -593,7 +593,10 @@ class Session:
         self._ep = ep
         self.step_count = step_count
         self.last_step = last_step
-        self.episodes_target = target
+        # The episode budget is not taken back: a resume (or an extend) stays in the log, so an
+        # undo across it keeps the larger budget (else the session would end as "completed"
+        # short of the budget its log gives).
+        self.episodes_target = max(target, self.episodes_target)
         self._proposal = p
         undo = (p.step, p.episode, p.t, p.state)
         if current is not None and any(rec is undone for rec in current.held):  # not logged yet
