@@ -303,7 +303,9 @@ def test_the_first_page_asks_for_the_participant_id(browser, study_serve):
     server = study_serve()
     visitor = Visitor(browser, server.url)
     assert visitor.response.status == 200
-    visitor.page.keyboard.type("p2")  # the id field has the focus
+    # The id field takes the focus by itself (autofocus): wait for it, then type without a click.
+    visitor.page.wait_for_function("document.activeElement && document.activeElement.id === 'participant'")
+    visitor.page.keyboard.type("p2")
     visitor.press("Enter")
     visitor.wait_for_app("Instructions")
     assert visitor.page.url.endswith("/?participant=p2")
