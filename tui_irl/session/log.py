@@ -187,6 +187,13 @@ def _check_fields(rec: dict, spec: dict[str, tuple], where: str, kind: str, whol
             raise LogFormatError(f"{where}: {kind} field {key!r} must be a finite number, not {_show(value)}")
 
 
+def _no_unknown_fields(value: dict, spec: dict[str, tuple], where: str, whole: str) -> None:
+    """Every key of the object ``value`` (named ``whole`` in messages) must be one of ``spec``'s."""
+    for key in value:
+        if key not in spec:
+            raise LogFormatError(f"{where}: {whole} has an unknown field {_show(key)}")
+
+
 def _check_keys(rec: dict, order: tuple, where: str, kind: str) -> None:
     """The record's keys must be the schema's, in the writer's order."""
     keys = tuple(rec)
@@ -281,17 +288,13 @@ def _check_header(rec: dict, where: str) -> SessionConfig:
     if "study" in rec:
         _sub_object(rec["study"], _STUDY, where, "study")
     config = rec["config"]
-    for key in config:
-        if key not in _CONFIG:
-            raise LogFormatError(f"{where}: header field 'config' has an unknown field {_show(key)}")
+    _no_unknown_fields(config, _CONFIG, where, "header field 'config'")
     _check_fields(config, _CONFIG, where, "config", "header field 'config'")
     for key in ("episodes", "max_steps", "cell_size", "reward_size"):
         if abs(config[key]) > _INT64:
             raise LogFormatError(f"{where}: config field {key!r} is out of range: {_show(config[key])}")
     layout = config["layout"]
-    for key in layout:
-        if key not in _LAYOUT:
-            raise LogFormatError(f"{where}: config field 'layout' has an unknown field {_show(key)}")
+    _no_unknown_fields(layout, _LAYOUT, where, "config field 'layout'")
     _check_fields(layout, _LAYOUT, where, "layout", "config field 'layout'")
     for key in ("goal", "start", "hazards", "shelves"):
         cells = [layout[key]] if key in ("goal", "start") else layout[key]
