@@ -154,6 +154,9 @@ class BoardScreen(Screen):
         self._heat_range = (0.0, 0.0, scale_for(()))
         self.set_interval(CHART_SECONDS, self._update_charts)
         self._apply_size(self.app.size.width, self.app.size.height)
+        # The charts get their data now, not at the first tick: each draws as soon as it has a
+        # size, so the first screen never shows empty frames (and does not depend on a timer).
+        self.refresh_charts()
 
     def on_resize(self, event: events.Resize) -> None:
         self._apply_size(event.size.width, event.size.height)
