@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from tui_irl.session import SessionConfig
 from tui_irl.ui.app import make_app
+from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.screens import SummaryScreen
+
+from conftest import run_until
 
 
 def app(**changes):
@@ -47,8 +50,7 @@ def test_summary_screen(snap_compare):
         for _ in range(6):
             await pilot.press("greater_than_sign")
         await pilot.press("space")
-        while not isinstance(pilot.app.screen, SummaryScreen):
-            await pilot.pause(0.05)
+        await run_until(pilot, lambda: isinstance(pilot.app.screen, SummaryScreen))
         await pilot.pause()
 
     assert snap_compare(app(episodes=3), terminal_size=(80, 24), run_before=play)
@@ -65,18 +67,37 @@ def study_app(tmp_path):
     return StudyApp(study.participant("p1"), lambda entry: 3)
 
 
+async def _footer_built(pilot) -> None:
+    """Wait until the screen's footer shows its keys (it is rebuilt after a screen change)."""
+    await run_until(pilot, lambda: bool(pilot.app.screen.query_one(KeysFooter).children))
+    await pilot.pause()
+
+
 def test_study_break_screen(snap_compare, tmp_path):
-    assert snap_compare(study_app(tmp_path), terminal_size=(80, 24), press=["enter"])
+    from tui_irl.ui.study import BreakScreen
+
+    async def play(pilot):
+        await pilot.press("enter")
+        await run_until(pilot, lambda: isinstance(pilot.app.screen, BreakScreen))
+        await _footer_built(pilot)
+
+    assert snap_compare(study_app(tmp_path), terminal_size=(80, 24), run_before=play)
 
 
 def test_study_questionnaire_screen(snap_compare, tmp_path):
-    from tui_irl.ui.study import QuestionnaireScreen
+    from tui_irl.ui.study import BreakScreen, QuestionnaireScreen
+    from tui_irl.ui.train import TrainScreen
 
     async def play(pilot):
-        await pilot.press("enter", "enter", "a")  # instructions, condition 1, one step ends it
-        while not isinstance(pilot.app.screen, QuestionnaireScreen):
-            await pilot.pause(0.05)
-        await pilot.pause()
+        # Each key waits for its screen: a key pressed while the next screen is being pushed
+        # reaches the screen that is leaving.
+        await pilot.press("enter")  # the instructions
+        await run_until(pilot, lambda: isinstance(pilot.app.screen, BreakScreen))
+        await pilot.press("enter")  # condition 1
+        await run_until(pilot, lambda: isinstance(pilot.app.screen, TrainScreen))
+        await pilot.press("a")  # one step ends it
+        await run_until(pilot, lambda: isinstance(pilot.app.screen, QuestionnaireScreen))
+        await _footer_built(pilot)
 
     assert snap_compare(study_app(tmp_path), terminal_size=(80, 24), run_before=play)
 # --- a newcomer's screens (issue: the first ten minutes) ------------------------------------------
