@@ -123,6 +123,9 @@ class BoardScreen(Screen):
 
     # --- layout -----------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
+        # The classes that the terminal's size and the view give are set before the widgets
+        # below are styled: set after they are, each would style the whole screen again.
+        self._size_classes(self.app.size.width, self.app.size.height)
         with Horizontal(id="main"):
             with Vertical(id="left"):
                 yield GridView(id="grid")
@@ -166,11 +169,13 @@ class BoardScreen(Screen):
         # layout is in place, the whole screen is painted again.
         self.call_after_refresh(self.app.screen.refresh)
 
-    def _apply_size(self, width: int, height: int) -> None:
+    def _size_classes(self, width: int, height: int) -> None:
         wide = width >= WIDE[0] and height >= WIDE[1]
-        self.set_class(wide, "-wide")
-        self.set_class(not wide, "-narrow")
-        self._show_view()
+        self.set_classes({*(c for c in self.classes if c not in ("-wide", "-narrow") and not c.startswith("-view-")),
+                          "-wide" if wide else "-narrow", f"-view-{self.view}"})
+
+    def _apply_size(self, width: int, height: int) -> None:
+        self._size_classes(width, height)
         self._fitted = None  # the grid is fitted again at the next redraw
         # The palette's key takes room the keys of a narrow terminal need; ? names it there.
         self.query_one(Footer).show_command_palette = width >= 100
