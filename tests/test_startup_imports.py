@@ -1,4 +1,5 @@
-"""The app's first screen imports only what it draws: no Gymnasium, sweep engine, replay or plotext."""
+"""The app's first screen imports only what it draws: no Gymnasium, sweep engine, replay, plotext,
+log reader or metrics."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from conftest import run_until
 NOT_FOR_THE_FIRST_SCREEN = ("gymnasium", "plotext", "textual_plotext", "matplotlib", "pygame",
                             "tui_irl.session.batch", "tui_irl.session.replay", "tui_irl.session.timeline",
                             "tui_irl.analysis.sweep", "tui_irl.analysis.compare", "tui_irl.core.gym_env",
-                            "tui_irl.core.training")
+                            "tui_irl.core.training", "tui_irl.session.log", "tui_irl.analysis.metrics")
 
 
 def _run(code: str) -> str:
@@ -146,3 +147,30 @@ async def test_the_board_is_set_up_once_on_a_training_and_a_replay_screen(tmp_pa
         await pilot.pause()
         assert chart_timers(replay.main_screen) == 1
         await pilot.press("q")
+
+
+def _blas_threads(tmp_path, env: dict) -> tuple[str, int]:
+    """OPENBLAS_NUM_THREADS and the process's thread count after ``tui-irl sessions`` ran (numpy in)."""
+    import os
+
+    code = (
+        "import os, sys\n"
+        "from tui_irl.cli import main\n"
+        f"status = main(['sessions', '--sessions-dir', {str(tmp_path)!r}])\n"
+        "import numpy\n"
+        "print(os.environ.get('OPENBLAS_NUM_THREADS'), len(os.listdir('/proc/self/task')))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          env={k: v for k, v in {**os.environ, **env}.items() if v is not None})
+    assert done.returncode == 0, done.stderr
+    value, threads = done.stdout.splitlines()[-1].split()
+    return value, int(threads)
+
+
+def test_the_command_keeps_numpy_to_one_blas_thread(tmp_path):
+    # OpenBLAS's workers would spin on the other cores at every start for arrays of 64 numbers.
+    assert _blas_threads(tmp_path, {"OPENBLAS_NUM_THREADS": None}) == ("1", 1)
+
+
+def test_a_blas_thread_count_the_user_chose_is_kept(tmp_path):
+    assert _blas_threads(tmp_path, {"OPENBLAS_NUM_THREADS": "2"})[0] == "2"

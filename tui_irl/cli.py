@@ -191,6 +191,10 @@ def _with_default_command(argv: list[str]) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``tui-irl`` with ``argv`` (default: the process's arguments); returns the exit status."""
+    # numpy's OpenBLAS starts a worker thread per further core when numpy is imported, and each
+    # spins for about a tenth of a second of CPU; tui-irl's arrays are a few dozen numbers, so
+    # one thread does (unless the user chose otherwise). Set before anything imports numpy.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = _parser().parse_args(_with_default_command(list(sys.argv[1:] if argv is None else argv)))
     try:
         if args.command == "train":

@@ -10,7 +10,6 @@ from pathlib import Path
 from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig, default_preset, preset_values
-from tui_irl.session.log import NotASessionLog, read_log
 from tui_irl.textsafe import shown, shown_lines
 
 _AGENT_OPTIONS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
@@ -154,6 +153,8 @@ def _report_crash(app) -> int:
 
 
 def _load(path: str):
+    from tui_irl.session.log import read_log  # the log reader is not needed to train
+
     log = read_log(path)
     for warning in log.warnings:
         print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
@@ -199,6 +200,8 @@ def list_sessions(args: argparse.Namespace) -> int:
     folder = sessions_dir(args.sessions_dir)
     if not folder.is_dir():
         raise UserError(f"no sessions folder {folder}")
+    from tui_irl.session.log import NotASessionLog, read_log
+
     files = folder_logs(folder)
     rows: list[tuple[str, ...]] = []
     broken = 0
@@ -279,6 +282,7 @@ def compare(args: argparse.Namespace) -> int:
     """``tui-irl compare``: the comparison as a table (with charts), CSV, JSON or Markdown."""
     from tui_irl.analysis.compare import compare as make_groups
     from tui_irl.analysis.compare import parse_group_by, run_from_log
+    from tui_irl.session.log import NotASessionLog
 
     group_by = parse_group_by(args.group_by)
     if args.output and args.format == "table":
@@ -386,6 +390,7 @@ def _check_sweep_memory(configs, n_seeds: int) -> None:
 def _sweep_with_logs(configs, seeds, sessions_dir, report):
     """Each run by the one-session loop, with its own log (which replays and verifies)."""
     from tui_irl.analysis.compare import run_from_log
+    from tui_irl.session.log import read_log
     from tui_irl.session.loop import Session
     from tui_irl.session.writer import open_log
 

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from tui_irl.analysis.metrics import SessionMetrics
 from tui_irl.textsafe import shown
+
+if TYPE_CHECKING:  # annotations only: the app's first screen does without the metrics
+    from tui_irl.analysis.metrics import SessionMetrics
 
 
 def plain(value: object) -> Text:

@@ -28,13 +28,10 @@ from tui_irl.core.files import UnreadableFile, read_regular
 from tui_irl.errors import LogFormatError, UserError
 from tui_irl.limits import MAX_LOG_BYTES
 from tui_irl.session.config import PRESETS, SessionConfig
-from tui_irl.session.logline import HASH_DIGITS, digest, split_hash
+from tui_irl.session.logline import HASH_DIGITS, SCHEMA, TOOL, digest, split_hash
 
-SCHEMA = 2
-"""The schema this version writes."""
 SCHEMAS = (1, 2)
-"""The schemas it reads."""
-TOOL = "tui-irl"
+"""The schemas it reads (:data:`SCHEMA`, from :mod:`.logline`, is the one it writes)."""
 END_REASONS = ("completed", "quit", "interrupted", "error", "disconnected")
 OUTCOMES = ("goal", "hazard", "timeout")
 DECISIONS = ("accept", "reject")

@@ -21,6 +21,10 @@ from __future__ import annotations
 import hashlib
 import json
 
+SCHEMA = 2
+"""The log schema this version writes."""
+TOOL = "tui-irl"
+"""The ``tool`` of every header this program writes."""
 HASH_KEY = ',"hash":"'
 HASH_DIGITS = 32
 _TAIL = len(HASH_KEY) + HASH_DIGITS + 2  # ,"hash":"…"}

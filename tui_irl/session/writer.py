@@ -30,8 +30,7 @@ from pathlib import Path
 from tui_irl import __version__
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
-from tui_irl.session.log import SCHEMA, TOOL
-from tui_irl.session.logline import LineFormatter, json_line
+from tui_irl.session.logline import SCHEMA, TOOL, LineFormatter, json_line
 from tui_irl.session.loop import Episode, Step
 
 FLUSH_SECONDS = 0.001

@@ -10,12 +10,17 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from tui_irl.analysis.metrics import SessionMetrics, running_mean, session_metrics
 from tui_irl.session.config import SessionConfig
-from tui_irl.session.log import MemoryLog, read_log
 from tui_irl.session.loop import Proposal, Session, Step
 from tui_irl.session.writer import LogWriter, open_log
+
+if TYPE_CHECKING:
+    from tui_irl.analysis.metrics import SessionMetrics
+
+# The log reader and the metrics are imported when a session finishes (and the memory log when
+# a session is not written): the first screen needs neither.
 
 REWARD_SIZES = (0.1, 0.25, 0.5, 1.0, 2.0, 5.0, 10.0)
 """The sizes ``[`` and ``]`` step through."""
@@ -54,7 +59,12 @@ class Controller:
                  log: bool = True, study: dict | None = None) -> None:
         self.config = config
         self.writer: LogWriter | None = open_log(config, sessions_dir, study=study) if log else None
-        self.memory = None if log else MemoryLog(config)
+        if log:
+            self.memory = None
+        else:
+            from tui_irl.session.log import MemoryLog
+
+            self.memory = MemoryLog(config)
         self._start(Session(config, sink=self.writer or self.memory))
 
     @classmethod
@@ -176,6 +186,9 @@ class Controller:
     def finish(self) -> SessionMetrics:
         """The budget is used up: close the log and compute the summary from it."""
         self.session.close("completed")
+        from tui_irl.analysis.metrics import session_metrics
+        from tui_irl.session.log import read_log
+
         log = read_log(self.writer.path) if self.writer is not None else self.memory.log()
         self.metrics = session_metrics(log)
         return self.metrics
@@ -201,6 +214,10 @@ class Controller:
         episodes = self.session.episodes
         steps = [e.steps for e in episodes]
         rewards = [e.env_reward for e in episodes]
+        if not rewards:
+            return steps, rewards, []
+        from tui_irl.analysis.metrics import running_mean
+
         return steps, rewards, running_mean(rewards).tolist()
 
     def mean_q(self) -> list[float]:

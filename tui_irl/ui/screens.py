@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from rich.table import Table
 from rich.text import Text
 from textual import on
@@ -14,11 +16,13 @@ from textual.message import Message
 from textual.screen import ModalScreen
 from textual.widgets import Button, Input, OptionList, Static
 
-from tui_irl.analysis.metrics import SessionMetrics
 from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.guide import CHOOSE_MODE, FAST_TIP, MODES
 from tui_irl.ui.summary import effort_lines, footnote, summary_table
 from tui_irl.ui.text import plain
+
+if TYPE_CHECKING:  # the metrics (numpy, the planner) are imported when a summary is made
+    from tui_irl.analysis.metrics import SessionMetrics
 
 TRAIN_KEYS = (
     ("a, enter", "accept the proposal (your reward +size, or the one set with + or -)"),

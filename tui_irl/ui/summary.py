@@ -7,13 +7,17 @@ own figures when the session ran the study's preset.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from rich.text import Text
 
-from tui_irl.analysis.metrics import SessionMetrics
 from tui_irl.term import pct
 from tui_irl.ui.grid import POLICY_ARROWS
 from tui_irl.ui.guide import FAST_TIP
 from tui_irl.ui.numbers import scale_for
+
+if TYPE_CHECKING:  # the metrics (numpy, the planner) are imported when a summary is made
+    from tui_irl.analysis.metrics import SessionMetrics
 
 STUDY = {
     # preset: (algorithm, success, average reward, average steps, exploration), Table 2 of the study
