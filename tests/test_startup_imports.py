@@ -7,6 +7,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from conftest import run_until
 
 NOT_FOR_THE_FIRST_SCREEN = ("gymnasium", "plotext", "textual_plotext", "matplotlib", "pygame",
@@ -122,10 +124,28 @@ async def test_the_heap_is_frozen_once_the_first_screen_is_up(tmp_path):
 
     app = make_app(SessionConfig(seed=1, teacher="none"), sessions_dir=tmp_path)
     assert gc.get_freeze_count() == 0
-    async with app.run_test(size=(120, 40)) as pilot:
-        await run_until(pilot, lambda: gc.get_freeze_count() > 0)  # out of the full sweeps
-        await pilot.press("q")
+    gc.disable()  # as the command leaves it for the app's start-up (the test below)
+    try:
+        async with app.run_test(size=(120, 40)) as pilot:
+            await run_until(pilot, lambda: gc.get_freeze_count() > 0)  # out of the full sweeps
+            assert gc.isenabled()  # and the collector is on again
+            await pilot.press("q")
+    finally:
+        gc.enable()
     assert gc.get_freeze_count() == 0
+
+
+@pytest.mark.parametrize(("argv", "off"), [
+    (["train"], True), (["replay", "x.jsonl"], True), (["study", "run", "p.toml", "--participant", "p1"], True),
+    (["train", "--headless"], False), (["replay", "x.jsonl", "--headless"], False),
+    (["study", "run", "p.toml", "--participant", "p1", "--headless"], False), (["sessions"], False),
+    (["compare", "x.jsonl"], False), (["sweep"], False),
+])
+def test_the_collector_is_off_only_while_the_app_starts(argv, off):
+    # Only a command that opens the app leaves the collector off (until the app freezes its heap).
+    from tui_irl.cli import _opens_the_app, _parser, _with_default_command
+
+    assert _opens_the_app(_parser().parse_args(_with_default_command(argv))) is off
 
 
 async def test_the_board_is_set_up_once_on_a_training_and_a_replay_screen(tmp_path):

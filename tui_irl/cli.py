@@ -8,6 +8,7 @@ status 2.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from collections.abc import Sequence
@@ -189,6 +190,13 @@ def _with_default_command(argv: list[str]) -> list[str]:
     return ["train", *argv]
 
 
+def _opens_the_app(args: argparse.Namespace) -> bool:
+    """Whether the command runs the terminal app (train, replay or a study participant, not headless)."""
+    if getattr(args, "headless", True):
+        return False
+    return args.command in ("train", "replay") or (args.command == "study" and args.study_command == "run")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``tui-irl`` with ``argv`` (default: the process's arguments); returns the exit status."""
     # numpy's OpenBLAS starts a worker thread per further core when numpy is imported, and each
@@ -196,6 +204,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     # one thread does (unless the user chose otherwise). Set before anything imports numpy.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = _parser().parse_args(_with_default_command(list(sys.argv[1:] if argv is None else argv)))
+    if _opens_the_app(args):
+        # Start-up makes tens of thousands of objects that live as long as the app (modules,
+        # widgets, styles): the cyclic collector would sweep them again and again before the
+        # first screen. It stays off until the app freezes that heap (IRLApp._freeze_heap).
+        gc.disable()
     try:
         if args.command == "train":
             from tui_irl.commands import train

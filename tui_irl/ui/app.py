@@ -115,6 +115,7 @@ class IRLApp(App[int]):
     def _freeze_heap() -> None:
         gc.collect()
         gc.freeze()
+        gc.enable()  # the command turns the collector off until now (tui_irl.cli.main)
 
     def _on_signal(self) -> None:
         self.exit_status = 130
