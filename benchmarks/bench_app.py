@@ -21,11 +21,12 @@ app's terminal queries (as a terminal without those features would not).
 * bytes per step — what the master read in the same windows. An episode end redraws the
   charts, so those steps are large; the target is on the median.
 * auto-run rate — a fresh app, ``>`` up to 5000/s, ``space`` to start, ``--auto-seconds`` later
-  ``space`` to stop; decisions/s = step records in the log (read a second later, when the writer
-  process has written them) / the time between the two keys. The app's CPU share over the run is
+  ``space`` to stop; decisions/s = step records in the log (read a second later, once the log's
+  batched writes are in the file) / the time between the two keys. The app's CPU share over the run is
   printed beside it.
 * key latency — in the same app, auto-running at 5000/s, ``]`` and ``[`` alternately (reward
-  size 1 → 2 → 1 …); from writing the key until the output holds the new ``h ±<size>``.
+  size 1 → 2 → 1 …); from writing the key until the output holds the new ``reward ±<size>``
+  of the status line.
 
 Targets (issue "Textual app"): first screen ≤ 400 ms; CPU per step ≤ 6 ms and bytes per step
 ≤ 6 KB (medians, at 120x40 with the charts on); auto-run ≥ 200 decisions/s; key latency during
@@ -302,7 +303,7 @@ def measure_auto(cols: int, rows: int, root: Path, seconds: float, samples: int)
         t1 = app.send(b" ")
         cpu1, end = app.cpu_ns(), app.size()
         repaints = len(re.findall(rb"step \d+", app.buf[start:end]))
-        time.sleep(1.0)  # the writer process
+        time.sleep(1.0)  # the log is written in batches; give them time
         decisions = len(app.log_steps())
         elapsed = t1 - t0
         # key latency while auto-running
@@ -312,7 +313,7 @@ def measure_auto(cols: int, rows: int, root: Path, seconds: float, samples: int)
         latencies = []
         for i in range(samples):
             key, size_next = (b"]", 2.0) if i % 2 == 0 else (b"[", 1.0)  # from 1: 2, 1, 2, ...
-            pattern = re.compile(f"h ±{size_next:g}".encode() + rb"(?![0-9.])")
+            pattern = re.compile(f"reward ±{size_next:g}".encode() + rb"(?![0-9.])")
             offset = app.size()
             sent = app.send(key)
             arrived = app.wait_for(pattern, start=offset, timeout=2.0)
