@@ -194,3 +194,14 @@ def test_the_command_keeps_numpy_to_one_blas_thread(tmp_path):
 
 def test_a_blas_thread_count_the_user_chose_is_kept(tmp_path):
     assert _blas_threads(tmp_path, {"OPENBLAS_NUM_THREADS": "2"})[0] == "2"
+
+
+def test_help_loads_neither_numpy_nor_asyncio():
+    # `tui-irl --help` builds every subcommand's parser and nothing else.
+    code = (
+        "import json, sys\n"
+        "from tui_irl.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "print(json.dumps(sorted(m for m in ('numpy', 'asyncio', 'textual') if m in sys.modules)))\n"
+    )
+    assert json.loads(_run(code)) == []

@@ -9,7 +9,6 @@ only when it starts, so that ``tui-irl --help`` stays quick. Each browser connec
 from __future__ import annotations
 
 import argparse
-import asyncio
 import html
 import sys
 from collections.abc import Callable
@@ -140,6 +139,8 @@ def run_server(server) -> int:
         UserError: if the address cannot be listened on.
     """
     try:
+        import asyncio  # here, not at the top: `tui-irl --help` builds this parser
+
         asyncio.run(server.run())
     except OSError as exc:
         raise UserError(f"cannot listen on {server.host} port {server.port}: {exc.strerror or exc}") from None
