@@ -31,6 +31,17 @@ def run_logged(config: SessionConfig, folder: Path, *, undo_every: int = 0) -> P
     return writer.path
 
 
+def finish_and_resume(session: Session, episodes: int = 1) -> None:
+    """Let the teacher finish ``session``, close it, resume it for ``episodes`` more and finish again."""
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+    session.resume(episodes)
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+
+
 def forge(path: Path, edit) -> None:
     """Rewrite a log as a forger would: ``edit(records)`` changes the list of parsed records
     (header first) in place, then every line is written again with its hash chain computed

@@ -15,7 +15,7 @@ import pytest
 from tui_irl.cli import main
 from tui_irl.session import Session, SessionConfig, open_log
 
-from conftest import forge
+from conftest import finish_and_resume, forge
 
 
 def _real_log(folder: Path) -> Path:
@@ -26,13 +26,7 @@ def _real_log(folder: Path) -> Path:
     session.feedback("reject", -2.0, response_ms=1200.0)
     session.teacher_step()
     session.undo()
-    while not session.finished:
-        session.teacher_step()
-    session.close()
-    session.resume(1)
-    while not session.finished:
-        session.teacher_step()
-    session.close()
+    finish_and_resume(session)
     return writer.path
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from tui_irl.errors import LogFormatError
 from tui_irl.session import Session, SessionConfig, open_log, read_log, verify
 
-from conftest import run_logged
+from conftest import finish_and_resume, run_logged
 
 
 def _person_log(folder: Path) -> Path:
@@ -26,13 +26,7 @@ def _person_log(folder: Path) -> Path:
     for k in range(6):
         session.feedback("reject" if k % 3 == 0 else "accept", [None, 2.5, -0.75][k % 3], response_ms=100.0 + k)
     session.undo()
-    while not session.finished:
-        session.teacher_step()
-    session.close()
-    session.resume(1)
-    while not session.finished:
-        session.teacher_step()
-    session.close()
+    finish_and_resume(session)
     return writer.path
 
 

@@ -170,6 +170,7 @@ class BoardScreen(Screen):
         self.call_after_refresh(self.app.screen.refresh)
 
     def _size_classes(self, width: int, height: int) -> None:
+        """The screen's classes for a terminal of ``width`` x ``height`` and the current view."""
         wide = width >= WIDE[0] and height >= WIDE[1]
         self.set_classes({*(c for c in self.classes if c not in ("-wide", "-narrow") and not c.startswith("-view-")),
                           "-wide" if wide else "-narrow", f"-view-{self.view}"})
@@ -190,12 +191,8 @@ class BoardScreen(Screen):
     def fit_extra(self) -> None:
         """Fit the widgets of :meth:`compose_extra` to a new terminal size."""
 
-    def _show_view(self) -> None:
-        for name in VIEWS:
-            self.set_class(self.view == name, f"-view-{name}")
-
     def watch_view(self) -> None:
-        self._show_view()
+        self._size_classes(self.app.size.width, self.app.size.height)
         self._charts_dirty = True
 
     def _fit(self, layout: Layout) -> None:
