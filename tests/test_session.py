@@ -621,3 +621,26 @@ def test_an_undo_across_a_resume_keeps_the_raised_budget(tmp_path):
     session.close()
     log = read_log(writer.path)
     assert log.end["reason"] == "completed" and verify(log).ok
+
+
+@pytest.mark.parametrize("algo", ["q", "sarsa"])
+@pytest.mark.parametrize("mode", ["replace", "shape", "veto"])
+@pytest.mark.parametrize("teacher", ["none", "noisy:0.3"])
+def test_every_proposal_shows_the_q_row_as_it_is_then(algo, mode, teacher):
+    """The Q row a proposal carries (the app shows it) is the table's row when it is made.
+
+    The session reads that row once, while choosing the action; SARSA chooses before its update,
+    so a step that leaves the robot where it was (a border, a veto) must read the row again.
+    """
+    session = Session(SessionConfig(algo=algo, mode=mode, teacher=teacher, episodes=40, seed=7,
+                                    alpha=0.5, epsilon=0.3, epsilon_decay=1.0, step_reward=-0.5))
+    stayed = 0
+    while not session.finished:
+        step = session.teacher_step()
+        stayed += step.next_state == step.state
+        if session.finished:
+            break
+        p = session.propose()
+        assert p.q == session.q[p.state].tolist(), f"step {step.step}"
+        assert step.q == session.q[step.state].tolist() or session._pending is not None
+    assert stayed > 5  # the case that needs the second read happened

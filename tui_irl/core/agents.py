@@ -135,19 +135,27 @@ class TabularAgent:
         return self._act(_index("state", state, self.n_states))
 
     def _act(self, state: int) -> tuple[int, bool]:
-        """:meth:`act` without the check of ``state`` (the session loop's hot path)."""
-        rnd = self.uniform
+        """:meth:`act` without the check of ``state``."""
+        action, explored, _ = self._act_row(state)
+        return action, explored
+
+    def _act_row(self, state: int) -> tuple[int, bool, list[float]]:
+        """:meth:`_act`, also giving ``Q(state, ·)`` as a list (the session loop's hot path).
+
+        The session puts the row into its next proposal, so it is read once, not twice.
+        """
         n = self.n_actions
-        if rnd() < self.epsilon:
-            return int(rnd() * n), True
-        # greedy() inlined: this runs once per learning step.
         base = state * n
         row = self._flat[base : base + n].tolist()
+        rnd = self.uniform
+        if rnd() < self.epsilon:
+            return int(rnd() * n), True, row
+        # greedy() inlined: this runs once per learning step.
         best = max(row)
         if row.count(best) == 1:
-            return row.index(best), False
+            return row.index(best), False, row
         ties = [a for a, v in enumerate(row) if v == best]
-        return ties[int(rnd() * len(ties))], False
+        return ties[int(rnd() * len(ties))], False, row
 
     def greedy(self, state: int) -> int:
         """An action of highest Q-value in ``state``, ties broken uniformly at random."""

@@ -209,15 +209,22 @@ class Warehouse:
         if seed is not None:
             self._seed(seed)
         start = self.start if options is None else options.get("start", self.start)
+        return self._restart(start), {}
+
+    def _restart(self, start: Any) -> int:
+        """:meth:`reset` from ``start`` (None: a random free cell); the start state.
+
+        The session calls it once an episode with :attr:`start`.
+        """
         if start is None:
             free = self._free_states
             u = self.uniform() if self.uniform is not None else self.np_random.random()
-            self.s = free[int(u * len(free))]
+            self.s = s = free[int(u * len(free))]
         else:
-            self.s = self._start_state(start)
+            self.s = s = self._start_state(start)
         self.t = 0
         self.lastaction = None
-        return self.s, {}
+        return s
 
     def _start_state(self, start: Any) -> int:
         """The state index of a start given as a ``(row, col)`` cell or a state index."""
@@ -245,15 +252,16 @@ class Warehouse:
         """
         if not _contains(4, action):
             raise ValueError(_bad_action(action))
-        return self._step(int(action))
+        nxt, reward, terminated, truncated = self._move(int(action))
+        return nxt, reward, terminated, truncated, {}
 
-    def _step(self, action: int) -> tuple[int, float, bool, bool, dict]:
-        """:meth:`step` without the check of ``action`` (the session loop's hot path)."""
+    def _move(self, action: int) -> tuple[int, float, bool, bool]:
+        """:meth:`step` without the check of ``action`` or the info dict (the session's hot path)."""
         nxt, reward, terminated = self._table[self.s * 4 + action]
         self.s = nxt
-        self.t += 1
+        self.t = t = self.t + 1
         self.lastaction = action
-        return nxt, reward, terminated, (not terminated) and self.t >= self._cut, {}
+        return nxt, reward, terminated, (not terminated) and t >= self._cut
 
     def render(self) -> str | np.ndarray | None:
         """An ``ansi`` text grid or an ``rgb_array`` frame of the current state."""

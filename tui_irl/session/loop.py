@@ -270,8 +270,8 @@ class Session:
         # Bound once: the hot path calls these every decision. They are the unchecked forms of
         # env.step, agent.act and agent.update: every index they get comes from the env's own
         # table or the agent's own choice (the public methods check theirs).
-        self._env_step = self.env._step
-        self._act = self.agent._act
+        self._env_step = self.env._move
+        self._act = self.agent._act_row  # (action, explored, Q row): the row goes into the proposal
         self._update = self.agent._update
         self._new_episode()
 
@@ -316,19 +316,14 @@ class Session:
         if len(self.episodes) >= self.episodes_target:
             self._proposal = None
             return
-        state, _ = self.env.reset()
+        env = self.env
+        state = env._restart(env.start)
         # Tallies of the running episode: env reward, human reward, feedback count, explored
         # steps, and the session step it began at (executed steps are the env's own count).
         self._ep = [0.0, 0.0, 0, 0, self.step_count]
-        action, explored = self._act(state)
-        self._proposal = self._make_proposal(state, action, explored)
-
-    def _make_proposal(self, state: int, action: int, explored: bool) -> Proposal:
-        agent = self.agent
-        n = agent.n_actions
-        b = state * n
-        return _new(Proposal, (self.step_count, len(self.episodes), self.env.t, state, action,
-                               explored, agent.epsilon, agent._flat[b : b + n].tolist()))
+        action, explored, row = self._act(state)
+        self._proposal = _new(Proposal, (self.step_count, len(self.episodes), env.t, state, action,
+                                         explored, self.agent.epsilon, row))
 
     def propose(self) -> Proposal:
         """The proposal waiting for a decision (the same object until :meth:`feedback`).
@@ -379,7 +374,8 @@ class Session:
         Raises:
             SessionError: if the session is finished or closed.
         """
-        self._check_open()
+        if self.closed or self._proposal is None:
+            self._check_open()
         if self._undo is not None:  # before the teacher draws or spends its budget
             self._undo.append(self._snapshot())
         if self._silent_teacher:  # plain RL: no need to ask
@@ -411,7 +407,7 @@ class Session:
             executed = True
             if self._pending is not None:  # SARSA under veto: a is the next action taken
                 self._resolve(a)
-            ns, env_r, term, trunc, _ = self._env_step(a)
+            ns, env_r, term, trunc = self._env_step(a)
             if self._shape:
                 reward = env_r + human_reward
             elif accepted or self._veto:
@@ -455,10 +451,14 @@ class Session:
         if term or trunc:
             self._end_episode(ns, term)
         else:
-            action, explored = chosen if chosen is not None else self._act(ns)
-            b = ns * n
+            if chosen is None:
+                action, explored, row = self._act(ns)
+            else:  # SARSA chose before its update, which changes the row if the robot stayed
+                action, explored, row = chosen
+                if ns == s:
+                    row = flat[s * n : s * n + n].tolist()
             self._proposal = _new(Proposal, (number, episode, self.env.t, ns, action, explored,
-                                             agent.epsilon, flat[b : b + n].tolist()))
+                                             agent.epsilon, row))
         self._busy = False
         return step
 
