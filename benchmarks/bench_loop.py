@@ -17,6 +17,10 @@ only ratios measured side by side mean much); the median of the rounds is report
 
 Targets: session without log ≥ 3× the tutorial loop (issue "Foundation"); with the log ≥ 1.5×
 (the log is formatted and hash-chained in the session's own process since schema 2).
+
+``--without-chain`` adds a row for comparison only: the full log with every SHA-256 call of the
+hash chain replaced by a constant digest (the log it writes does not verify; no mode of the
+tool writes such a log). It shows what the chain costs and what the rest of the log costs.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from tui_irl.session import Session, SessionConfig, open_log
+from tui_irl.session import Session, SessionConfig, logline, open_log
 
 
 def tutorial_loop(n_steps: int) -> float:
@@ -109,18 +113,44 @@ def session_loop(n_steps: int, log_dir: Path | None) -> float:
     return rate
 
 
+class _ConstantDigest:
+    """Stands in for ``hashlib.sha256`` in the ``--without-chain`` row: no hashing at all."""
+
+    def __init__(self, data: bytes) -> None:
+        pass
+
+    def hexdigest(self) -> str:
+        return "0" * 64
+
+
+def session_loop_without_chain(n_steps: int, log_dir: Path) -> float:
+    """The full-log loop with the hash chain's SHA-256 replaced by a constant (comparison only)."""
+    saved = logline._sha256
+    logline._sha256 = _ConstantDigest
+    try:
+        return session_loop(n_steps, log_dir)
+    finally:
+        logline._sha256 = saved
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=200_000, help="steps per loop per round")
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (median reported)")
+    parser.add_argument("--without-chain", action="store_true",
+                        help="also time the full log with its hash chain replaced by a constant (comparison only)")
     args = parser.parse_args()
     rates: dict[str, list[float]] = {"tutorial": [], "bare": [], "session, no log": [], "session, full log": []}
+    if args.without_chain:
+        rates["full log, no chain"] = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.rounds):
             rates["tutorial"].append(tutorial_loop(args.steps))
             rates["bare"].append(bare_loop(args.steps))
             rates["session, no log"].append(session_loop(args.steps, None))
             rates["session, full log"].append(session_loop(args.steps, Path(tmp) / f"r{i}"))
+            if args.without_chain:
+                rates["full log, no chain"].append(session_loop_without_chain(args.steps, Path(tmp) / f"c{i}"))
     base = statistics.median(rates["tutorial"])
     targets = {"session, no log": 3.0, "session, full log": 1.5}
     print(f"{args.steps:,} steps x {args.rounds} rounds, median steps/s, ratio to the tutorial loop")
