@@ -81,12 +81,12 @@ open_log(SessionConfig(seed=1), sys.argv[1])
 """
 
 
-def test_a_kill_while_a_log_is_created_leaves_no_log_without_a_header(tmp_path):
+def test_a_kill_while_a_log_is_created_leaves_nothing(tmp_path):
     sessions = tmp_path / "sessions"
     done = subprocess.run([sys.executable, "-c", KILL_AT_LINK, str(sessions)], env=ENV, capture_output=True,
                           timeout=60)
     assert done.returncode == -9
-    assert list(sessions.glob("*.jsonl")) == []
+    assert list(sessions.iterdir()) == []  # no log without a header, and no hidden file either
     good = run_logged(SessionConfig(episodes=2, seed=3, teacher="oracle"), sessions)
     listing = tui("sessions", "--sessions-dir", str(sessions), cwd=tmp_path)
     assert listing.returncode == 0, listing.stderr
@@ -156,3 +156,18 @@ def test_a_sessions_folder_entry_in_the_way_of_a_new_log_is_never_replaced(tmp_p
         LogWriter(path, SessionConfig())
     assert path.is_dir() if kind == "folder" else stat.S_ISFIFO(os.lstat(path).st_mode)
     assert [p.name for p in tmp_path.iterdir()] == ["taken.jsonl"]  # no temporary file left
+
+
+def test_without_unnamed_files_a_log_is_made_through_a_hidden_file_that_goes(tmp_path, monkeypatch):
+    """Where the file system has no O_TMPFILE, the header goes to a hidden file, linked and removed."""
+    from tui_irl.session import open_log, writer
+
+    monkeypatch.setattr(writer, "_open_unnamed", lambda folder: None)
+    made = []
+    real_link = os.link
+    monkeypatch.setattr(os, "link", lambda src, dst, **k: (made.append(Path(src).name), real_link(src, dst, **k)))
+    log = open_log(SessionConfig(seed=1), tmp_path)
+    log.close()
+    assert len(made) == 1 and made[0].startswith(f".{log.path.name}.") and made[0].endswith(".tmp")
+    assert [p.name for p in tmp_path.iterdir()] == [log.path.name]
+    assert log.path.read_bytes().startswith(b'{"type":"header"')

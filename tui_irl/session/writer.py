@@ -12,9 +12,10 @@ A write that fails (a full disk, a file size limit, an I/O error) leaves the wri
 it raises :class:`LogWriteError` at once and on every later call, so the session stops taking
 decisions instead of going on unlogged.
 
-The file comes into being whole: the header is written to a hidden temporary file in the
-sessions folder and linked into place under its final name, which never replaces an existing
-file. A kill at any moment leaves no ``.jsonl`` file without its header.
+The file comes into being whole: the header is written to a file without a name (or, where the
+file system has none, a hidden temporary file) in the sessions folder and linked into place
+under its final name, which never replaces an existing file. A kill at any moment leaves no
+``.jsonl`` file without its header.
 """
 
 from __future__ import annotations
@@ -60,18 +61,46 @@ def _write_all(fd: int, data: bytes) -> None:
         view = view[os.write(fd, view) :]
 
 
+def _open_unnamed(folder: Path) -> int | None:
+    """A file without a name in ``folder`` (Linux ``O_TMPFILE``), or None where there is none."""
+    flag = getattr(os, "O_TMPFILE", None)
+    if flag is None or not os.path.isdir("/proc/self/fd"):
+        return None
+    try:
+        return os.open(folder, flag | os.O_WRONLY, 0o644)
+    except OSError as exc:
+        if exc.errno in (errno.EOPNOTSUPP, errno.EISDIR, errno.EINVAL):  # not on this file system
+            return None
+        raise
+
+
 def _create_whole(path: Path, first: bytes) -> int:
     """Create ``path`` holding ``first``, all at once; the open descriptor, positioned at the end.
 
-    The bytes go to a hidden temporary file in the same folder (``.NAME.XXXXXXXX.tmp``, never a
-    ``.jsonl``), which is then linked under ``path`` — ``link`` never replaces an existing name —
-    and unlinked. A kill between the two leaves at most that hidden file, never a log without
-    its header.
+    The bytes go to a file without a name (``O_TMPFILE``) in the same folder, which is then
+    linked under ``path`` — ``link`` never replaces an existing name — so a kill at any moment
+    leaves nothing behind. Where the file system has no unnamed files they go to a hidden
+    temporary file (``.NAME.XXXXXXXX.tmp``, never a ``.jsonl``), linked and then unlinked: a
+    kill between the two leaves at most that hidden file, never a log without its header.
 
     Raises:
         FileExistsError: if ``path`` exists.
         OSError: if the file cannot be made or written.
     """
+    fd = _open_unnamed(path.parent)
+    if fd is not None:
+        try:
+            _write_all(fd, first)
+            os.link(f"/proc/self/fd/{fd}", path)
+            return fd
+        except FileExistsError:
+            os.close(fd)
+            raise
+        except OSError:  # e.g. a /proc that does not link: the hidden file below
+            os.close(fd)
+        except BaseException:
+            os.close(fd)
+            raise
     temp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
     fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
     try:
