@@ -8,6 +8,7 @@ status 2.
 from __future__ import annotations
 
 import argparse
+import errno
 import gc
 import os
 import sys
@@ -203,45 +204,40 @@ def main(argv: Sequence[str] | None = None) -> int:
     # spins for about a tenth of a second of CPU; tui-irl's arrays are a few dozen numbers, so
     # one thread does (unless the user chose otherwise). Set before anything imports numpy.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    args = _parser().parse_args(_with_default_command(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        return _main(list(sys.argv[1:] if argv is None else argv))
+    except BrokenPipeError:  # the reader (head, less) went away: stop quietly, as cat does
+        _drop_stdout()
+        return 141
+    except OSError as exc:
+        if exc.errno not in _OUTPUT_ERRNOS:
+            raise
+        from tui_irl.session.writer import describe
+
+        _drop_stdout()
+        try:
+            print(f"tui-irl: error: cannot write the output: {describe(exc)}", file=sys.stderr)
+        except OSError:  # the error output is full too: the status says it
+            pass
+        return 2
+
+
+def _main(argv: list[str]) -> int:
+    try:
+        args = _parser().parse_args(_with_default_command(argv))
+    except SystemExit as exc:
+        if exc.code == 0:  # --help or --version: argparse itself ignores a failed write
+            sys.stdout.flush()
+        raise
     if _opens_the_app(args):
         # Start-up makes tens of thousands of objects that live as long as the app (modules,
         # widgets, styles): the cyclic collector would sweep them again and again before the
         # first screen. It stays off until the app freezes that heap (IRLApp._freeze_heap).
         gc.disable()
     try:
-        if args.command == "train":
-            from tui_irl.commands import train
-
-            return train(args)
-        if args.command == "replay":
-            from tui_irl.commands import replay
-
-            return replay(args)
-        if args.command == "sessions":
-            from tui_irl.commands import list_sessions
-
-            return list_sessions(args)
-        if args.command in ("compare", "export"):
-            from tui_irl.commands import compare
-
-            return compare(args)
-        if args.command == "sweep":
-            from tui_irl.commands import sweep
-
-            return sweep(args)
-        if args.command == "study":
-            from tui_irl.study_cli import study
-
-            return study(args)
-        if args.command == "serve":
-            from tui_irl.serve import serve
-
-            return serve(args)
-        if args.command == "window":
-            from tui_irl.commands import window_snapshot
-
-            return window_snapshot(args)
+        status = _dispatch(args)
+        sys.stdout.flush()  # a write that fails (a full disk under a redirect) fails here, not at exit
+        return status
     except UserError as exc:
         from tui_irl.textsafe import shown
 
@@ -250,7 +246,54 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tui-irl: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # the reader (head, less) went away: stop quietly, as cat does
+
+
+_OUTPUT_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+"""Write errors that reach :func:`main` only from the output (files tui-irl writes itself say
+what failed where they fail, and reading never runs out of space): a full disk or a file size
+limit under a redirect."""
+
+
+def _drop_stdout() -> None:
+    """Send what is left of standard output to /dev/null, so the exit's flush cannot fail again."""
+    try:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
+    except (OSError, ValueError):
+        pass
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    """Run the parsed command; its exit status."""
+    if args.command == "train":
+        from tui_irl.commands import train
+
+        return train(args)
+    if args.command == "replay":
+        from tui_irl.commands import replay
+
+        return replay(args)
+    if args.command == "sessions":
+        from tui_irl.commands import list_sessions
+
+        return list_sessions(args)
+    if args.command in ("compare", "export"):
+        from tui_irl.commands import compare
+
+        return compare(args)
+    if args.command == "sweep":
+        from tui_irl.commands import sweep
+
+        return sweep(args)
+    if args.command == "study":
+        from tui_irl.study_cli import study
+
+        return study(args)
+    if args.command == "serve":
+        from tui_irl.serve import serve
+
+        return serve(args)
+    if args.command == "window":
+        from tui_irl.commands import window_snapshot
+
+        return window_snapshot(args)
     return 2  # pragma: no cover - argparse rejects unknown commands first

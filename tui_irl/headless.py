@@ -22,7 +22,8 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
                    progress: bool = True) -> int:
     """Train with the configured teacher until the episode budget is used up.
 
-    Prints a progress bar while it runs (on stderr), then the summary table and the log path.
+    Prints a progress bar while it runs (on stderr, if that is a terminal), then the summary
+    table and the log path.
 
     Returns:
         The exit status: 0, or 130 if interrupted (the log is closed cleanly either way).
@@ -42,7 +43,7 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
             with Progress(
                 TextColumn("[bold]training[/]"), BarColumn(), MofNCompleteColumn(),
                 TextColumn("episodes · success {task.fields[success]}"), TimeElapsedColumn(),
-                console=err, transient=True, disable=not progress,
+                console=err, transient=True, disable=not progress or not err.is_terminal,
             ) as bar:
                 task = bar.add_task("train", total=config.episodes, success="—")
                 step = session.teacher_step

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 from collections.abc import Callable
 
 from tui_irl import limits
@@ -51,6 +52,11 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = NEGATIVE_NUMBER
+
+    def _print_message(self, message: str, file=None) -> None:
+        # argparse ignores a failed write of help or an error; tui-irl reports it (see cli.main)
+        if message:
+            (file or sys.stderr).write(message)
 
     def error(self, message: str) -> None:  # noqa: D102
         from tui_irl.textsafe import shown

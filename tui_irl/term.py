@@ -70,9 +70,21 @@ def session_title(config) -> str:
     return text
 
 
+class _Console(Console):
+    """rich's console, but a reader that went away is an error for the command line to handle."""
+
+    def on_broken_pipe(self) -> None:  # rich's own exits with status 1
+        self.quiet = True
+        raise BrokenPipeError
+
+
 def console(stderr: bool = False) -> Console:
-    """A rich console that respects NO_COLOR and a non-terminal output."""
-    return Console(stderr=stderr, highlight=False)
+    """A rich console that respects NO_COLOR and a non-terminal output.
+
+    A closed pipe (``| head``) raises :class:`BrokenPipeError`, which ``tui-irl`` ends with
+    status 141 and no message, as ``cat`` does.
+    """
+    return _Console(stderr=stderr, highlight=False)
 
 
 def comparison_table(groups, title: str = "Comparison") -> Table:
