@@ -1,8 +1,10 @@
-"""Output that cannot be written: a full disk under a redirect, and a reader that went away.
+"""Output that cannot be written: a full disk under a redirect, a reader that went away, and
+an output encoding without the characters tui-irl prints.
 
 ``tui-irl compare … > out.txt`` on a full disk ends with one line and status 2, never a
 traceback; ``tui-irl … | head`` ends quietly with status 141, as ``cat`` does. Either way a
-session log that was being written is complete and verifies.
+session log that was being written is complete and verifies. Under Latin-1 or ASCII output the
+characters the encoding lacks are written as ``?``.
 """
 
 from __future__ import annotations
@@ -114,3 +116,29 @@ def test_an_error_that_cannot_be_printed_still_exits_2(tmp_path):
         done = subprocess.run([sys.executable, "-m", "tui_irl", "train", "--bogus"], cwd=tmp_path, env=ENV,
                               stdout=subprocess.PIPE, stderr=full, timeout=60)
     assert done.returncode == 2
+
+
+@pytest.mark.parametrize("encoding", ["latin-1", "ascii"])
+@pytest.mark.parametrize("name", ["replay headless", "replay verify", "compare", "compare csv", "sessions",
+                                  "train help"])
+def test_an_output_encoding_without_the_characters_shows_them_as_question_marks(folder, tmp_path, encoding,
+                                                                                  name):
+    """A Latin-1 locale (or PYTHONIOENCODING=ascii) lacks ε, — and ·: they print as ?, nothing ends."""
+    done = subprocess.run([sys.executable, "-m", "tui_irl", *commands(folder)[name]], cwd=tmp_path,
+                          env={**ENV, "PYTHONIOENCODING": encoding}, capture_output=True, timeout=120)
+    assert done.returncode == 0, done.stderr.decode(errors="replace")[-2000:]
+    assert b"Traceback" not in done.stderr
+    out = done.stdout.decode(encoding)  # what was written is text of that encoding
+    expected = {"replay headless": "Success rate", "replay verify": "identical", "compare": "Success rate",
+                "compare csv": "success_rate", "sessions": "jsonl", "train help": "usage:"}[name]
+    assert expected in out
+
+
+@pytest.mark.parametrize("encoding", ["latin-1", "ascii"])
+def test_a_headless_run_under_a_narrow_encoding_prints_its_summary(tmp_path, encoding):
+    done = subprocess.run([sys.executable, "-m", "tui_irl", "train", "--headless", "--episodes", "5", "--seed", "2",
+                           "--sessions-dir", str(tmp_path / "s")], cwd=tmp_path,
+                          env={**ENV, "PYTHONIOENCODING": encoding}, capture_output=True, timeout=120)
+    assert done.returncode == 0 and b"Traceback" not in done.stderr, done.stderr[-2000:]
+    out = done.stdout.decode(encoding)
+    assert "Success rate" in out and "session log:" in out

@@ -204,6 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # spins for about a tenth of a second of CPU; tui-irl's arrays are a few dozen numbers, so
     # one thread does (unless the user chose otherwise). Set before anything imports numpy.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    _tolerate_narrow_output()
     try:
         return _main(list(sys.argv[1:] if argv is None else argv))
     except BrokenPipeError:  # the reader (head, less) went away: stop quietly, as cat does
@@ -252,6 +253,21 @@ _OUTPUT_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 """Write errors that reach :func:`main` only from the output (files tui-irl writes itself say
 what failed where they fail, and reading never runs out of space): a full disk or a file size
 limit under a redirect."""
+
+
+def _tolerate_narrow_output() -> None:
+    """Write ``?`` for what standard output's encoding lacks, instead of ending the command.
+
+    That is under an encoding that is not UTF-8: a Latin-1 locale, ``PYTHONIOENCODING=ascii``
+    (no ``ε``, ``—`` or ``·``).
+    """
+    stdout = sys.stdout
+    encoding = (getattr(stdout, "encoding", None) or "").lower().replace("-", "").replace("_", "")
+    if encoding not in ("utf8", "utf8sig") and hasattr(stdout, "reconfigure"):
+        try:
+            stdout.reconfigure(errors="replace")
+        except (ValueError, OSError):
+            pass
 
 
 def _drop_stdout() -> None:
