@@ -84,6 +84,33 @@ def test_the_app_in_a_real_terminal(tmux, tmp_path: Path):
     assert verify(log).ok
 
 
+@pytest.mark.parametrize("term", ["dumb", "unknown"])
+def test_the_app_answers_keys_in_a_terminal_that_says_it_is_dumb(tmux, tmp_path: Path, term: str):
+    """rich guesses 80x25 for TERM=dumb; the app must take the terminal's own size, not swing
+    between the two (which kept every key, Ctrl-C included, from getting through)."""
+    sessions = tmp_path / "sessions"
+    command = (f"env -u COLUMNS -u LINES TERM={term} {sys.executable} -m tui_irl train --seed 5 --episodes 50 "
+               f"--sessions-dir {sessions}")
+    tmux("new-session", "-d", "-s", "dumb", "-x", "100", "-y", "30", command)
+    screen = lambda: tmux("capture-pane", "-p", "-t", "dumb")  # noqa: E731
+    wait_for(screen, lambda s: "step 0" in s and "reject" in s)
+    for _ in range(20):  # the picture holds still at the terminal's size: one footer, at 100 columns
+        assert screen().count("^p palette") == 1, screen()
+        time.sleep(0.1)
+    for key, count in (("a", 1), ("r", 2), ("a", 3)):
+        tmux("send-keys", "-t", "dumb", key)
+        wait_for(screen, lambda s, c=count: f"step {c} " in s, timeout=20)
+    tmux("send-keys", "-t", "dumb", "q")
+    deadline = time.monotonic() + 30
+    while tmux("list-sessions") and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not tmux("list-sessions"), "the app did not quit"
+    (path,) = sessions.glob("*.jsonl")
+    log = read_log(path)
+    assert [r["decision"] for r in log.steps] == ["accept", "reject", "accept"]
+    assert log.end["reason"] == "quit" and verify(log).ok
+
+
 def alive(pid: int) -> bool:
     """Whether process ``pid`` is still running (a zombie has ended)."""
     try:

@@ -6,7 +6,9 @@ kernel sends the app ``SIGHUP`` and then ``SIGCONT``. Textual's own driver takes
 output thread on the dead terminal, whose first write fails and ends that thread; its queue
 (30 writes) then fills and the next write blocks the event loop for good, so the app never
 gets to close its logs or release its locks. :class:`HangupSafeDriver` resumes only after a
-suspension of its own, and drops output the terminal can no longer take.
+suspension of its own, and drops output the terminal can no longer take. It also asks the
+terminal for its size at the start, where Textual would take rich's guess (80x25 under
+``TERM=dumb``, which then fights the real size for good).
 """
 
 from __future__ import annotations
@@ -52,6 +54,11 @@ class HangupSafeDriver(LinuxDriver):
         super().__init__(*args, **kwargs)
         self._file = QuietTerminal(self._file)
         self._suspended = False
+        if self._size is None:
+            # Without it the app takes its first size from rich, which says 80x25 for any
+            # TERM=dumb terminal: the screen then swings between that and the real size, a
+            # resize after a resize, and no key gets through (not even Ctrl-C).
+            self._size = self._get_terminal_size()
 
     def _sigtstp_application(self, *args) -> None:
         self._suspended = self._auto_restart
