@@ -132,3 +132,73 @@ def test_a_signal_to_the_apps_process_group_closes_its_log(tmux, tmp_path, sig):
     assert [r["who"] for r in log.steps[:2]] == ["human", "human"]
     report = verify(log)
     assert report.ok, report.message
+
+
+# The app's event loop made to stop for good at the third decision: the handler never returns.
+STUCK = '''
+import sys, time
+from tui_irl.cli import main
+from tui_irl.ui import exit_guard
+from tui_irl.ui.controller import Controller
+
+exit_guard.GRACE = float(sys.argv[1])
+decide = Controller.decide
+def stuck(self, decision):
+    if self.session.step_count == 2:
+        while True:
+            time.sleep(1)
+    return decide(self, decision)
+Controller.decide = stuck
+sys.exit(main(sys.argv[2:]))
+'''
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, "close"], ids=["TERM", "terminal-closed"])
+def test_an_app_that_cannot_stop_is_ended_after_a_signal(tmux, tmp_path, sig):
+    """A stuck event loop never runs the app's own handler: the guard ends the process anyway,
+    puts the terminal back and says so; the log keeps every step taken."""
+    wrapper = tmp_path / "stuck.py"
+    wrapper.write_text(STUCK)
+    sessions = tmp_path / "sessions"
+    command = (f"{sys.executable} {wrapper} 2 train --seed 5 --episodes 50 --sessions-dir {sessions}; "
+               "echo \"exit status $?\"; stty -a | grep -o ' -\\?echo ' | head -1; sleep 60")
+    tmux("new-session", "-d", "-s", "app", "-x", "100", "-y", "30", command)
+    screen = lambda: tmux("capture-pane", "-p", "-J", "-t", "app")  # noqa: E731
+    _wait(lambda: "step 0" in screen())
+    tmux("send-keys", "-t", "app", "a")
+    tmux("send-keys", "-t", "app", "r")
+    _wait(lambda: "step 2" in screen())
+    tmux("send-keys", "-t", "app", "a")  # the third decision: the event loop stops here
+    (path,) = sessions.glob("*.jsonl")
+    shell = tmux("display-message", "-p", "-t", "app", "#{pane_pid}").strip()
+    app_pid = int(subprocess.run(["pgrep", "-P", shell], capture_output=True, text=True).stdout.split()[0])
+    time.sleep(1)
+    assert alive(app_pid)
+    try:
+        if sig == "close":
+            tmux("kill-session", "-t", "app")
+        else:
+            os.kill(app_pid, sig)
+        _wait(lambda: not alive(app_pid), timeout=30)  # ended by the guard, 2 s after the signal
+    finally:
+        if alive(app_pid):  # left running, it would spin for ever
+            os.kill(app_pid, signal.SIGKILL)
+    if sig != "close":
+        after = screen()
+        lines = [line for line in after.splitlines() if line.strip()]
+        assert "the app did not stop within 2 s of SIGTERM" in after, after
+        assert "exit status 130" in lines, after
+        assert " echo " in lines, after  # the terminal echoes again: its modes were put back
+    log = read_log(path)
+    assert [r["decision"] for r in log.steps] == ["accept", "reject"]
+    assert log.end is None  # no end record: the app never got to write it
+    assert verify(log).ok
+
+
+def alive(pid: int) -> bool:
+    """Whether the process runs (a zombie that nobody reaped yet does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False

@@ -101,6 +101,7 @@ def _run_app(app) -> int:
     from tui_irl.ui.served import served
 
     status = app.run()
+    app.exit_guard.cancel()
     if app.crash is not None:
         return _report_crash(app)
     failed = [c.failure for c in app.controllers if c.failure]

@@ -25,6 +25,7 @@ from textual.screen import Screen
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.exit_guard import ExitGuard
 from tui_irl.ui.served import served, served_driver
 from tui_irl.ui.text import printable
 from tui_irl.window.client import WindowClient, unavailable
@@ -72,6 +73,8 @@ class IRLApp(App[int]):
         """Its traceback, for the command line to save beside the log."""
         self.end_reason = "quit"
         """Why the sessions still open close when the app ends (``disconnected``: the browser left)."""
+        self.exit_guard = ExitGuard()
+        """Ends the process if a signal cannot stop the app (the command cancels it once run returns)."""
 
     @property
     def controller(self) -> Controller | None:
@@ -105,11 +108,16 @@ class IRLApp(App[int]):
         if self._window_at_start:
             self.call_after_refresh(self.toggle_window)
         loop = asyncio.get_running_loop()
+        handled = []
         for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):  # kill, a closed terminal, kill -INT
             try:
                 loop.add_signal_handler(sig, self._on_signal)
             except (NotImplementedError, RuntimeError, ValueError):
-                pass  # not in the main thread (tests) or not on this platform
+                continue  # not in the main thread (tests) or not on this platform
+            handled.append(sig)
+        # Should the event loop never get to _on_signal, the process still ends (exit_guard.py).
+        self.exit_guard.driver = self._driver
+        self.exit_guard.install(handled)
 
     @staticmethod
     def _freeze_heap() -> None:

@@ -306,6 +306,7 @@ def run_study_app(person: Participant, seed_for: Callable[[dict], int]) -> int:
     try:
         app.run()
     finally:
+        app.exit_guard.cancel()
         app.settle()
     failures = [app.failure, *(c.failure for c in app.controllers)]
     failure = next((f for f in failures if f), None)
