@@ -340,13 +340,13 @@ def _emit(groups, args: argparse.Namespace, group_by: tuple[str, ...], title: st
 
 def sweep(args: argparse.Namespace) -> int:
     """``tui-irl sweep``: every algorithm × mode × teacher for every seed, then the comparison."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     from tui_irl.analysis.compare import DEFAULT_GROUP_BY, compare
     from tui_irl.analysis.sweep import agent_steps_per_second, combinations
     from tui_irl.analysis.sweep import sweep as run_sweep
     from tui_irl.limits import MAX_SEED
-    from tui_irl.term import console
+    from tui_irl.term import console, progress_bar
 
     if args.seed_start + args.seeds - 1 > MAX_SEED:
         raise UserError(f"--seed-start {args.seed_start} with --seeds {args.seeds} goes past the largest "
@@ -360,8 +360,8 @@ def sweep(args: argparse.Namespace) -> int:
     warn_unreachable(configs[0].layout)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
     err = console(stderr=True)
-    with Progress(TextColumn("[bold]sweep[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
-                  TimeElapsedColumn(), console=err, transient=True, disable=args.no_progress) as bar:
+    with progress_bar(TextColumn("[bold]sweep[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
+                      TimeElapsedColumn(), console=err, enabled=not args.no_progress) as bar:
         task = bar.add_task("sweep", total=sum(len(seeds) * c.episodes for c in configs))
         report = lambda n: bar.update(task, completed=n)  # noqa: E731
         if args.logs:

@@ -5,14 +5,14 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
 from tui_irl.analysis.metrics import session_metrics
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import MemoryLog, read_log
 from tui_irl.session.loop import Session
 from tui_irl.session.writer import LogWriter, open_log
-from tui_irl.term import console, plain, session_title, summary_table
+from tui_irl.term import console, plain, progress_bar, session_title, summary_table
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """Ctrl-C, kill and a closed terminal stop a run at the next step boundary."""
@@ -40,10 +40,10 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
     reason = "completed"
     try:
         try:
-            with Progress(
+            with progress_bar(
                 TextColumn("[bold]training[/]"), BarColumn(), MofNCompleteColumn(),
                 TextColumn("episodes · success {task.fields[success]}"), TimeElapsedColumn(),
-                console=err, transient=True, disable=not progress or not err.is_terminal,
+                console=err, enabled=progress,
             ) as bar:
                 task = bar.add_task("train", total=config.episodes, success="—")
                 step = session.teacher_step

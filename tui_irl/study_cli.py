@@ -129,12 +129,12 @@ def _served() -> bool:
 
 def _run_headless(args: argparse.Namespace, person) -> int:
     from rich.markup import escape
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
 
     from tui_irl.session.log import read_log
     from tui_irl.session.loop import Session
     from tui_irl.session.writer import open_log
-    from tui_irl.term import console, plain
+    from tui_irl.term import console, plain, progress_bar
 
     person.begin(simulated=True)
     err = console(stderr=True)
@@ -154,8 +154,8 @@ def _run_headless(args: argparse.Namespace, person) -> int:
             position, k = person.progress(entry)
             label = "practice" if position == 0 else f"condition {position} of {k}"
             title = f"[bold]{label}[/] {escape(shown(entry['condition']))}"
-            with Progress(TextColumn(title), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"), console=err,
-                          transient=True, disable=args.no_progress) as bar:
+            with progress_bar(TextColumn(title), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
+                              console=err, enabled=not args.no_progress) as bar:
                 task = bar.add_task("run", total=config.episodes)
                 step = session.teacher_step
                 while not session.finished and not stop:

@@ -78,6 +78,35 @@ class _Console(Console):
         raise BrokenPipeError
 
 
+class _NoBar:
+    """A progress bar that draws nothing (rich before 13.4 writes a blank line even when disabled)."""
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def add_task(self, *args, **kwargs) -> int:
+        return 0
+
+    def update(self, *args, **kwargs) -> None:
+        return None
+
+
+def progress_bar(*columns, console: Console, enabled: bool = True):
+    """A transient rich progress bar on ``console``, drawn only on a terminal and when enabled.
+
+    Off a terminal (a script's log, a pipe) there is no bar: nothing to animate, and no blank
+    line left where it would have been.
+    """
+    if not enabled or not console.is_terminal:
+        return _NoBar()
+    from rich.progress import Progress
+
+    return Progress(*columns, console=console, transient=True)
+
+
 def console(stderr: bool = False) -> Console:
     """A rich console that respects NO_COLOR and a non-terminal output.
 
