@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.session import read_log, verify
+from tui_irl.session import SessionConfig, read_log, verify
 
-from conftest import BASE, write_protocol
+from conftest import BASE, run_logged, write_protocol
 
 
 @pytest.fixture
@@ -307,3 +307,34 @@ def test_the_terminal_shows_what_the_app_drew(tmux, tmp_path: Path, size):
             pane.send("Escape")
         pane.checkpoint(f"replay {checkpoint}")
     pane.send("q")
+
+
+# Reading and replaying made slow on purpose, and the thresholds for "long" set to nothing.
+SLOW_LOG = """
+import sys, time
+from tui_irl import commands
+from tui_irl.session import log, replay
+commands.BIG_LOG_BYTES = commands.LONG_REPLAY_STEPS = 0
+read, check = log.read_log, replay.verify
+log.read_log = lambda path: (time.sleep(1.5), read(path))[1]
+replay.verify = lambda data: (time.sleep(1.5), check(data))[1]
+from tui_irl.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_long_reading_and_replaying_say_so_on_a_terminal_and_only_there(tmux, tmp_path: Path):
+    path = run_logged(SessionConfig(episodes=20, seed=2, teacher="oracle"), tmp_path / "sessions")
+    wrapper = tmp_path / "slow.py"
+    wrapper.write_text(SLOW_LOG)
+    command = f"env -u COLUMNS -u LINES {sys.executable} {wrapper} replay --verify {path}; echo done; sleep 30"
+    tmux("new-session", "-d", "-s", "slow", "-x", "200", "-y", "10", command)
+    screen = lambda: tmux("capture-pane", "-p", "-t", "slow")  # noqa: E731
+    wait_for(screen, lambda s: f"reading {path}" in s and "MB)…" in s)
+    wait_for(screen, lambda s: "replaying" in s and "steps…" in s)
+    final = wait_for(screen, lambda s: "done" in s)
+    assert "identical" in final and "MB)…" not in final and "steps…" not in final  # the spinner goes
+    piped = subprocess.run([sys.executable, str(wrapper), "replay", "--verify", str(path)], capture_output=True,
+                           text=True, timeout=60)
+    assert piped.returncode == 0 and "identical" in piped.stdout
+    assert piped.stderr == ""  # off a terminal: no spinner, no stray line
