@@ -77,3 +77,28 @@ def test_a_crash_exits_1_with_one_line_a_traceback_file_and_a_closed_log(tmux, t
     assert text.startswith("Traceback (most recent call last):")
     assert re.search(r"RuntimeError: injected fault (before|inside) step 3\n\Z", text)
     assert "faulty_" in text  # the frames that raised are in it
+
+
+@pytest.mark.asyncio
+async def test_a_failed_worker_leaves_the_traceback_of_its_own_error(sessions):
+    """Textual's WorkerFailed carries no traceback of its own: the saved one is its error's."""
+    from textual.worker import WorkerFailed
+
+    from tui_irl.session import SessionConfig
+    from tui_irl.ui.app import make_app
+
+    app = make_app(SessionConfig(seed=3, episodes=4), sessions_dir=sessions)
+
+    def failing_chart_drawing() -> None:
+        raise RuntimeError("injected in a worker")
+
+    with pytest.raises(WorkerFailed):  # the test harness raises what ended the app
+        async with app.run_test(size=(100, 30)) as pilot:
+            app.run_worker(failing_chart_drawing, thread=True)
+            await pilot.pause(0.5)
+    assert type(app.crash).__name__ == "WorkerFailed"
+    assert app.crash_traceback.startswith("WorkerFailed: a worker of the app failed:\nTraceback")
+    assert "in failing_chart_drawing" in app.crash_traceback
+    assert app.crash_traceback.rstrip().endswith("RuntimeError: injected in a worker")
+    (path,) = sessions.glob("*.jsonl")
+    assert read_log(path).end["reason"] == "error"

@@ -42,6 +42,26 @@ async def test_two_enters_typed_ahead_in_the_palette_run_its_command_once(sessio
 
 
 @pytest.mark.asyncio
+async def test_a_search_in_a_palette_being_taken_down_does_not_end_the_app(sessions):
+    """A palette taken down while its search runs (keys typed fast in a real terminal) made
+    Textual's search fail on its missing list (NoMatches: CommandList), which ended the app."""
+    app = make_app(config(), sessions_dir=sessions)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await pilot.press("ctrl+p")
+        palette = app.screen
+        assert isinstance(palette, CommandPalette)
+        await run_until(pilot, lambda: palette.query("CommandList"))
+        await palette.query_one("CommandList").remove()  # what taking the palette down does first
+        palette._gather_commands("acc")  # the search that the last key typed started
+        await pilot.pause(0.3)
+        assert app.is_running and app.return_code is None and app.crash is None
+        palette.dismiss()
+        await run_until(pilot, lambda: not isinstance(app.screen, CommandPalette))
+        await pilot.press("a")
+        await run_until(pilot, lambda: app.controller.session.step_count == 1)
+
+
+@pytest.mark.asyncio
 async def test_the_mean_q_chart_at_ten_columns_does_not_end_the_app(sessions):
     """Replay at 80x24, end, v v v, resize until the chart has 10 columns: plotext's bar chart
     failed with ``ValueError: not enough values to unpack`` in the chart worker (issue 9 part 2)."""

@@ -149,7 +149,12 @@ class IRLApp(App[int]):
         """
         if self.crash is None:
             self.crash = error
-            self.crash_traceback = "".join(traceback.format_exception(type(error), error, error.__traceback__))
+            # A failed worker's own exception has no traceback: the one to keep is its error's.
+            cause = getattr(error, "error", None) if type(error).__name__ == "WorkerFailed" else None
+            where = cause if isinstance(cause, BaseException) else error
+            self.crash_traceback = "".join(traceback.format_exception(type(where), where, where.__traceback__))
+            if where is not error:
+                self.crash_traceback = f"{type(error).__name__}: a worker of the app failed:\n{self.crash_traceback}"
             for c in self.controllers:
                 try:
                     self.close_quietly(c, "error")

@@ -6,12 +6,13 @@ from typing import TYPE_CHECKING
 
 from rich.table import Table
 from rich.text import Text
-from textual import on
+from textual import on, work
 from textual.app import ComposeResult
 from textual.await_complete import AwaitComplete
 from textual.binding import Binding
 from textual.command import CommandPalette
 from textual.containers import VerticalScroll
+from textual.css.query import NoMatches
 from textual.message import Message
 from textual.screen import ModalScreen
 from textual.widgets import Button, Input, OptionList, Static
@@ -64,6 +65,10 @@ class Dialog(DismissedOnce, ModalScreen):
     """The app's dialogs."""
 
 
+_TEXTUAL_GATHER = CommandPalette._gather_commands.__wrapped__
+"""Textual's own search coroutine, without its worker decorator (:class:`Palette` runs it in one)."""
+
+
 class Palette(DismissedOnce, CommandPalette):
     """Textual's command palette, dismissed once.
 
@@ -79,6 +84,19 @@ class Palette(DismissedOnce, CommandPalette):
         if self._dismissed:  # the palette's own handler (it runs after this one) is skipped
             event.prevent_default()
             event.stop()
+
+    @work(exclusive=True, group=CommandPalette._GATHER_COMMANDS_GROUP)
+    async def _gather_commands(self, search_value: str) -> None:
+        """Textual's search for the commands that match, which stops once the palette is gone.
+
+        Keys typed fast can take the palette down while its search runs; Textual's search then
+        fails to find the list it fills (``NoMatches: CommandList``), and a failed worker ends
+        the app. The list is only ever missing from a palette being taken down.
+        """
+        try:
+            await _TEXTUAL_GATHER(self, search_value)
+        except NoMatches:
+            return
 
 
 class HelpScreen(Dialog):
