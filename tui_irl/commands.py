@@ -161,25 +161,15 @@ LONG_REPLAY_STEPS = 50_000
 """A verify of this many steps takes a second or more: a terminal is told what is going on."""
 
 
-def _working(message: str, long: bool):
-    """A spinner with ``message`` (shown as text) on a terminal's stderr while long work runs."""
-    import contextlib
-
-    if not long or not sys.stderr.isatty():
-        return contextlib.nullcontext()
-    from tui_irl.term import console, plain
-
-    return console(stderr=True).status(plain(message))
-
-
 def _load(path: str):
     from tui_irl.session.log import read_log  # the log reader is not needed to train
+    from tui_irl.term import spinner
 
     try:
         size = os.stat(path).st_size
     except OSError:
         size = 0  # read_log says what is wrong with it
-    with _working(f"reading {path} ({size / 1e6:,.0f} MB)…", size >= BIG_LOG_BYTES):
+    with spinner(f"reading {path} ({size / 1e6:,.0f} MB)…", enabled=size >= BIG_LOG_BYTES):
         log = read_log(path)
     for warning in log.warnings:
         print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
@@ -191,8 +181,9 @@ def replay(args: argparse.Namespace) -> int:
     log = _load(args.log)
     if args.verify:
         from tui_irl.session.replay import verify
+        from tui_irl.term import spinner
 
-        with _working(f"replaying {len(log.steps):,} steps…", len(log.steps) >= LONG_REPLAY_STEPS):
+        with spinner(f"replaying {len(log.steps):,} steps…", enabled=len(log.steps) >= LONG_REPLAY_STEPS):
             report = verify(log)
         notes = "".join(f"; {note}" for note in report.notes)
         if report.ok:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import TYPE_CHECKING
 
 from rich.console import Console
@@ -105,6 +106,14 @@ def progress_bar(*columns, console: Console, enabled: bool = True):
     from rich.progress import Progress
 
     return Progress(*columns, console=console, transient=True)
+
+
+def spinner(message: str, *, enabled: bool = True):
+    """A spinner with ``message`` (shown as text) on stderr while long work runs, on a terminal only."""
+    err = console(stderr=True)
+    if not enabled or not err.is_terminal:
+        return contextlib.nullcontext()
+    return err.status(plain(message))
 
 
 def console(stderr: bool = False) -> Console:

@@ -132,17 +132,14 @@ class TabularAgent:
         Raises:
             ValueError: if ``state`` is not a state index of this agent.
         """
-        return self._act(_index("state", state, self.n_states))
-
-    def _act(self, state: int) -> tuple[int, bool]:
-        """:meth:`act` without the check of ``state``."""
-        action, explored, _ = self._act_row(state)
+        action, explored, _ = self._act_row(_index("state", state, self.n_states))
         return action, explored
 
     def _act_row(self, state: int) -> tuple[int, bool, list[float]]:
-        """:meth:`_act`, also giving ``Q(state, ·)`` as a list (the session loop's hot path).
+        """:meth:`act` without the check of ``state``, and ``Q(state, ·)`` as a list besides.
 
-        The session puts the row into its next proposal, so it is read once, not twice.
+        This is the session loop's hot path: the session puts the row into its next proposal, so
+        it is read once, not twice.
         """
         n = self.n_actions
         base = state * n

@@ -21,6 +21,7 @@ from textual import on
 from textual.app import App, SystemCommand
 from textual.message import Message
 from textual.screen import Screen
+from textual.worker import WorkerFailed
 
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
@@ -150,7 +151,7 @@ class IRLApp(App[int]):
         if self.crash is None:
             self.crash = error
             # A failed worker's own exception has no traceback: the one to keep is its error's.
-            cause = getattr(error, "error", None) if type(error).__name__ == "WorkerFailed" else None
+            cause = error.error if isinstance(error, WorkerFailed) else None
             where = cause if isinstance(cause, BaseException) else error
             self.crash_traceback = "".join(traceback.format_exception(type(where), where, where.__traceback__))
             if where is not error:
