@@ -33,6 +33,9 @@ BAD = [
     ("cell_size", 2, "cell_size"),
     ("name", "a b", "name"),
     ("name", "", "name"),
+    ("name", "..", "starting with a letter or digit"),  # a name is part of a file name: no way out
+    ("name", "../x", "name"),
+    ("name", ".hidden", "starting with a letter or digit"),
     ("layout", "paper", "layout"),
     ("teacher", "bogus", "teacher"),
     ("teacher", "noisy:1.5", "teacher"),

@@ -94,7 +94,8 @@ class SessionConfig:
             raise ConfigError("layout must be a Layout")
         if self.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", self.name):
             raise ConfigError(
-                f"name {self.name!r} must be 1-64 letters, digits, '.', '_' or '-' (for file names)"
+                f"name {self.name!r} must be 1-64 letters, digits, '.', '_' or '-', starting with a letter "
+                "or digit (for file names)"
             )
         # Teacher specs are parsed by the teachers module; import here to keep one source.
         from tui_irl.session.teachers import parse_teacher
