@@ -170,8 +170,8 @@ def test_an_app_that_cannot_stop_is_ended_after_a_signal(tmux, tmp_path, sig):
     _wait(lambda: "step 2" in screen())
     tmux("send-keys", "-t", "app", "a")  # the third decision: the event loop stops here
     (path,) = sessions.glob("*.jsonl")
-    shell = tmux("display-message", "-p", "-t", "app", "#{pane_pid}").strip()
-    app_pid = int(subprocess.run(["pgrep", "-P", shell], capture_output=True, text=True).stdout.split()[0])
+    shell = int(tmux("display-message", "-p", "-t", "app", "#{pane_pid}").strip())
+    (app_pid,) = children(shell)
     time.sleep(1)
     assert alive(app_pid)
     try:
@@ -193,6 +193,20 @@ def test_an_app_that_cannot_stop_is_ended_after_a_signal(tmux, tmp_path, sig):
     assert [r["decision"] for r in log.steps] == ["accept", "reject"]
     assert log.end is None  # no end record: the app never got to write it
     assert verify(log).ok
+
+
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (read from /proc, as pgrep -P would)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:  # gone meanwhile
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+    return found
 
 
 def alive(pid: int) -> bool:
