@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -116,3 +119,28 @@ def logged(sessions: Path):
         return read_log(run_logged(config, sessions))
 
     return make
+
+
+_SERVERS = itertools.count()
+
+
+@pytest.fixture
+def tmux():
+    """A private tmux server for one test; yields a function that runs tmux commands on it.
+
+    Each test gets a server of its own (a socket named after the process and a counter): a test
+    that starts right after another in the same worker never reaches the server that is still
+    shutting down behind it. A session that cannot be made fails the test with tmux's words.
+    """
+    exe = shutil.which("tmux")
+    assert exe, "tmux is needed for this test (.ci/run installs it with apt-get)"
+    socket = f"tui-irl-test-{os.getpid()}-{next(_SERVERS)}"
+
+    def call(*args: str) -> str:
+        done = subprocess.run([exe, "-L", socket, *args], capture_output=True, text=True, timeout=30)
+        if args and args[0] == "new-session":
+            assert done.returncode == 0, f"tmux could not start the session: {done.stderr.strip()}"
+        return done.stdout if done.returncode == 0 else ""
+
+    yield call
+    subprocess.run([exe, "-L", socket, "kill-server"], capture_output=True, timeout=30)

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from test_terminal import tmux, wait_for  # noqa: F401  (the private tmux server fixture)
+from test_terminal import wait_for
 
 from tui_irl.session import read_log, verify
 

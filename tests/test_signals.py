@@ -75,20 +75,6 @@ def test_timeout_closes_a_headless_log(tmp_path, how):
     _check_interrupted(path, done.stderr)
 
 
-@pytest.fixture
-def tmux():
-    exe = shutil.which("tmux")
-    assert exe, "tmux is needed for this test (.ci/run installs it with apt-get)"
-    socket = f"tui-irl-signals-{os.getpid()}"
-
-    def call(*args: str) -> str:
-        done = subprocess.run([exe, "-L", socket, *args], capture_output=True, text=True, timeout=30)
-        return done.stdout if done.returncode == 0 else ""
-
-    yield call
-    subprocess.run([exe, "-L", socket, "kill-server"], capture_output=True, timeout=30)
-
-
 def _wait(test, timeout: float = 60.0) -> None:
     deadline = time.monotonic() + timeout
     while not test() and time.monotonic() < deadline:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -17,21 +16,6 @@ import pytest
 from tui_irl.session import SessionConfig, read_log, verify
 
 from conftest import BASE, run_logged, write_protocol
-
-
-@pytest.fixture
-def tmux(tmp_path):
-    """A private tmux server; yields a function that runs tmux commands on it."""
-    exe = shutil.which("tmux")
-    assert exe, "tmux is needed for this test (.ci/run installs it with apt-get)"
-    socket = f"tui-irl-test-{os.getpid()}"
-
-    def call(*args: str) -> str:
-        done = subprocess.run([exe, "-L", socket, *args], capture_output=True, text=True, timeout=30)
-        return done.stdout if done.returncode == 0 else ""
-
-    yield call
-    subprocess.run([exe, "-L", socket, "kill-server"], capture_output=True, timeout=30)
 
 
 def wait_for(read, test, timeout: float = 30.0) -> str:
