@@ -20,7 +20,19 @@ from tui_irl.options import Parser as _Parser
 from tui_irl.options import number, refuse_empty_text
 from tui_irl.serve import add_parser as add_serve_parser
 
-SUBCOMMANDS = ("train", "replay", "sessions", "compare", "export", "sweep", "window", "study", "serve")
+_COMMANDS = {
+    "train": ("tui_irl.commands", "train"),
+    "replay": ("tui_irl.commands", "replay"),
+    "sessions": ("tui_irl.commands", "list_sessions"),
+    "compare": ("tui_irl.commands", "compare"),
+    "export": ("tui_irl.commands", "compare"),
+    "sweep": ("tui_irl.commands", "sweep"),
+    "study": ("tui_irl.study_cli", "study"),
+    "serve": ("tui_irl.serve", "serve"),
+    "window": ("tui_irl.commands", "window_snapshot"),
+}
+"""Each subcommand's front end, as (module, function): imported only when that command runs."""
+SUBCOMMANDS = tuple(_COMMANDS)
 MODES = ("replace", "shape", "veto")
 PRESETS = ("paper-q", "paper-sarsa", "fast")
 TEACHER_HELP = (
@@ -280,36 +292,7 @@ def _drop_stdout() -> None:
 
 def _dispatch(args: argparse.Namespace) -> int:
     """Run the parsed command; its exit status."""
-    if args.command == "train":
-        from tui_irl.commands import train
+    import importlib
 
-        return train(args)
-    if args.command == "replay":
-        from tui_irl.commands import replay
-
-        return replay(args)
-    if args.command == "sessions":
-        from tui_irl.commands import list_sessions
-
-        return list_sessions(args)
-    if args.command in ("compare", "export"):
-        from tui_irl.commands import compare
-
-        return compare(args)
-    if args.command == "sweep":
-        from tui_irl.commands import sweep
-
-        return sweep(args)
-    if args.command == "study":
-        from tui_irl.study_cli import study
-
-        return study(args)
-    if args.command == "serve":
-        from tui_irl.serve import serve
-
-        return serve(args)
-    if args.command == "window":
-        from tui_irl.commands import window_snapshot
-
-        return window_snapshot(args)
-    return 2  # pragma: no cover - argparse rejects unknown commands first
+    module, function = _COMMANDS[args.command]
+    return getattr(importlib.import_module(module), function)(args)

@@ -456,7 +456,7 @@ class Session:
             else:  # SARSA chose before its update, which changes the row if the robot stayed
                 action, explored, row = chosen
                 if ns == s:
-                    row = flat[s * n : s * n + n].tolist()
+                    row = flat[b : b + n].tolist()
             self._proposal = _new(Proposal, (number, episode, self.env.t, ns, action, explored,
                                              agent.epsilon, row))
         self._busy = False
