@@ -33,6 +33,7 @@ from __future__ import annotations
 import hashlib
 import re
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,7 +42,7 @@ import numpy as np
 from tui_irl.core.layout import Layout, LayoutError, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
 from tui_irl.session.config import PRESETS, SessionConfig, preset_values
-from tui_irl.session.teachers import TeacherSpecError
+from tui_irl.session.toml_lines import key_lines, line_of
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -58,8 +59,9 @@ SESSION_KEYS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "e
                 "step_reward", "cell_size")
 LAYOUT_KEYS = ("layout", "size", "goal", "hazards", "shelves", "start")
 CONDITION_KEYS = ("name", "preset", *SESSION_KEYS, *LAYOUT_KEYS)
-_STUDY_KEYS = ("name", "order", "instructions", "consent", "practice")
-_QUESTION_KEYS = ("text", "scale", "labels")
+STUDY_KEYS = ("name", "order", "instructions", "consent", "practice")
+QUESTION_KEYS = ("text", "scale", "labels")
+"""The keys of ``[study]``, of a condition (``[study.practice]`` has all but ``name``) and of a question."""
 
 
 class ProtocolError(UserError):
@@ -125,60 +127,35 @@ class Protocol:
 
 
 class _Lines:
-    """Finds the line of a table or key in the protocol's text (tomllib gives no positions)."""
+    """Names the line of a table or key of the protocol (see :mod:`tui_irl.session.toml_lines`)."""
 
     def __init__(self, path: Path, text: str) -> None:
         self.path = path
-        self.lines = text.splitlines()
+        self.lines = key_lines(text)
 
-    def _table_line(self, table: str, index: int | None) -> int | None:
-        head = re.compile(rf"^\s*\[\[\s*{re.escape(table)}\s*\]\]" if index is not None
-                          else rf"^\s*\[\s*{re.escape(table)}\s*\]")
-        seen = -1
-        for n, line in enumerate(self.lines, start=1):
-            if head.match(line):
-                seen += 1
-                if index is None or seen == index:
-                    return n
-        return None
+    def line(self, *where: str | int | None) -> int:
+        """The line of the key at ``where`` (a path such as ``"conditions", 1, "epsilon"``), or of its table."""
+        return line_of(self.lines, tuple(w for w in where if w is not None))
 
-    def line(self, table: str | None, index: int | None = None, key: str | None = None) -> int:
-        start = self._table_line(table, index) if table else 0
-        if start is None:
-            return 1
-        if key is None:
-            return max(start, 1)
-        pattern = re.compile(rf"^\s*(\"{re.escape(key)}\"|{re.escape(key)})\s*=")
-        for n in range(start + 1 if start else 1, len(self.lines) + 1):
-            text = self.lines[n - 1]
-            if n > start + 1 and start and re.match(r"^\s*\[", text):
-                break
-            if not start and re.match(r"^\s*\[", text):
-                break
-            if pattern.match(text):
-                return n
-        return max(start, 1)
-
-    def error(self, message: str, table: str | None, index: int | None = None, key: str | None = None) -> ProtocolError:
-        return ProtocolError(f"{self.path}:{self.line(table, index, key)}: {message}")
+    def error(self, message: str, *where: str | int | None) -> ProtocolError:
+        return ProtocolError(f"{self.path}:{self.line(*where)}: {message}")
 
 
-def _read_text_file(base: Path, value: str, what: str, lines: _Lines, table: str, key: str,
-                    sources: list[Path]) -> str:
-    """``value`` itself, or the text of the .md/.txt file it names (relative to ``base``)."""
+def _read_text_file(base: Path, value: str, what: str, lines: _Lines, sources: list[Path]) -> str:
+    """``[study]``'s ``what`` (its value): the text itself, or that of the .md/.txt file it names."""
     if not value.strip():
-        raise lines.error(f"{what} must not be empty", table, key=key)
+        raise lines.error(f"{what} must not be empty", "study", what)
     if "\n" in value or not value.lower().endswith((".md", ".txt")):
         return value
     path = (base / value) if not Path(value).is_absolute() else Path(value)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise lines.error(f"{what} file {value!r} cannot be read: {exc.strerror or exc}", table, key=key) from None
+        raise lines.error(f"{what} file {value!r} cannot be read: {exc.strerror or exc}", "study", what) from None
     except UnicodeDecodeError:
-        raise lines.error(f"{what} file {value!r} is not UTF-8 text", table, key=key) from None
+        raise lines.error(f"{what} file {value!r} is not UTF-8 text", "study", what) from None
     if not text.strip():
-        raise lines.error(f"{what} file {value!r} is empty", table, key=key)
+        raise lines.error(f"{what} file {value!r} is empty", "study", what)
     sources.append(path)
     return text
 
@@ -192,88 +169,126 @@ def _cell_value(value: object, what: str) -> tuple[int, int]:
     raise LayoutError(f"{what} must be \"ROW,COL\" or [ROW, COL], not {value!r}")
 
 
+class _Blame(Exception):
+    """A layout key whose value cannot be used: the key (None if no key given is at fault), and why."""
+
+    def __init__(self, key: str | None, message: str) -> None:
+        super().__init__(message)
+        self.key = key
+
+
+@contextmanager
+def _blame(key: str):
+    """Turn a :class:`LayoutError` into a :class:`_Blame` of ``key``."""
+    try:
+        yield
+    except LayoutError as exc:
+        raise _Blame(key, str(exc)) from None
+
+
+_CELL_KEYS = {"goal": "goal", "hazard": "hazards", "shelf": "shelves", "start": "start"}
+"""The layout keys by the word a layout's error names their cells with."""
+
+
 def _layout(raw: dict, base: Path, sources: list[Path]) -> Layout:
-    """The layout a condition's keys describe (as the train options do)."""
-    spec = raw.get("layout")
-    if spec is None:
-        layout = Layout()
-    else:
-        if not isinstance(spec, str):
-            raise LayoutError(f"layout must be a layout name or file, not {spec!r}")
-        candidate = base / spec
-        if candidate.is_file():
-            sources.append(candidate)
-            spec = str(candidate)
-        layout = load_layout(spec)
+    """The layout a condition's keys describe (as the train options do).
+
+    Raises:
+        _Blame: naming the key at fault.
+    """
+    layout = Layout()
+    if "layout" in raw:
+        with _blame("layout"):
+            spec = raw["layout"]
+            if not isinstance(spec, str):
+                raise LayoutError(f"layout must be a layout name or file, not {spec!r}")
+            candidate = base / spec
+            if candidate.is_file():
+                sources.append(candidate)
+                spec = str(candidate)
+            layout = load_layout(spec)
     rows, cols = layout.rows, layout.cols
     if "size" in raw:
-        size = raw["size"]
-        if isinstance(size, int) and not isinstance(size, bool):
-            size = str(size)
-        if not isinstance(size, str):
-            raise LayoutError(f"size must be 4 or \"5x7\", not {size!r}")
-        rows, cols = parse_size(size)
+        with _blame("size"):
+            size = raw["size"]
+            if isinstance(size, int) and not isinstance(size, bool):
+                size = str(size)
+            if not isinstance(size, str):
+                raise LayoutError(f"size must be 4 or \"5x7\", not {size!r}")
+            rows, cols = parse_size(size)
     lists = {}
     for key, what in (("hazards", "hazard"), ("shelves", "shelf")):
         if key in raw:
-            if not isinstance(raw[key], list):
-                raise LayoutError(f"{key} must be a list of cells, not {raw[key]!r}")
-            lists[key] = tuple(_cell_value(v, what) for v in raw[key])
+            with _blame(key):
+                if not isinstance(raw[key], list):
+                    raise LayoutError(f"{key} must be a list of cells, not {raw[key]!r}")
+                lists[key] = tuple(_cell_value(v, what) for v in raw[key])
     start = layout.start
     if "start" in raw:
-        start = None if raw["start"] == "random" else _cell_value(raw["start"], "start")
-    return Layout(rows=rows, cols=cols,
-                  goal=_cell_value(raw["goal"], "goal") if "goal" in raw else layout.goal,
-                  hazards=lists.get("hazards", layout.hazards), shelves=lists.get("shelves", layout.shelves),
-                  start=start)
+        with _blame("start"):
+            start = None if raw["start"] == "random" else _cell_value(raw["start"], "start")
+    goal = layout.goal
+    if "goal" in raw:
+        with _blame("goal"):
+            goal = _cell_value(raw["goal"], "goal")
+    try:
+        return Layout(rows=rows, cols=cols, goal=goal, hazards=lists.get("hazards", layout.hazards),
+                      shelves=lists.get("shelves", layout.shelves), start=start)
+    except LayoutError as exc:  # cells that do not fit together: the keys of the cells named, else the grid's
+        text = str(exc)
+        named = ["hazards", "shelves"] if "no free cell" in text else \
+            [_CELL_KEYS[w] for w in re.findall(r"\b(goal|hazard|shelf|start)\b", text)]
+        raise _Blame(next((k for k in (*named, "size", "layout") if k in raw), None), text) from None
 
 
-def _condition(raw: object, lines: _Lines, table: str, index: int | None, base: Path,
-               sources: list[Path], name: str | None = None) -> Condition:
+_FLOAT_KEYS = ("alpha", "gamma", "epsilon", "epsilon_decay", "epsilon_min", "reward_size", "goal_reward",
+               "hazard_reward", "step_reward")
+
+
+def _condition(raw: object, lines: _Lines, where: tuple[str | int, ...], base: Path, sources: list[Path],
+               name: str | None = None) -> Condition:
+    """The condition (or, with ``name``, the practice) of the table at ``where``."""
+    table = ".".join(str(w) for w in where if isinstance(w, str))
     if not isinstance(raw, dict):
-        raise lines.error(f"[{table}] must be a table", table, index)
+        raise lines.error(f"[{table}] must be a table", *where)
     allowed = CONDITION_KEYS if name is None else tuple(k for k in CONDITION_KEYS if k != "name")
     for key in raw:
         if key not in allowed:
-            raise lines.error(f"unknown key {key!r} in [{table}] (allowed: {', '.join(allowed)})", table, index, key)
+            raise lines.error(f"unknown key {key!r} in [{table}] (allowed: {', '.join(allowed)})", *where, key)
     if name is None:
         name = raw.get("name")
         if not isinstance(name, str) or not NAME_RE.fullmatch(name):
             raise lines.error(f"every condition needs a name of 1-64 letters, digits, '.', '_' or '-', not {name!r}",
-                              table, index, "name" if "name" in raw else None)
+                              *where, "name" if "name" in raw else None)
         if name == PRACTICE:
-            raise lines.error("'practice' is reserved for [study.practice]", table, index, "name")
+            raise lines.error("'practice' is reserved for [study.practice]", *where, "name")
     preset = raw.get("preset")
-    if preset is not None and preset not in PRESETS:
-        raise lines.error(f"unknown preset {preset!r} (choose from {', '.join(PRESETS)})", table, index, "preset")
+    if preset is not None and (not isinstance(preset, str) or preset not in PRESETS):
+        raise lines.error(f"unknown preset {preset!r} (choose from {', '.join(PRESETS)})", *where, "preset")
     algo = raw.get("algo")
     values = preset_values(preset or ("paper-sarsa" if algo == "sarsa" else "paper-q"))
-    for key in SESSION_KEYS:
-        if key in raw:
-            value = raw[key]
-            if key in ("alpha", "gamma", "epsilon", "epsilon_decay", "epsilon_min", "reward_size", "goal_reward",
-                       "hazard_reward", "step_reward") and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            values[key] = value
+    given = dict(values)
+    for key in SESSION_KEYS:  # each key checked on its own, so that the error names its line
+        if key not in raw:
+            continue
+        value = raw[key]
+        if key in _FLOAT_KEYS and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if key in ("algo", "mode") and not isinstance(value, str):
+            raise lines.error(f"condition {name!r}: {key} must be text, not {value!r}", *where, key)
+        try:
+            SessionConfig(**dict(given, **{key: value}), name=name)
+        except (UserError, TypeError) as exc:
+            raise lines.error(f"condition {name!r}: {exc}", *where, key) from None
+        values[key] = value
     try:
         values["layout"] = _layout(raw, base, sources)
-    except LayoutError as exc:
-        given = [k for k in LAYOUT_KEYS if k in raw]
-        key = next((k for k in given if k in str(exc)), given[0] if given else None)
-        raise lines.error(f"condition {name!r}: {exc}", table, index, key) from None
+    except _Blame as exc:
+        raise lines.error(f"condition {name!r}: {exc}", *where, exc.key) from None
     try:
         config = SessionConfig(**values, name=name)
-    except UserError as exc:
-        text = str(exc)
-        if isinstance(exc, TeacherSpecError):
-            key = "teacher"
-        elif text.startswith("algorithm"):
-            key = "algo"
-        else:
-            key = next((k for k in SESSION_KEYS if k in raw and text.startswith(k)), None)
-        raise lines.error(f"condition {name!r}: {text}", table, index, key) from None
-    except TypeError as exc:
-        raise lines.error(f"condition {name!r}: {exc}", table, index) from None
+    except (UserError, TypeError) as exc:  # keys that do not fit together
+        raise lines.error(f"condition {name!r}: {exc}", *where) from None
     values = config.to_dict()
     values["layout"] = config.layout
     del values["seed"], values["name"]
@@ -303,47 +318,48 @@ def load_protocol(path: str | Path) -> Protocol:
         line = m.group(1) if m else "1"
         reason = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc)) or "invalid TOML"
         raise ProtocolError(f"{p}:{line}: not valid TOML ({reason})") from None
+    except RecursionError:  # tomllib reads nested arrays and tables by recursion
+        raise ProtocolError(f"{p}:1: not valid TOML (arrays or tables nested too deeply)") from None
     lines = _Lines(p, text)
     base = p.parent
     sources: list[Path] = [p]
     for key in raw:
         if key not in ("study", "conditions", "questions"):
-            line = lines.line(key, 0 if isinstance(raw[key], list) else None) if isinstance(raw[key], dict | list) \
-                else lines.line(None, key=key)
+            line = lines.line(key)
             raise ProtocolError(f"{p}:{line}: unknown table {key!r} (a protocol has [study], [[conditions]], "
                                 "[[questions]])")
     study = raw.get("study")
     if not isinstance(study, dict):
         raise ProtocolError(f"{p}:1: a protocol needs a [study] table with name and instructions")
     for key in study:
-        if key not in _STUDY_KEYS:
-            raise lines.error(f"unknown key {key!r} in [study] (allowed: {', '.join(_STUDY_KEYS)})", "study", key=key)
+        if key not in STUDY_KEYS:
+            raise lines.error(f"unknown key {key!r} in [study] (allowed: {', '.join(STUDY_KEYS)})", "study", key)
     name = study.get("name")
     if not isinstance(name, str) or not NAME_RE.fullmatch(name):
         raise lines.error(f"[study] name must be 1-64 letters, digits, '.', '_' or '-', not {name!r}", "study",
-                          key="name" if "name" in study else None)
+                          "name" if "name" in study else None)
     order = study.get("order", "fixed")
     if order not in ORDERS:
-        raise lines.error(f"order must be one of {', '.join(ORDERS)}, not {order!r}", "study", key="order")
+        raise lines.error(f"order must be one of {', '.join(ORDERS)}, not {order!r}", "study", "order")
     instructions = study.get("instructions")
     if not isinstance(instructions, str):
         raise lines.error("[study] needs instructions (text, or a .md file)", "study",
-                          key="instructions" if "instructions" in study else None)
-    instructions = _read_text_file(base, instructions, "instructions", lines, "study", "instructions", sources)
+                          "instructions" if "instructions" in study else None)
+    instructions = _read_text_file(base, instructions, "instructions", lines, sources)
     consent = study.get("consent")
     if consent is not None:
         if not isinstance(consent, str):
-            raise lines.error("consent must be text or a .md file", "study", key="consent")
-        consent = _read_text_file(base, consent, "consent", lines, "study", "consent", sources)
+            raise lines.error("consent must be text or a .md file", "study", "consent")
+        consent = _read_text_file(base, consent, "consent", lines, sources)
     practice = None
     if "practice" in study:
-        practice = _condition(study["practice"], lines, "study.practice", None, base, sources, name=PRACTICE)
+        practice = _condition(study["practice"], lines, ("study", "practice"), base, sources, name=PRACTICE)
     conditions_raw = raw.get("conditions")
     if not isinstance(conditions_raw, list) or not conditions_raw:
         raise ProtocolError(f"{p}:1: a protocol needs at least one [[conditions]] table")
     conditions = []
     for i, c in enumerate(conditions_raw):
-        cond = _condition(c, lines, "conditions", i, base, sources)
+        cond = _condition(c, lines, ("conditions", i), base, sources)
         if any(cond.name == other.name for other in conditions):
             raise lines.error(f"condition name {cond.name!r} is used twice", "conditions", i, "name")
         conditions.append(cond)
@@ -352,7 +368,7 @@ def load_protocol(path: str | Path) -> Protocol:
         if not isinstance(q, dict):
             raise lines.error("[[questions]] must be tables", "questions", i)
         for key in q:
-            if key not in _QUESTION_KEYS:
+            if key not in QUESTION_KEYS:
                 raise lines.error(f"unknown key {key!r} in [[questions]] (allowed: text, scale, labels)", "questions",
                                   i, key)
         qtext = q.get("text")
