@@ -20,6 +20,7 @@ from tui_irl.session import read_log, verify
 
 MAX_SEED = 2**63 - 1
 OK = None
+NOT_ASCII = "must be written with the digits 0-9"
 
 
 def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -44,7 +45,9 @@ def one_line_error(done: subprocess.CompletedProcess, message: str) -> None:
 def whole_cases(low: int, high: int) -> list[tuple[str, str | None]]:
     cases = {str(low): OK, str(high): OK, str(low - 1): "must be at least", str(high + 1): "must be at most",
              "1.5": "must be a whole number", "inf": "must be a whole number", "nan": "must be a whole number",
-             "1e20": "must be at most", str(2**63): "must be at most", str(2**64): "must be at most"}
+             "1e20": "must be at most", str(2**63): "must be at most", str(2**64): "must be at most",
+             # int() reads every script's digits; an option takes only 0-9
+             "\u0663": NOT_ASCII, "\uff13": NOT_ASCII, "1\u0660": NOT_ASCII}
     cases.setdefault("-1", "must be at least" if low > -1 else OK)
     return list(cases.items())
 
@@ -52,7 +55,8 @@ def whole_cases(low: int, high: int) -> list[tuple[str, str | None]]:
 def number_cases(low: float, high: float, *, low_open: bool = False) -> list[tuple[str, str | None]]:
     cases = {repr(float(low)): "must be in" if low_open else OK, repr(float(high)): OK,
              "inf": "must be a finite number", "-inf": "must be a finite number", "nan": "must be a finite number",
-             "1e308": "must be in", "-1e308": "must be in", str(2**64): "must be in", "x": "must be a number"}
+             "1e308": "must be in", "-1e308": "must be in", str(2**64): "must be in", "x": "must be a number",
+             "\u0660.\u0665": NOT_ASCII, "\uff11": NOT_ASCII, "0.\u0665": NOT_ASCII}
     cases.setdefault("-1", "must be in" if low > -1 else OK)
     return list(cases.items())
 
@@ -78,8 +82,8 @@ SEED = whole_cases(0, MAX_SEED)
 
 
 def edges(cases: list[tuple[str, str | None]]) -> list[tuple[str, str | None]]:
-    """The upper bound, nan, 2**64 and -1: enough for the options sweep shares with train."""
-    keep = {cases[1][0], "nan", str(2**64), "-1"}
+    """The upper bound, nan, 2**64, -1 and a full-width digit: enough for the options sweep shares with train."""
+    keep = {cases[1][0], "nan", str(2**64), "-1", "\uff13", "\uff11"}
     return [case for case in cases if case[0] in keep]
 
 
@@ -95,6 +99,10 @@ COMMANDS = {
     "serve": (["--host", "256.0.0.1", "--sessions-dir", "served"], [], "cannot listen on 256.0.0.1",
               {**{option: edges(cases) for option, cases in AGENT.items()}, "--seed": edges(SEED),
                "--port": whole_cases(0, 65535), "--max-sessions": whole_cases(1, 1000)}),
+    "study run": (["missing.toml", "--participant", "p1", "--headless"], [], "missing.toml: cannot read",
+                  {"--seed": edges(SEED)}),
+    "study serve": (["missing.toml", "--host", "256.0.0.1"], [], "missing.toml: cannot read",
+                    {"--port": edges(whole_cases(0, 65535)), "--max-sessions": edges(whole_cases(1, 1000))}),
 }
 TABLE = [(command, option, value, expect)
          for command, (_, _, _, options) in COMMANDS.items()
@@ -109,7 +117,7 @@ TABLE = [(c, o, v, "goes past the largest seed" if (c, o, v) == ("sweep", "--see
                          ids=[f"{c} {o} {v}" for c, o, v, _ in TABLE])
 def test_every_numeric_option_at_its_bounds(tmp_path, command, option, value, expect):
     before, after, sentinel, _ = COMMANDS[command]
-    done = cli(command, *before, option, value, *after, cwd=tmp_path)
+    done = cli(*command.split(), *before, option, value, *after, cwd=tmp_path)
     if expect is OK:
         one_line_error(done, sentinel)  # every check passed; the run got to its known stop
     else:
@@ -120,21 +128,53 @@ def test_every_numeric_option_at_its_bounds(tmp_path, command, option, value, ex
 
 def test_the_table_covers_every_numeric_option():
     """Every option with a number type is in the table (an option added later must join it)."""
+    from tui_irl import limits
     from tui_irl.cli import _parser
 
-    top = _parser()
-    (sub,) = [a for a in top._actions if a.choices and "train" in a.choices]
     found, unchecked = set(), []
-    for name, parser in sub.choices.items():
+
+    def visit(parser, name):
         for action in parser._actions:
+            if isinstance(action.choices, dict):  # subcommands, `study run` and `study serve` included
+                for sub, subparser in action.choices.items():
+                    visit(subparser, f"{name} {sub}".strip())
             if action.type in (int, float):  # a number must go through the one rule: options.number
                 unchecked.append((name, action.option_strings))
-            if getattr(action.type, "__module__", "") == "tui_irl.options" and action.type.__name__ != "text":
+            if getattr(action.type, "__module__", "") == "tui_irl.options" and action.type.__name__ in limits.BOUNDS:
                 found.add((name if name != "export" else "compare", action.option_strings[0]))
+
+    visit(_parser(), "")
     assert unchecked == [], "use tui_irl.options.number (and a bound in tui_irl.limits) for these"
     covered = {(c, o) for c, o, _, _ in TABLE}
     assert found and found <= covered, found - covered
     assert len(TABLE) >= 200
+
+
+# Cells, sizes and teacher specs are numbers in text: the same rule, digits 0-9 only.
+DIGITS_IN_TEXT = [
+    (["--goal", "\u0662,\u0662"], "goal must look like ROW,COL"),
+    (["--goal", "2,\uff12"], "goal must look like ROW,COL"),
+    (["--size", "\uff14"], "grid size must look like 4 or 5x7"),
+    (["--size", "4x\u0664"], "grid size must look like 4 or 5x7"),
+    (["--hazards", "\u0661,\u0662"], "hazard must look like ROW,COL"),
+    (["--shelves", "0,\u0660"], "shelf must look like ROW,COL"),
+    (["--start", "\u0660,\u0660"], "start must look like ROW,COL"),
+    (["--teacher", "noisy:\u0660.\u0665"], "probability must be written with the digits 0-9"),
+    (["--teacher", "early:\uff13"], "count must be written with the digits 0-9"),
+    (["--teacher", "importance:\u0661"], "threshold must be written with the digits 0-9"),
+    (["--teacher", "oracle@\uff13"], "advice budget must be a whole number"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), DIGITS_IN_TEXT, ids=[" ".join(a) for a, _ in DIGITS_IN_TEXT])
+def test_cells_sizes_and_teacher_specs_take_ascii_digits_only(tmp_path, args, message):
+    one_line_error(cli("train", *args, cwd=tmp_path), message)
+    ascii_args = [a.translate(ASCII_DIGITS) for a in args]  # the same value in 0-9 gets to the app
+    one_line_error(cli("train", *ascii_args, cwd=tmp_path), "the app needs a terminal")
+
+
+ASCII_DIGITS = {ord(c): str(i % 10) for i, c in enumerate("\u0660\u0661\u0662\u0663\u0664\u0665\u0666\u0667\u0668\u0669"
+                                                      "\uff10\uff11\uff12\uff13\uff14\uff15\uff16\uff17\uff18\uff19")}
 
 
 @pytest.mark.parametrize("form", [["--hazard-reward", "-1e3", "--step-reward", "-1E-2"],

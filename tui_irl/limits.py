@@ -40,6 +40,34 @@ class BoundsError(ValueError):
     """A number outside its bounds, or text that is not a number; the message says which."""
 
 
+def ascii_only(text: str) -> str:
+    """``text`` if it is written in ASCII: a number is written with the digits 0 to 9.
+
+    Python's ``int()`` and ``float()`` read every script's digits (``int("٣")`` and
+    ``int("３")`` are 3); tui-irl reads only ASCII ones, in every option, cell and teacher spec.
+
+    Raises:
+        BoundsError: ``"must be written with the digits 0-9, not '٣'"``.
+    """
+    if not text.isascii():
+        raise BoundsError(f"must be written with the digits 0-9, not {text!r}")
+    return text
+
+
+def whole_number(text: str) -> int:
+    """A whole number from text written in ASCII (``12``, ``-3``): a cell's row, a grid's size.
+
+    Raises:
+        BoundsError: (a ``ValueError``) if it is not one.
+    """
+    try:
+        return int(ascii_only(text))
+    except BoundsError:
+        raise
+    except ValueError:
+        raise BoundsError(f"must be a whole number, not {text!r}") from None
+
+
 @dataclass(frozen=True)
 class Whole:
     """A whole number in ``[low, high]``."""
@@ -63,6 +91,7 @@ class Whole:
 
     def parse(self, text: str) -> int:
         """A whole number from text: ``120``, ``1_000`` or ``1e6`` (if it is whole), checked."""
+        ascii_only(text)
         try:
             return self.check(int(text))
         except ValueError as exc:
@@ -105,6 +134,7 @@ class Number:
 
     def parse(self, text: str) -> float:
         """A number from text (``0.5``, ``-1e3``), checked."""
+        ascii_only(text)
         try:
             value = float(text)
         except ValueError:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from tui_irl.core.files import UnreadableFile, read_regular
 from tui_irl.errors import UserError
-from tui_irl.limits import MAX_LAYOUT_BYTES
+from tui_irl.limits import MAX_LAYOUT_BYTES, whole_number
 
 Cell = tuple[int, int]
 
@@ -278,7 +278,7 @@ def _cell(value: object, what: str) -> Cell:
 
 
 def parse_cell(text: str, what: str = "cell") -> Cell:
-    """Parse ``"ROW,COL"`` (also ``"(ROW,COL)"``) into a cell.
+    """Parse ``"ROW,COL"`` (also ``"(ROW,COL)"``) into a cell, written with the digits 0-9.
 
     Raises:
         LayoutError: naming ``what`` and the text.
@@ -288,13 +288,13 @@ def parse_cell(text: str, what: str = "cell") -> Cell:
     try:
         if len(parts) != 2:
             raise ValueError
-        return (int(parts[0]), int(parts[1]))
+        return (whole_number(parts[0]), whole_number(parts[1]))
     except ValueError:
         raise LayoutError(f"{what} must look like ROW,COL (for example 2,2), not {text!r}") from None
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    """Parse a grid size: ``"4"`` (square) or ``"ROWSxCOLS"`` such as ``"5x7"``.
+    """Parse a grid size: ``"4"`` (square) or ``"ROWSxCOLS"`` such as ``"5x7"``, in the digits 0-9.
 
     Raises:
         LayoutError: if it is not one or two whole numbers.
@@ -302,10 +302,10 @@ def parse_size(text: str) -> tuple[int, int]:
     parts = text.lower().replace("×", "x").split("x")
     try:
         if len(parts) == 1:
-            n = int(parts[0])
+            n = whole_number(parts[0])
             return (n, n)
         if len(parts) == 2:
-            return (int(parts[0]), int(parts[1]))
+            return (whole_number(parts[0]), whole_number(parts[1]))
     except ValueError:
         pass
     raise LayoutError(f"grid size must look like 4 or 5x7, not {text!r}")

@@ -16,7 +16,9 @@ A teacher spec is ``NAME[:PARAM][@BUDGET]``:
 ``early``, ``importance`` and ``mistake`` are the advising strategies of Torrey & Taylor (2013),
 which the reference study's literature review cites. ``@BUDGET`` caps the feedback a teacher
 gives in the whole session (every teacher but ``none`` takes one); once it is spent the teacher
-accepts silently. Feedback is +h for an accept and −h for a reject, h the session's reward size;
+accepts silently. The budget is what follows the last ``@``; in ``model:PATH`` only if that is a
+whole number, so a path may hold ``@`` (``model:runs/p@1.jsonl``, ``model:runs/p@1.jsonl@50``).
+Numbers are written with the digits 0-9. Feedback is +h for an accept and −h for a reject, h the session's reward size;
 a silent accept carries no human reward.
 
 Each decision is ``(decision, human_reward, advised)``; ``advised`` tells whether the teacher gave
@@ -32,6 +34,7 @@ import numpy as np
 
 from tui_irl.core.planning import Plan
 from tui_irl.errors import UserError
+from tui_irl.limits import BoundsError, ascii_only
 
 ACCEPT, REJECT = "accept", "reject"
 
@@ -76,7 +79,22 @@ _PARAMS = {
 }
 TEACHER_NAMES = tuple(_PARAMS)
 
-_SPEC = re.compile(r"^(?P<name>[a-z]+)(?::(?P<param>[^@]+))?(?:@(?P<budget>.+))?$")
+_NAME = re.compile(r"[a-z]+")
+_WHOLE = re.compile(r"[0-9]+")
+
+
+def _split(spec: str) -> tuple[str, str | None, str | None]:
+    """``NAME[:PARAM][@BUDGET]`` as name, parameter and budget text (None where left out).
+
+    The budget follows the last ``@``. A model's path may hold ``@`` itself, so there the last
+    ``@`` starts the budget only if a whole number follows it.
+    """
+    name = spec.partition(":")[0].partition("@")[0]
+    body, at, budget = spec.rpartition("@")
+    if not at or (name == "model" and not _WHOLE.fullmatch(budget)):
+        body, budget = spec, None
+    param_text = body.partition(":")[2] if ":" in body else None
+    return name, param_text, budget
 
 
 def parse_teacher(spec: str) -> TeacherSpec:
@@ -87,11 +105,10 @@ def parse_teacher(spec: str) -> TeacherSpec:
     """
     if not isinstance(spec, str):
         raise TeacherSpecError(f"teacher must be a string like 'noisy:0.2', not {spec!r}")
-    m = _SPEC.match(spec.strip())
+    name, param_text, budget_text = _split(spec.strip())
     forms = "none, oracle, noisy:P, probabilistic:P, early:N, importance:T, mistake:T, model:PATH"
-    if not m or m["name"] not in _PARAMS:
+    if not _NAME.fullmatch(name) or name not in _PARAMS:
         raise TeacherSpecError(f"unknown teacher {spec!r} (choose from {forms}; add @BUDGET)")
-    name, param_text, budget_text = m["name"], m["param"], m["budget"]
     kind = _PARAMS[name]
     param: float | None = None
     if kind is None and param_text is not None:
@@ -104,7 +121,9 @@ def parse_teacher(spec: str) -> TeacherSpec:
         return TeacherSpec(name, None, _budget(name, budget_text), path=param_text.strip())
     if kind is not None:
         try:
-            param = float(param_text)
+            param = float(ascii_only(param_text))
+        except BoundsError as exc:
+            raise TeacherSpecError(f"teacher {name!r}: {kind} {exc}") from None
         except ValueError:
             raise TeacherSpecError(f"teacher {name!r}: {kind} must be a number, not {param_text!r}") from None
         if kind == "probability" and not 0.0 <= param <= 1.0:  # also refuses nan
@@ -122,7 +141,7 @@ def _budget(name: str, budget_text: str | None) -> int | None:
         if name == "none":
             raise TeacherSpecError("teacher 'none' gives no feedback, so it takes no budget")
         try:
-            budget = int(budget_text)
+            budget = int(ascii_only(budget_text))
         except ValueError:
             budget = -1
         if budget < 0:
