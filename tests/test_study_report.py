@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from pathlib import Path
@@ -144,3 +145,128 @@ def test_the_report_command_writes_every_format_and_the_figures(tmp_path, capsys
     assert "not a study folder" in capsys.readouterr().err
     assert main(["study", "report", folder, "--format", "csv"]) == 0
     assert capsys.readouterr().out.startswith("section,group,metric")
+
+
+# --- strings from a protocol or a study folder, shown as text ---------------------------------------
+HOSTILE = "\x1b]0;T\x07\x1b[2J\u202e"
+"""OSC (set the title, ended by BEL), CSI (clear the screen) and a right-to-left override."""
+SHOWN = "\\x1b]0;T\\x07\\x1b[2J\\u202e"
+RAW = ("\x1b", "\x07", "\u202e")
+
+
+def assert_shown_as_text(what: str, out: str, *texts: str) -> None:
+    for ch in RAW:
+        assert ch not in out, (what, ch)
+    for text in texts:
+        assert text in out, (what, text, out)
+
+
+def hostile_report(tmp_path: Path):
+    """A report whose every name and text holds :data:`HOSTILE`: study, conditions, participants, logs."""
+    from tui_irl.analysis.study_report import METRICS, StudyReport
+
+    a, b = f"a{HOSTILE}", f"b{HOSTILE}"
+    people = [f"p{i}{HOSTILE}" for i in range(3)]
+    rep = StudyReport(name=f"demo{HOSTILE} $\\frac{{$", folder=tmp_path / f"s{HOSTILE}", conditions=[a, b],
+                      questions=[{"text": f"How well? {HOSTILE}", "low": 1, "high": 7, "labels": [HOSTILE, HOSTILE]}],
+                      participants=people)
+    for i, p in enumerate(people):
+        rep.values[p] = {c: {m: (i + 1) * (k + 1) ** 2 / 10 for m, _ in METRICS} for k, c in enumerate((a, b))}
+        rep.positions[p] = {a: 1, b: 2}
+        rep.answers[p] = {a: [i + 1], b: [i + 2]}
+    rep.interrupted.append({"participant": people[0], "condition": a, "position": 1,
+                            "log": f"{people[0]}/x{HOSTILE}.jsonl", "reason": f"gone{HOSTILE}"})
+    rep.practice.append({"participant": people[1], "log": f"{people[1]}/y{HOSTILE}.jsonl"})
+    rep.warnings.append(f"w{HOSTILE}")
+    return rep
+
+
+def test_every_format_of_the_report_shows_names_and_texts_as_text(tmp_path):
+    from rich.console import Console
+
+    from tui_irl.analysis.study_report import to_json, write_figures
+    from tui_irl.study_cli import report_tables
+
+    rep = hostile_report(tmp_path)
+    console = Console(file=io.StringIO(), width=400, color_system=None)
+    for table in report_tables(rep):
+        console.print(table)
+    outputs = {"table": console.file.getvalue(), "csv": to_csv(rep), "md": to_markdown(rep)}
+    for what, out in outputs.items():
+        assert_shown_as_text(what, out, f"a{SHOWN}", f"How well? {SHOWN}")
+    assert_shown_as_text("md", outputs["md"], f"# Study report: demo{SHOWN}", f"p0{SHOWN}/x{SHOWN}.jsonl")
+    assert any(r.startswith(f"paired,a{SHOWN}-b{SHOWN},success_rate,3,") for r in outputs["csv"].splitlines())
+    text = to_json(rep)
+    assert_shown_as_text("json", text, "demo\\u001b]0;T\\u0007\\u001b[2J\\u202e")
+    data = json.loads(text)  # the same data, every text as it was
+    assert (data["study"], data["conditions"], data["participants"]) == (rep.name, rep.conditions, rep.participants)
+    assert data["questionnaire"][0]["labels"] == [HOSTILE, HOSTILE] and data["interrupted"] == rep.interrupted
+    written = write_figures(rep, tmp_path)  # a $ in a title is text, not a formula to parse
+    for svg in (p for p in written if p.suffix == ".svg"):
+        assert_shown_as_text(svg.name, svg.read_text(encoding="utf-8"), f"demo{SHOWN} $\\frac{{$")
+    assert_shown_as_text("the conditions", (tmp_path / "study_metrics.svg").read_text(encoding="utf-8"), f"b{SHOWN}")
+
+
+def test_json_text_escapes_what_a_terminal_would_act_on_and_reads_back_the_same():
+    from tui_irl.textsafe import shown_json
+
+    value = {"k\u202e": ["\x1b[2J\x07", "\x7f\x85\u200b\ufeff", "\U000e0041", "\udcff", "é ü 日本 [red]"]}
+    text = shown_json(json.dumps(value, indent=1, ensure_ascii=False))
+    assert json.loads(text) == value and "é ü 日本 [red]" in text
+    assert "\\u202e" in text and "\\udb40\\udc41" in text and "\\udcff" in text and "\\u0085" in text
+    assert all(ch.isprintable() or ch in " \n" for ch in text)
+
+
+def test_study_report_and_status_show_protocol_texts_and_folder_names_as_text(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "400")
+    toml = HOSTILE.encode("unicode_escape").decode().replace("\\x", "\\u00")  # as TOML writes it
+    proto = write_protocol(tmp_path, BASE.format(episodes=2).replace(
+        'text = "How well?"', f'text = "How well? {toml}"\nlabels = ["low {toml}", "high {toml}"]'))
+    studies = tmp_path / f"s{HOSTILE}"
+    for i in range(2):
+        assert main(["study", "run", str(proto), "--participant", f"p{i}", "--headless", "--teacher", "oracle",
+                     "--seed", str(i), "--studies-dir", str(studies), "--no-progress"]) == 0
+    folder = studies / "demo"
+    registry = json.loads((folder / "study.json").read_text())
+    registry["name"] = f"demo{HOSTILE}"  # an edited study folder: names no protocol allows
+    (folder / "study.json").write_text(json.dumps(registry))
+    progress = json.loads((folder / "p1" / "progress.json").read_text())
+    progress["order"][1] = progress["sessions"][1]["condition"] = f"b{HOSTILE}"  # its log is left out
+    progress["sessions"][0]["interrupted"] = [{"log": f"x{HOSTILE}.jsonl", "reason": f"gone{HOSTILE}",
+                                               "at": "2026-01-01T00:00:00Z"}]
+    (folder / "p1" / "progress.json").write_text(json.dumps(progress))
+    capsys.readouterr()
+    outputs = {}
+    for fmt in ("table", "csv", "json", "md"):
+        assert main(["study", "report", str(folder), "--format", fmt]) == 0
+        out, err = capsys.readouterr()
+        outputs[f"report --format {fmt}"] = out
+        outputs[f"report --format {fmt} (stderr)"] = err
+        if fmt != "table":
+            path = tmp_path / f"report.{fmt}"
+            assert main(["study", "report", str(folder), "--format", fmt, "-o", str(path)]) == 0
+            outputs[f"report --format {fmt} -o"] = path.read_text(encoding="utf-8")
+    assert main(["study", "status", str(folder)]) == 0
+    outputs["status"] = capsys.readouterr().out
+    question = f"How well? {SHOWN}"
+    for what, out in outputs.items():
+        if "json" in what and "stderr" not in what:
+            assert_shown_as_text(what, out, "How well? \\u001b]0;T\\u0007\\u001b[2J\\u202e")
+            data = json.loads(out)
+            assert data["questionnaire"][0]["text"] == f"How well? {HOSTILE}"
+            assert data["questionnaire"][0]["labels"] == [f"low {HOSTILE}", f"high {HOSTILE}"]
+            assert data["study"] == f"demo{HOSTILE}" and data["interrupted"][0]["reason"] == f"gone{HOSTILE}"
+        elif "stderr" in what:
+            assert_shown_as_text(what, out, f"p1's b{SHOWN}; left out")
+        elif what == "status":
+            assert_shown_as_text(what, out, f"b{SHOWN}")
+        else:
+            assert_shown_as_text(what, out, question)
+    for what in ("report --format table", "report --format md", "report --format md -o"):
+        assert_shown_as_text(what, outputs[what], f"p1/x{SHOWN}.jsonl")
+    for what in ("report --format md", "report --format md -o"):  # the table wraps its title
+        assert_shown_as_text(what, outputs[what], f"(logs in {studies.parent}/s{SHOWN}/demo)")
+    assert main(["study", "report", str(folder), "--figures", str(tmp_path / "figs")]) == 0
+    assert_shown_as_text("figures (stderr)", capsys.readouterr().err, f"s{SHOWN}")
+    assert_shown_as_text("figure", (tmp_path / "figs" / "study_metrics.svg").read_text(encoding="utf-8"),
+                         f"demo{SHOWN}")

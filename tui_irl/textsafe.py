@@ -44,3 +44,19 @@ def shown(value: object) -> str:
 def shown_lines(text: str) -> str:
     """:func:`shown` for each line of ``text``: the line breaks stay, every other control goes."""
     return "\n".join(shown(line) for line in text.split("\n"))
+
+
+def shown_json(document: str) -> str:
+    r"""A JSON document (``json.dumps`` output) with :func:`shown`'s characters as JSON escapes.
+
+    ``json.dumps`` escapes the C0 controls itself but, with ``ensure_ascii=False``, writes DEL,
+    the C1 controls and the format characters as they are; here each becomes ``\u007f``,
+    ``\u202e``, … (a pair of surrogate escapes beyond U+FFFF), so the document reads back to the
+    same data and holds nothing a terminal acts on. Its own line breaks stay.
+    """
+
+    def escape(match: re.Match[str]) -> str:
+        units = match.group().encode("utf-16-be", "surrogatepass")
+        return "".join(f"\\u{int.from_bytes(units[i:i + 2], 'big'):04x}" for i in range(0, len(units), 2))
+
+    return _UNSAFE.sub(lambda m: m.group() if m.group() == "\n" else escape(m), document)

@@ -48,10 +48,11 @@ from tui_irl.session.study import (
     PROGRESS_FORMAT,
     STUDY_FILE,
     STUDY_FORMAT,
+    cut_short,
     participant_files,
     read_json,
 )
-from tui_irl.textsafe import shown
+from tui_irl.textsafe import shown, shown_json
 
 LEVEL = 0.95
 METRICS: tuple[tuple[str, str], ...] = (
@@ -242,6 +243,13 @@ def build_report(folder: str | Path) -> StudyReport:
             if entry["condition"] == PRACTICE:
                 rep.practice.append({"participant": pid, "log": f"{pid}/{entry['log']}"})
                 continue
+            short = cut_short(log_path)
+            if short is not None:  # not a whole session: left out, listed as interrupted
+                rep.warnings.append(f"{log_path}: {short}; left out")
+                rep.interrupted.append({"participant": pid, "condition": entry["condition"],
+                                        "position": entry["position"], "log": f"{pid}/{entry['log']}",
+                                        "reason": short})
+                continue
             try:
                 log = read_log(log_path)
             except UserError as exc:
@@ -377,17 +385,18 @@ def to_dict(rep: StudyReport) -> dict:
 
 
 def to_json(rep: StudyReport) -> str:
-    return json.dumps(to_dict(rep), indent=2, ensure_ascii=False) + "\n"
+    """The report as JSON: texts as they are, every control or format character a JSON escape."""
+    return shown_json(json.dumps(to_dict(rep), indent=2, ensure_ascii=False)) + "\n"
 
 
 def to_csv(rep: StudyReport) -> str:
-    """The report as one CSV table: a row per (section, group, metric)."""
+    """The report as one CSV table: a row per (section, group, metric); texts shown as text."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["section", "group", "metric", "n", "mean", "sd", "ci_low", "ci_high", "wilcoxon_p", "t_p", "d_z"])
 
     def row(section, group, metric, s: Summary, *rest):
-        w.writerow([section, group, metric, s.n, *("" if v is None else repr(v) for v in
+        w.writerow([shown(section), shown(group), shown(metric), s.n, *("" if v is None else repr(v) for v in
                                                     (s.mean, s.sd, s.ci_low, s.ci_high, *rest))])
 
     for c, v in rep.per_condition().items():
@@ -427,7 +436,7 @@ def write_figures(rep: StudyReport, folder: str | Path, *, force: bool = False) 
                     ys = [np.nan if y is None else y for y in ys]
                     ax.plot(x, ys, color="0.75", lw=0.8, marker=".")
                 stats_ = [per[c][m] for c in rep.conditions]
-                ax.set_xticks(x, rep.conditions)
+                ax.set_xticks(x, [shown(c) for c in rep.conditions], parse_math=False)
             else:
                 stats_ = list(order[m].values())
                 ax.set_xticks(x, [f"pos {i + 1}" for i in x])
@@ -440,8 +449,8 @@ def write_figures(rep: StudyReport, folder: str | Path, *, force: bool = False) 
                 ax.text(0.5, 0.5, "no values (no person decided)", ha="center", va="center", transform=ax.transAxes)
             ax.set_xlim(-0.5, len(x) - 0.5)
         axes.flat[-1].axis("off")
-        fig.suptitle(f"{rep.name}: {'per condition' if name == 'study_metrics' else 'by position'} "
-                     "(mean, 95 % t-interval)")
+        fig.suptitle(f"{shown(rep.name)}: {'per condition' if name == 'study_metrics' else 'by position'} "
+                     "(mean, 95 % t-interval)", parse_math=False)
         fig.tight_layout()
         for ext in ("png", "svg"):
             buf = io.BytesIO()
