@@ -122,7 +122,10 @@ def test_shapes_and_invariants(mode, algo, teacher, max_steps):
         assert (r.decisions - r.steps == r.rejects).all()
     else:
         assert (r.decisions == r.steps).all()
-    assert np.array_equal(r.human_reward, 1.0 * (r.feedback - 2 * r.rejects))
+    if mode == "shape":  # an advised accept adds +h, a reject −h
+        assert np.array_equal(r.human_reward, 1.0 * (r.feedback - 2 * r.rejects))
+    else:  # only a reject's −h enters an update
+        assert np.array_equal(r.human_reward, -1.0 * r.rejects)
     assert r.agent_steps == int(r.decisions.sum())
     assert r.wall_time > 0 and r.agent_steps_per_second() > 0
     if teacher == "none":
@@ -205,7 +208,7 @@ def test_veto_with_the_oracle_walks_a_shortest_path():
         assert (r.steps == 4).all() and (r.outcome == GOAL).all() and (r.env_reward == 10.0).all()
         assert (r.explored == 0).all()
         assert np.array_equal(r.rejects, r.decisions - 4)
-        assert np.array_equal(r.human_reward, h * (4 - r.rejects))
+        assert np.array_equal(r.human_reward, -h * r.rejects)  # the accepts' +h is not learnt
         assert r.rejects[:, 0].min() >= 0 and r.rejects.sum() > 0
         negative = r.q[r.q < 0]
         vetoes = np.log1p(negative / h) / np.log(1 - alpha)

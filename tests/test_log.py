@@ -32,6 +32,11 @@ class Tee:
         for s in self.sinks:
             s.undo(*args)
 
+    def row_changed(self, state):
+        for s in self.sinks:
+            if hasattr(s, "row_changed"):
+                s.row_changed(state)
+
     def episode(self, ep):
         for s in self.sinks:
             s.episode(ep)

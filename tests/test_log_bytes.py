@@ -4,11 +4,17 @@ Each case runs a fixed, seeded session with a fixed ``created`` time and version
 the SHA-256 of the whole file with the one the writer produced before its hot path was tuned
 (recorded from that code). Any change to any byte of any line — a float's text, a key's order,
 a digest of the hash chain — changes it. Every log also passes ``replay --verify``.
+
+Two cases changed when the log began to record only the human reward that entered an update
+(an accept's reward in ``replace`` and ``veto`` is 0 now): :data:`BEFORE` keeps their hashes
+from the code before that rule, and ``Session(legacy=True)`` — what verify uses for such logs —
+must still write exactly those bytes, which must still verify.
 """
 
 from __future__ import annotations
 
 import datetime as real_dt
+import functools
 import hashlib
 import subprocess
 import sys
@@ -19,6 +25,7 @@ import pytest
 
 from tui_irl.session import Session, SessionConfig, open_log, read_log, verify
 from tui_irl.session import writer as writer_module
+from tui_irl.session.replay import LEGACY_NOTE
 
 from conftest import run_logged
 
@@ -61,13 +68,34 @@ CASES = {
     "none": (run_logged, dict(teacher="none", seed=1, episodes=40), 0,
              "50a4ae4f86653d95847abb79537792fc39aadcb0a541327a8ba002294b8979fb"),
     "noisy-undo": (run_logged, dict(teacher="noisy:0.3", alpha=0.5, epsilon=0.6, seed=5, episodes=15), 13,
-                   "95b427a2b61074c895c7361b13636e625de86a3aa192a13bcbb53dc9217edd7d"),
+                   "2116d42f3b34e576bebe0ee72bd50f225d57882af8d09296bd8dca2aaea54758"),
     "sarsa-veto": (run_logged, dict(algo="sarsa", mode="veto", teacher="noisy:0.2", alpha=0.5, seed=7,
-                                      episodes=12), 9, "c30578f19a73ef1714a41b1c7ee2a87c652b845d26319ea29f8a0c76e0ec0980"),
+                                      episodes=12), 9, "722f5f468bea0c738eb8e87c7917020e98c2c8044d68ffec408eac242bf806bc"),
     "negative-zero": (run_logged, dict(teacher="noisy:0.5", reward_size=0.0, alpha=0.5, seed=4, episodes=8),
                       0, "525f01aa946d67932e7e1a18e0b1ec97c09339e55f1de1ef5921f87b63df6602"),
     "person": (_person_run, dict(mode="shape", alpha=0.5, seed=8, episodes=3), 0, "0d45480575cd67b4a2605e9c8248a73c96a4007fd8ef3889559d29b469d846f7"),
 }
+
+
+BEFORE = {
+    "noisy-undo": "95b427a2b61074c895c7361b13636e625de86a3aa192a13bcbb53dc9217edd7d",
+    "sarsa-veto": "c30578f19a73ef1714a41b1c7ee2a87c652b845d26319ea29f8a0c76e0ec0980",
+}
+"""The hashes of the cases whose bytes the human-reward rule changed, written by the code before it."""
+
+
+@pytest.mark.parametrize("name", list(BEFORE))
+def test_logs_written_before_the_human_reward_rule_are_remade_and_verify(fixed_header, tmp_path, monkeypatch, name):
+    import conftest
+
+    monkeypatch.setattr(conftest, "Session", functools.partial(Session, legacy=True))
+    run, changes, undo_every, current = CASES[name]
+    path = run(SessionConfig(**changes), tmp_path, undo_every=undo_every)
+    data = path.read_bytes()
+    assert hashlib.sha256(data).hexdigest() == BEFORE[name] != current
+    report = verify(read_log(path))
+    assert report.ok, report.message
+    assert LEGACY_NOTE in report.notes
 
 
 @pytest.mark.parametrize("name", list(CASES))
@@ -78,6 +106,7 @@ def test_a_seeded_session_writes_exactly_the_same_bytes(fixed_header, tmp_path, 
     assert hashlib.sha256(data).hexdigest() == expected, data[:300]
     report = verify(read_log(path))
     assert report.ok, report.message
+    assert LEGACY_NOTE not in report.notes
 
 
 def test_the_fixed_benchmark_log_passes_replay_verify(fixed_header, tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -10,7 +11,10 @@ import pytest
 from tui_irl.analysis import running_mean, session_metrics
 from tui_irl.analysis.metrics import environment, final_q, policy_quality
 from tui_irl.core.planning import value_iteration
-from tui_irl.session import SessionConfig, read_log
+from tui_irl.session import Session, SessionConfig, read_log
+
+import conftest
+from conftest import run_logged
 
 
 def step(n, episode, t, state, action, nxt, *, explored=False, decision="accept", who="human",
@@ -83,7 +87,9 @@ def test_human_effort(three_episodes):
     assert m.rejects == 1 and m.reject_share == pytest.approx(1 / 8)
     assert m.human_decisions == 4
     assert m.mean_response_ms == pytest.approx(250.0)  # (100 + 200 + 300 + 400) / 4
-    assert m.total_human_reward == pytest.approx(1 + 1 - 1 + 1)
+    # replace mode: the accepts' +1 (recorded as given, as logs before the rule did) entered no
+    # update; only the reject's −1 counts.
+    assert m.total_human_reward == -1.0
 
 
 def test_curves_and_mean_q(three_episodes):
@@ -140,3 +146,19 @@ def test_metrics_of_a_real_session_agree_with_its_episode_summaries(logged):
     assert m.exploration_rate == pytest.approx(explored / executed)
     assert m.decisions == sum(e["decisions"] for e in log.episodes)
     assert m.feedback == sum(e["feedback"] for e in log.episodes)
+
+
+@pytest.mark.parametrize("mode", ["replace", "shape", "veto"])
+def test_human_reward_given_counts_what_entered_an_update_in_old_and_new_logs(sessions, monkeypatch, mode):
+    """The same seeded session logged as now and as logs were written before (every accept's
+    +h recorded): the metric is the same for both, the rejects' −h and, in shape, the accepts' +h."""
+    config = SessionConfig(mode=mode, teacher="noisy:0.3", alpha=0.5, episodes=6, seed=2)
+    new = read_log(run_logged(config, sessions / "new"))
+    monkeypatch.setattr(conftest, "Session", functools.partial(Session, legacy=True))
+    old = read_log(run_logged(config, sessions / "old"))
+    accepts = sum(r["decision"] == "accept" and r["feedback"] for r in old.steps)
+    rejects = sum(r["decision"] == "reject" for r in old.steps)
+    assert accepts and rejects and all(r["human_reward"] == 1.0 for r in old.steps if r["decision"] == "accept")
+    expected = float(accepts - rejects) if mode == "shape" else -float(rejects)
+    assert session_metrics(new, with_policy=False).total_human_reward == expected
+    assert session_metrics(old, with_policy=False).total_human_reward == expected

@@ -167,3 +167,18 @@ def test_a_session_resumed_after_its_end_record_verifies(sessions):
     assert len(log.episodes) == 7 and log.end["episodes"] == 7
     report = verify(log)
     assert report.ok, report.message
+
+
+def test_a_log_that_mixes_the_old_and_the_new_human_reward_records_does_not_verify(sessions):
+    """New logs record an accept's unused reward as 0, old ones as given; each verifies, but one
+    accept of a new log recorded the old way (with the chain computed again) does not."""
+    path = run_logged(SessionConfig(teacher="noisy:0.3", alpha=0.5, episodes=4, seed=2), sessions)
+    assert verify(read_log(path)).ok
+
+    def one_as_before(records):
+        first = next(r for r in records if r.get("decision") == "accept" and r["feedback"])
+        first["human_reward"] = 1.0
+
+    forge(path, one_as_before)
+    report = verify(read_log(path))
+    assert not report.ok and "human_reward differs" in report.message

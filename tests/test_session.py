@@ -82,7 +82,8 @@ def test_accept_learns_from_the_environment_reward(mode, action):
     s = at_origin(action, mode=mode)
     step = s.feedback("accept", 5.0)  # a human reward that must NOT enter the update
     assert step.executed and step.next_state == NEXT_FROM_0[action]
-    assert step.env_reward == STEP_R and step.reward == STEP_R and step.human_reward == 5.0
+    # The record counts only human reward that entered the update: none here.
+    assert step.env_reward == STEP_R and step.reward == STEP_R and step.human_reward == 0.0
     assert s.q[0, action] == pytest.approx(REPLACE_ACCEPT[action], abs=1e-12)
     assert step.q[action] == pytest.approx(REPLACE_ACCEPT[action], abs=1e-12)
     assert step.delta == pytest.approx(REPLACE_ACCEPT[action] - (action + 1) / 10, abs=1e-12)
@@ -644,3 +645,35 @@ def test_every_proposal_shows_the_q_row_as_it_is_then(algo, mode, teacher):
         assert p.q == session.q[p.state].tolist(), f"step {step.step}"
         assert step.q == session.q[step.state].tolist() or session._pending is not None
     assert stayed > 5  # the case that needs the second read happened
+
+
+@pytest.mark.parametrize("mode", ["replace", "shape", "veto"])
+def test_the_records_count_only_the_human_reward_that_entered_the_update(mode):
+    """A person's explicit rewards (+2 with each accept, −3 with each reject): the step and the
+    episode record carry an accept's only in shape, where it is added; a reject's always."""
+    s = Session(SessionConfig(mode=mode, alpha=0.5, episodes=1, max_steps=8, seed=3), undo_depth=0)
+    total, steps = 0.0, []
+    while not s.finished:
+        decision = "reject" if s.propose().action % 2 else "accept"
+        st = s.feedback(decision, 2.0 if decision == "accept" else -3.0)
+        steps.append(st)
+        counted = -3.0 if decision == "reject" else (2.0 if mode == "shape" else 0.0)
+        assert st.human_reward == counted
+        if mode == "shape":
+            assert st.reward == st.env_reward + (2.0 if decision == "accept" else -3.0)
+        elif decision == "reject":
+            assert st.reward == -3.0
+        else:
+            assert st.reward == st.env_reward
+        total += counted
+    assert {st.decision for st in steps} == {"accept", "reject"}
+    assert s.episodes[0].human_reward == total
+
+
+def test_a_session_that_makes_the_old_records_keeps_the_reward_as_given():
+    config = SessionConfig(alpha=0.5, episodes=1, max_steps=5, seed=3)
+    old, new = Session(config, legacy=True), Session(config)
+    while not new.finished:
+        a, b = old.feedback("accept", 2.0), new.feedback("accept", 2.0)
+        assert (a.human_reward, b.human_reward) == (2.0, 0.0)
+        assert a.q == b.q and a.reward == b.reward  # the same learning

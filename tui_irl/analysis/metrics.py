@@ -9,10 +9,10 @@ The reference study's Table 2 defines four, all over the session's finished epis
 * **exploration rate** — the share of executed actions that ε-greedy drew at random.
 
 Added here: outcome shares, human effort (decisions with feedback, the share rejected, the mean
-response time of a person), learning curves, mean Q per action (the study's Fig. 7, the mean of
-each action's column over all states), and the quality of the greedy policy the final Q-table
-gives, judged by value iteration on the session's environment. An episode still running when
-the log ends is left out of every per-episode figure.
+response time of a person, the human reward that entered learning), learning curves, mean Q per
+action (the study's Fig. 7, the mean of each action's column over all states), and the quality
+of the greedy policy the final Q-table gives, judged by value iteration on the session's
+environment. An episode still running when the log ends is left out of every per-episode figure.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from tui_irl.core.env import Warehouse
 from tui_irl.core.planning import Plan, value_iteration, walk_limit
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import SessionLog
+from tui_irl.session.loop import human_reward_used
 
 RUNNING_MEAN_WINDOW = 10
 """Episodes in the window of the learning curves' running mean."""
@@ -71,7 +72,8 @@ class SessionMetrics:
     mean_response_ms: float | None
     """Mean time a person took to decide, or None when no person decided."""
     total_human_reward: float
-    """Sum of the human rewards given."""
+    """Sum of the human rewards that entered an update: a reward given with an accept in
+    ``replace`` or ``veto`` mode is not counted (logs written before this rule record it)."""
     undos: int
     """Steps taken back with undo."""
     mean_q: list[float]
@@ -96,11 +98,25 @@ TABLE2 = (
 
 
 def final_q(log: SessionLog) -> np.ndarray:
-    """The Q-table at the end of the log, rebuilt from the Q rows of its steps."""
+    """The Q-table at the end of the log, rebuilt from the Q rows of its steps.
+
+    Each step's row replaces its cell's. SARSA under veto: an executed step's update lands
+    when the next action is executed, so its entry is set again then (and at the end of the
+    log): a veto of that same entry in between shows the veto's own update, learnt first.
+    """
     n_states = log.config.layout.n_cells
     q = np.zeros((n_states, 4))
+    defer = log.config.algo == "sarsa" and log.config.mode == "veto"
+    waiting = None
     for rec in log.steps:
+        if waiting is not None and rec["executed"]:
+            q[waiting["state"], waiting["action"]] = waiting["q"][waiting["action"]]
+            waiting = None
         q[rec["state"]] = rec["q"]
+        if defer and rec["executed"] and not (rec["terminated"] or rec["truncated"]):
+            waiting = rec
+    if waiting is not None:  # made when the session closed
+        q[waiting["state"], waiting["action"]] = waiting["q"][waiting["action"]]
     return q
 
 
@@ -164,6 +180,7 @@ def session_metrics(log: SessionLog, *, with_policy: bool = True) -> SessionMetr
     human = [r for r in finished if r["who"] == "human"]
     times = [r["response_ms"] for r in human if r["response_ms"] is not None]
     rejects = sum(1 for r in finished if r["decision"] == "reject")
+    mode = log.config.mode
     q = final_q(log)
     policy = None
     if with_policy:
@@ -187,7 +204,8 @@ def session_metrics(log: SessionLog, *, with_policy: bool = True) -> SessionMetr
         reject_share=share(rejects, len(finished)),
         human_decisions=len(human),
         mean_response_ms=float(np.mean(times)) if times else None,
-        total_human_reward=float(sum(r["human_reward"] for r in finished if r["feedback"])),
+        total_human_reward=float(sum(r["human_reward"] for r in finished
+                                     if r["feedback"] and human_reward_used(mode, r["decision"]))),
         undos=log.undos,
         mean_q=[float(v) for v in q.mean(axis=0)],
         policy=policy,

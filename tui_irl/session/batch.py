@@ -27,7 +27,8 @@ episodes up front.
 The per-episode totals are kept as running sums written at every step; the environment reward
 of an episode follows from its steps and outcome (every move that does not end an episode earns
 the step reward, entering the goal or a hazard its reward), and a teacher's human reward from its
-advice counts (+h per advised accept, −h per reject).
+advice counts as the log counts it, only where it entered an update: −h per reject, and +h per
+advised accept in ``shape`` (an accept in ``replace`` or ``veto`` learns the environment reward).
 
 Memory: the transition table is tiled once per agent (a few times the size of the Q-tables), and
 start cells and ε per (agent, episode) are tables the size of one result array.
@@ -44,6 +45,7 @@ import numpy as np
 from tui_irl.core.env import Warehouse
 from tui_irl.core.planning import value_iteration
 from tui_irl.session.config import SessionConfig
+from tui_irl.session.loop import human_reward_used
 from tui_irl.session.teachers import parse_teacher
 
 GOAL, HAZARD, TIMEOUT = 0, 1, 2
@@ -78,7 +80,7 @@ class BatchResult:
     env_reward: np.ndarray
     """Total environment reward of each episode."""
     human_reward: np.ndarray
-    """Total human reward the teacher gave in each episode."""
+    """Total human reward of each episode that entered an update (as the log counts it)."""
     outcome: np.ndarray
     """How each episode ended: :data:`GOAL` 0, :data:`HAZARD` 1, :data:`TIMEOUT` 2 (int8)."""
     explored: np.ndarray
@@ -503,7 +505,7 @@ def run_batch(
         seeds=np.array(seed_list, dtype=np.int64),
         steps=steps,
         env_reward=config.step_reward * (steps - (outcome != TIMEOUT)) + terminal_reward[outcome],
-        human_reward=h * (feedback - 2 * rejects),
+        human_reward=h * (feedback - 2 * rejects) if human_reward_used(config.mode, "accept") else 0.0 - h * rejects,
         outcome=outcome,
         explored=per_episode(out_explored),
         feedback=feedback,

@@ -63,7 +63,8 @@ class LineFormatter:
     """Formats one session's records as chained JSON lines, reusing text that did not change.
 
     A step changes one Q entry, ``Q(state, action)``, so the text of the row's other entries is
-    kept between steps (an undo restores a whole row, so its text is made afresh). The text from
+    kept between steps (an undo restores a whole row, and a SARSA update that lands after a veto
+    of its entry changes a second one: :meth:`forget` has such a row made afresh). The text from
     ``decision`` to ``truncated`` repeats a lot and is made once per combination of values —
     unless the session can produce a negative zero (a reward size of 0, or a ``-0.0`` reward in
     the configuration): ``-0.0 == 0.0`` as a key, but not as text, so then each is written afresh.
@@ -170,7 +171,11 @@ class LineFormatter:
         self.last = h = _sha256((self.last + body).encode()).hexdigest()[:HASH_DIGITS]  # _chain, inlined
         return f'{body},"hash":"{h}"}}\n'
 
+    def forget(self, state: int) -> None:
+        """The next record of ``state`` may change more than its own entry: write its row afresh."""
+        self._rows[state] = None
+
     def undo(self, step: int, episode: int, t: int, state: int) -> str:
         """The line of an undo of step ``step`` (whose Q row, of ``state``, is restored)."""
-        self._rows[state] = None
+        self.forget(state)
         return self._chain(f'{{"type":"undo","step":{step},"episode":{episode},"t":{t}')

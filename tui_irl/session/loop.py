@@ -31,10 +31,19 @@ Feedback modes (``SessionConfig.mode``; h is the human reward given with the dec
   update of an executed step waits until the next action is executed, and is made then, with
   ``Q(s′, a′)`` as it is at that moment; the vetoes in between are learnt as usual. The step's
   log record waits with it (and the records made meanwhile wait behind it), so the log still
-  changes one Q entry per record. An episode's last step bootstraps from the proposal drawn
-  for it (truncation) or not at all (termination); closing the session makes a waiting update
-  with the proposal then waiting. An undo of the step that made a waiting update takes back
-  the step but not that update, which is logged already.
+  changes one Q entry per record — with one exception: a veto of the waiting update's own
+  entry (the robot stayed, and the same action was proposed and vetoed) is learnt at once, so
+  its record shows its own update, and the waiting update lands on it afterwards: the next
+  executed record of that cell shows the landed value too (or the end record, when the session
+  closes first). An episode's last step bootstraps from the proposal drawn for it (truncation)
+  or not at all (termination); closing the session makes a waiting update with the proposal
+  then waiting. An undo of the step that made a waiting update takes back the step but not
+  that update, which is logged already.
+
+The human reward of a record (and an episode's total) is the part that entered the update:
+all of it in ``shape`` and on a reject, none on an accept in ``replace`` or ``veto`` (recorded
+as 0; see :func:`human_reward_used`). Logs written before this rule record it as given; replay
+verifies them with the records made as they were then (``Session(legacy=True)``).
 
 Everything random — start cells, ε-greedy choices and tie-breaks, noisy teachers — comes from
 one ``numpy.random.Generator`` made from ``config.seed``; undo restores its state exactly.
@@ -73,6 +82,17 @@ def _finite_reward(value: object) -> float:
     if abs(x) > MAX_REWARD:  # the bound of every reward: totals and Q-values stay finite
         raise ValueError(f"human reward must be in [-{MAX_REWARD:.0f}, {MAX_REWARD:.0f}], not {value!r}")
     return x + 0.0  # -0.0 becomes 0.0: the same reward, and one text for it in the log
+
+
+def human_reward_used(mode: str, decision: str) -> bool:
+    """Whether the human reward of a ``decision`` enters the update in feedback ``mode``.
+
+    ``shape`` adds it to the environment reward either way; a reject learns it (``replace``: in
+    place of the environment reward; ``veto``: alone, with no move); an accept in ``replace`` or
+    ``veto`` learns the environment reward only. Logs and metrics count a human reward only
+    where this is true.
+    """
+    return mode == "shape" or decision == REJECT
 
 
 class SessionError(UserError):
@@ -117,6 +137,8 @@ class Step(NamedTuple):
     feedback: bool
     """Whether the decider gave feedback (always for a person; teachers may stay silent)."""
     human_reward: float
+    """The human reward that entered the update (0 where the mode ignores it: see
+    :func:`human_reward_used`)."""
     env_reward: float
     reward: float
     """The reward the update used."""
@@ -151,7 +173,7 @@ class Episode(NamedTuple):
     env_reward: float
     """Total environment reward (+10 goal, −10 hazard, 0 timeout with the default rewards)."""
     human_reward: float
-    """Total human reward given during the episode."""
+    """Total human reward that entered the episode's updates."""
     outcome: str
     """``goal``, ``hazard`` or ``timeout``."""
     epsilon: float
@@ -174,7 +196,13 @@ _new = tuple.__new__  # builds a record without the NamedTuple constructor's key
 
 
 class Sink(Protocol):
-    """Where a session reports what happens (the log writer; replay's checker)."""
+    """Where a session reports what happens (the log writer; replay's checker).
+
+    A sink may also have ``row_changed(state)``: the session calls it when a waiting SARSA
+    update lands on an entry whose last record showed another value (a veto of that entry came
+    in between), so the next record of ``state`` changes two entries (the log writer then writes
+    that row afresh).
+    """
 
     def step(self, step: Step) -> None: ...
     def undo(self, step: int, episode: int, t: int, state: int) -> None: ...
@@ -221,10 +249,14 @@ class Session:
             fastest, for scripts).
         buffered_rng: draw the generator's numbers a block at a time (the same numbers; see
             :mod:`tui_irl.core.rng`). Only a test turns it off, to prove that.
+        legacy: make the records as logs written before the current record rules were (the
+            human reward as given, used or not; a veto of a waiting SARSA update's entry showing
+            that update's value). The learning is the same; replay uses it to verify such logs.
     """
 
     def __init__(self, config: SessionConfig, *, sink: Sink | None = None,
-                 undo_depth: int = DEFAULT_UNDO_DEPTH, buffered_rng: bool = True) -> None:
+                 undo_depth: int = DEFAULT_UNDO_DEPTH, buffered_rng: bool = True,
+                 legacy: bool = False) -> None:
         self.config = config
         self.rng = np.random.default_rng(config.seed)
         self.env = Warehouse(
@@ -265,6 +297,9 @@ class Session:
         self._defer = self._sarsa and self._veto
         """SARSA under veto: an executed step's update waits for the next action executed."""
         self._pending: _Pending | None = None
+        self._legacy = legacy
+        self._accept_counts = legacy or human_reward_used(config.mode, ACCEPT)
+        """Whether an accept's human reward goes into its record (a reject's always does)."""
         self._goal = self.env.layout.index(self.env.layout.goal)
         self._undo: deque | None = deque(maxlen=undo_depth) if undo_depth > 0 else None
         # Bound once: the hot path calls these every decision. They are the unchecked forms of
@@ -428,6 +463,8 @@ class Session:
             ns, env_r, term, trunc = s, 0.0, False, False
             reward = human_reward
             delta = self._update(s, a, reward, s, True)
+        if accepted and not self._accept_counts:  # the update did not use it
+            human_reward = 0.0
         n = agent.n_actions
         flat = agent._flat
         b = s * n
@@ -477,16 +514,32 @@ class Session:
         # A log record changes one Q entry, its own (the log writer and every reader rely on
         # it): the executed step's record shows its row as it was then with the update made,
         # and the records held after it that show the same row (the robot stayed) show that
-        # entry's new value too.
+        # entry's new value too — up to a veto of that same entry, whose record shows its own
+        # update (learnt before this one); from there on the rows are the agent's, and the
+        # update lands after them, in the row of the next record of that cell.
         held = w.held
+        patching = True
+        before: list[bool] = []  # for each step held (undone ones dropped): patching before it
         for i in range(len(held)):
             rec = held[i]
-            if type(rec) is Step and rec.state == w.s:
-                row = list(rec.q)
-                row[w.a] = w.value
-                held[i] = rec._replace(q=row)
+            if type(rec) is not Step:  # an undo takes back the last step held
+                if before:
+                    patching = before.pop()
+                continue
+            before.append(patching)
+            if rec.state == w.s:
+                if i and rec.action == w.a and not self._legacy:
+                    patching = False
+                if patching:
+                    row = list(rec.q)
+                    row[w.a] = w.value
+                    held[i] = rec._replace(q=row)
         held[0] = held[0]._replace(delta=delta)
         self._emit(held)
+        if not patching and self.sink is not None:  # the landed value is not in the last row shown
+            changed = getattr(self.sink, "row_changed", None)
+            if changed is not None:
+                changed(w.s)
 
     def _emit(self, held: list) -> None:
         """Send held step records and undos to the sink, in their order."""

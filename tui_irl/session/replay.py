@@ -6,6 +6,11 @@ the rebuilt session produces — proposals, rewards, next states, Q rows, episod
 final Q-table — must equal the log exactly (floats compared by their bits). A session that was
 continued past its episode budget is continued in the replay as well. A log that a crash cut
 short (no end record) is checked as far as it goes.
+
+A log written before the current record rules (:class:`~tui_irl.session.loop.Session`'s
+``legacy``: the human reward recorded as given, used or not; a SARSA veto of the entry of an
+update that waited showing that update's value) is checked against the records made as they
+were then: the whole log must follow one of the two.
 """
 
 from __future__ import annotations
@@ -164,15 +169,34 @@ def _apply_step(session: Session, rec: dict) -> None:
                          response_ms=rec["response_ms"])
 
 
+LEGACY_NOTE = "older records (human rewards as given, used or not): checked as tui-irl wrote them then"
+"""What verify adds to the notes of a log written before the current record rules."""
+
+
 def verify(log: SessionLog) -> VerifyReport:
     """Rebuild the session of ``log`` and check every record against it.
 
+    The records are made by the current rules and, if the log differs from them, as logs were
+    written before; the log verifies if it follows one of them throughout.
+
     Returns:
-        A :class:`VerifyReport`; ``ok`` is False with the first difference in ``message``.
+        A :class:`VerifyReport`; ``ok`` is False with the first difference in ``message`` (of
+        the rules that got further).
     """
+    report = _verify(log, legacy=False)
+    if report.ok:
+        return report
+    older = _verify(log, legacy=True)
+    if older.ok:
+        older.notes = (*older.notes, LEGACY_NOTE)
+        return older
+    return older if older.steps > report.steps else report
+
+
+def _verify(log: SessionLog, *, legacy: bool) -> VerifyReport:
     records = deque(log.records)
     checker = _Checker(records, complete=log.end is not None)
-    session = Session(log.config, sink=checker)
+    session = Session(log.config, sink=checker, legacy=legacy)
     try:
         # Driven by the log's records; the checker takes them as the session reports them
         # (later, for records that wait for a SARSA update under veto).

@@ -199,6 +199,10 @@ class LogWriter:
         self._buf.append(self._fmt.undo(step, episode, t, state))
         self.flush()
 
+    def row_changed(self, state: int) -> None:
+        """The next ``step`` of ``state`` changes more than its own Q entry (a SARSA update landed)."""
+        self._fmt.forget(state)
+
     def episode(self, ep: Episode) -> None:
         """Record an ``episode`` summary (at once, too, if the step that ended it just went out)."""
         self._buf.append(self._fmt.episode(ep))
