@@ -27,6 +27,7 @@ from tui_irl.ui.served import GLYPHS, in_browser
 from conftest import run_until
 
 WEB_DRIVER = "textual.drivers.web_driver:WebDriver"  # what textual-serve sets for the app it runs
+QUIT = json.dumps({"type": "quit"}).encode()  # textual-serve's word to the app: the websocket closed
 
 
 def packet(kind: bytes, payload: bytes) -> bytes:
@@ -83,6 +84,14 @@ class ServedApp:
         return self.proc.wait(timeout=30), self.proc.stderr.read().decode()
 
 
+def wait_for_steps(app: ServedApp, path: Path, n: int) -> None:
+    """Until the log at ``path`` holds ``n`` steps (at most 20 s, and no longer than the app runs)."""
+    deadline = time.monotonic() + 20
+    while len(read_log(path).steps) < n and time.monotonic() < deadline and app.proc.poll() is None:
+        time.sleep(0.05)
+    assert len(read_log(path).steps) == n, f"the log does not hold {n} steps"
+
+
 @pytest.fixture
 def served(tmp_path):
     """Start served apps (logs in ``tmp_path``); any still running at the end is killed."""
@@ -107,10 +116,8 @@ def test_a_served_app_starts_without_a_terminal_and_closes_its_log_when_the_brow
     for _ in range(3):
         app.send(b"D", b"a")
     (path,) = tmp_path.glob("*.jsonl")
-    deadline = time.monotonic() + 20
-    while len(read_log(path).steps) < 3 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    app.send(b"M", json.dumps({"type": "quit"}).encode())  # textual-serve: the websocket closed
+    wait_for_steps(app, path, 3)
+    app.send(b"M", QUIT)
     status, err = app.finish()
     assert status == 0, err
     assert f"session log: {path}" in err  # on the server's console; stdout is the browser's screen
@@ -125,24 +132,65 @@ def test_a_served_app_opens_no_pygame_window_on_the_server(served):
     app.read_until(b"episode 1")
     app.send(b"D", b"w")
     app.read_until(b"pygame window does")  # a notice (wrapped in its toast), no window on the server
-    app.send(b"M", json.dumps({"type": "quit"}).encode())
+    app.send(b"M", QUIT)
     status, err = app.finish()
     assert status == 0, err
 
 
-def test_a_served_app_whose_server_is_gone_closes_its_log(tmp_path, served):
+@pytest.mark.parametrize("when", ["before it starts", "as it starts", "input ends at once"])
+def test_a_served_app_whose_browser_leaves_during_start_up_closes_its_log_as_disconnected(tmp_path, served, when):
+    """textual-serve's quit (or the end of the input) before the first screen is up."""
+    app = served("--seed", "5")
+    if when == "input ends at once":
+        app.proc.stdin.close()
+    else:
+        if when == "as it starts":
+            app.read_until(b"")  # the web driver's greeting: the app is starting its screen
+        app.send(b"M", QUIT)
+    status, err = app.finish()
+    assert status == 0, err
+    assert "crashed" not in err and "Traceback" not in err
+    (path,) = tmp_path.glob("*.jsonl")
+    assert read_log(path).end["reason"] == "disconnected"
+    assert not list(tmp_path.glob("*.traceback.txt"))
+
+
+@pytest.mark.parametrize("gone", ["input ends", "output fails"])
+def test_a_served_app_whose_server_is_gone_closes_its_log(tmp_path, served, gone):
+    """A killed server: the app's input ends, or a write to its output fails (whichever comes first)."""
     app = served("--seed", "4")
     app.read_until(b"episode 1")
     app.send(b"D", b"a")
     (path,) = tmp_path.glob("*.jsonl")
-    deadline = time.monotonic() + 20
-    while not read_log(path).steps and time.monotonic() < deadline:
-        time.sleep(0.05)
-    app.proc.stdin.close()  # the server died: the app's input ends
+    wait_for_steps(app, path, 1)
+    if gone == "input ends":
+        app.proc.stdin.close()
+        status, err = app.finish()
+        assert status == 0, err
+    else:
+        app.proc.stdout.close()  # nothing reads the app's output any more; its input stays open
+        app.proc.stderr.close()
+        app.send(b"D", b"r")  # a key: the app draws its answer, and that write fails (EPIPE)
+        app.proc.wait(timeout=30)
+    log = read_log(path)
+    assert log.end["reason"] == "disconnected" and log.steps[0]["decision"] == "accept"
+    assert verify(log).ok
+    assert not list(tmp_path.glob("*.traceback.txt"))
+
+
+def test_a_served_app_ignores_a_terminal_size_no_browser_sends(tmp_path, served):
+    app = served("--seed", "8")
+    app.read_until(b"episode 1")
+    sizes = (('"x"', "30"), ("1e400", "30"), ("100", "-5"), ("100000000", "9"), ("true", "9"))
+    for n, (width, height) in enumerate(sizes, start=1):
+        app.send(b"M", f'{{"type": "resize", "width": {width}, "height": {height}}}'.encode())
+        app.send(b"D", b"a")
+        (path,) = tmp_path.glob("*.jsonl")
+        wait_for_steps(app, path, n)  # drawn at a size it cannot take, the app would end before the key
+    app.send(b"M", QUIT)
     status, err = app.finish()
     assert status == 0, err
-    log = read_log(path)
-    assert len(log.steps) == 1 and log.end["reason"] == "disconnected"
+    assert read_log(path).end["reason"] == "disconnected"
 
 
 def test_without_a_terminal_and_not_served_train_still_refuses(tmp_path):

@@ -8,9 +8,10 @@ driver swaps each for one of the same width that the font has (:data:`GLYPHS`), 
 every character passes on its way out, so no screen needs to know. Box drawing and block
 elements stay: xterm.js draws them itself.
 
-A closed tab or a dropped connection reaches the app as textual-serve's ``quit``, or as the end
-of its input when the server itself is gone; either way the sessions close their logs with the
-reason ``disconnected``.
+A closed tab or a dropped connection reaches the app as textual-serve's ``quit``; a server that is
+gone (killed) as the end of its input or a write to its output that fails. Either way the app
+ends and the sessions close their logs with the reason ``disconnected`` — also when it comes
+during start-up, before the first screen is up (:meth:`ServedDriver._leave`).
 """
 
 from __future__ import annotations
@@ -20,8 +21,13 @@ import os
 from textual import messages
 from textual.drivers.web_driver import WebDriver
 
+from tui_irl.web_messages import terminal_size
+
 WEB_DRIVER_MODULE = "textual.drivers.web_driver"
 """The module ``TEXTUAL_DRIVER`` names when textual-serve (or textual-web) runs the app."""
+
+SETTLE_SECONDS = 0.05
+"""How often an app whose browser left during start-up looks again whether its screen is up."""
 
 
 def served() -> bool:
@@ -61,6 +67,24 @@ def in_browser(text: str) -> str:
 class ServedDriver(WebDriver):
     """Textual's web driver with the browser's glyphs and a lost connection handled."""
 
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._write = self._write_out  # every packet Textual's web driver sends goes through it
+        self._gone = False
+        """Whether the server has gone (the end of the input, or a write that failed)."""
+
+    def _write_out(self, data: bytes) -> int:
+        """Write a packet to the server whole; once the server is gone, drop it."""
+        if not self._gone:
+            view = memoryview(data)
+            try:
+                while view:
+                    view = view[os.write(self.fileno, view):]
+            except OSError:  # EPIPE: nothing reads the app's output any more
+                self._gone = True
+                self._disconnected()
+        return len(data)
+
     def write(self, data: str) -> None:
         super().write(in_browser(data))
 
@@ -68,16 +92,31 @@ class ServedDriver(WebDriver):
         if packet_type == "quit":  # textual-serve: the browser's connection is closed
             self._disconnected()
             return
+        if packet_type == "resize" and terminal_size(payload.get("width"), payload.get("height")) is None:
+            return  # a size no browser sends (a malformed or hostile packet): ignored
         super().on_meta(packet_type, payload)
 
     def run_input_thread(self) -> None:
         super().run_input_thread()
         if not self.exit_event.is_set():  # the input ended, not the app: the server is gone
+            self._gone = True
             self._disconnected()
 
     def _disconnected(self) -> None:
-        self._app.end_reason = "disconnected"
-        self._app.post_message(messages.ExitApp())
+        """The browser or the server has gone (from any thread): the app ends in its own thread."""
+        self._app.call_later(self._leave)
+
+    def _leave(self) -> None:
+        app = self._app
+        app.end_reason = "disconnected"
+        screen = app.screen_stack[-1] if app.screen_stack else None
+        if screen is not None and not screen.is_mounted:
+            # The browser left while this screen was being set up (at start-up): taken down
+            # half-built, the rest of its set-up would fail on widgets already gone. The app
+            # ends once it is up.
+            app.set_timer(SETTLE_SECONDS, self._leave)
+            return
+        app.post_message(messages.ExitApp())
 
 
 def served_driver() -> type[WebDriver] | None:
