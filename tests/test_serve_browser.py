@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import pytest
 from playwright.sync_api import sync_playwright
+from test_serve_exits import Server
 
 from tui_irl.session import read_log, verify
 
@@ -35,32 +35,6 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         yield b
         b.close()
-
-
-class Server:
-    """``tui-irl serve`` (or ``study serve``) on a free port, stopped with Ctrl-C at the end of the test."""
-
-    def __init__(self, sessions: Path, *options: str, command: tuple[str, ...] | None = None) -> None:
-        self.sessions = sessions
-        command = command or ("serve", "--sessions-dir", str(sessions))
-        self.proc = subprocess.Popen([sys.executable, "-m", "tui_irl", *command, "--port", "0", *options],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        first = self.proc.stdout.readline()
-        assert first.startswith("tui-irl serve: open http://127.0.0.1:"), first + self.proc.stderr.read()
-        self.url = first.split()[3]
-        self.console = [first]
-        while "Ctrl-C stops the server" not in self.console[-1]:  # the rest of what it says on start
-            self.console.append(self.proc.stdout.readline())
-
-    def stop(self) -> tuple[int, str]:
-        """Ctrl-C; the exit status and everything the server printed."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-        out, err = self.proc.communicate(timeout=30)
-        return self.proc.returncode, "".join(self.console) + out + err
-
-    def logs(self) -> list[Path]:
-        return sorted(self.sessions.glob("*.jsonl"))
 
 
 @pytest.fixture

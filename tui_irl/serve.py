@@ -133,7 +133,7 @@ def serve(args: argparse.Namespace) -> int:
 
 
 def run_server(server) -> int:
-    """Run ``server`` until Ctrl-C or SIGTERM (every session closes its log on the way out).
+    """Run ``server`` until Ctrl-C, SIGTERM or SIGHUP (every session closes its log on the way out).
 
     Raises:
         UserError: if the address cannot be listened on.

@@ -6,6 +6,9 @@ web driver. :class:`SessionServer` adds what a shared server needs: the session'
 without a shell, a page (``tui_irl/web``) that gives the keyboard focus to the app at once and
 fetches nothing from other sites, a cap on concurrent sessions with a page that says the server
 is full, the URL to open on start, and a clean stop in which every open session closes its log.
+A message from a browser that is not one textual-serve's page sends (not JSON, not a list, a
+payload of the wrong kind, a terminal size out of bounds) is dropped without a word: neither
+the console nor the session hears of it.
 """
 
 from __future__ import annotations
@@ -18,11 +21,12 @@ import socket
 from collections.abc import Callable, Sequence
 from urllib.parse import quote
 
-from aiohttp import web
+from aiohttp import WSMsgType, web
 from textual_serve.app_service import AppService
 from textual_serve.server import Server, to_int
 
 from tui_irl.serve import Visit, page
+from tui_irl.web_messages import browser_message, terminal_size
 
 STOP_SECONDS = 5.0
 """How long a session process may take to close its log before it is killed."""
@@ -32,6 +36,8 @@ HEARTBEAT_SECONDS = 60.0
 """How often the server pings a browser; one that has not answered half of it later is dropped.
 Generous, because a browser busy drawing answers late (at 15 s, 24 sessions on 2 cores lost
 some): a closed tab is noticed at once anyway, only a silent network drop waits for this."""
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""What stops the server: Ctrl-C, ``kill``, and a hang-up (its terminal or SSH session closed)."""
 
 
 def page_url(host: str, port: int) -> str:
@@ -77,9 +83,19 @@ class SessionService(AppService):
 
     async def run(self) -> None:
         """Relay the session's screen until its process ends, then close the browser's socket."""
-        await super().run()
+        with contextlib.suppress(OSError):  # the server's console is gone (its terminal closed)
+            await super().run()
         with contextlib.suppress(Exception):
             await self.remote_close()
+
+    async def on_data(self, payload: bytes) -> None:
+        """The session's screen to the browser; dropped once the browser has gone.
+
+        The session's output is still read to its end, so that its last lines (its log's path)
+        reach the console.
+        """
+        with contextlib.suppress(ConnectionError):
+            await super().on_data(payload)
 
     def terminate(self) -> None:
         """Ask the session to close its log and end (the server is stopping)."""
@@ -182,9 +198,10 @@ class SessionServer(Server):
         service = SessionService(visit.argv, write_bytes=websocket.send_bytes, write_str=websocket.send_str,
                                  close=websocket.close, download_manager=self.download_manager)
         self.services[service] = participant
+        size = terminal_size(to_int(request.query.get("width", "80"), 80),
+                             to_int(request.query.get("height", "24"), 24)) or (80, 24)
         try:
-            await service.start(to_int(request.query.get("width", "80"), 80),
-                                to_int(request.query.get("height", "24"), 24))
+            await service.start(*size)
             await self._process_messages(websocket, service)
         except (asyncio.CancelledError, ConnectionError):
             pass
@@ -195,8 +212,30 @@ class SessionServer(Server):
                 await websocket.close()
         return websocket
 
+    async def _process_messages(self, websocket: web.WebSocketResponse, app_service: AppService) -> None:
+        """Pass the browser's messages on to the session (those :func:`browser_message` accepts)."""
+        async for message in websocket:
+            if message.type != WSMsgType.TEXT:
+                continue
+            parsed = browser_message(message.data)
+            if parsed is None:
+                continue
+            kind, payload = parsed
+            if kind == "stdin":
+                data = payload.encode("utf-8", "ignore")  # lone surrogates dropped
+                if data:  # an empty packet would stall the app's reading of its input
+                    await app_service.send_bytes(data)
+            elif kind == "resize":
+                await app_service.set_terminal_size(*payload)
+            elif kind == "ping":
+                await websocket.send_json(["pong", payload])
+            elif kind == "blur":
+                await app_service.blur()
+            else:
+                await app_service.focus()
+
     async def run(self) -> None:
-        """Listen until SIGINT or SIGTERM, then stop every session (each closes its log).
+        """Listen until SIGINT, SIGTERM or SIGHUP, then stop every session (each closes its log).
 
         Raises:
             OSError: if the address cannot be listened on.
@@ -210,12 +249,13 @@ class SessionServer(Server):
             self.say_where()
             stop = asyncio.Event()
             loop = asyncio.get_running_loop()
-            for sig in (signal.SIGINT, signal.SIGTERM):
+            for sig in STOP_SIGNALS:
                 loop.add_signal_handler(sig, stop.set)
             await stop.wait()
-            print("tui-irl serve: stopping; every open session closes its log", flush=True)
             for service in list(self.services):
                 service.terminate()
+            with contextlib.suppress(OSError):  # a hang-up may have taken the console with it
+                print("tui-irl serve: stopping; every open session closes its log", flush=True)
             with contextlib.suppress(asyncio.TimeoutError):
                 await asyncio.wait_for(self._all_stopped(), STOP_SECONDS + 1)
         finally:
