@@ -228,7 +228,7 @@ def test_messages_no_browser_sends_are_dropped_without_a_word(serve):
     assert console.count("\n") == len(server.console) + 2, console  # only the log's path and the stop line
 
 
-@pytest.mark.parametrize("text", BAD_MESSAGES)
+@pytest.mark.parametrize("text", BAD_MESSAGES, ids=lambda text: text[:40] or "empty")  # "[" * 100_000: cut
 def test_a_message_no_browser_sends_is_refused(text):
     assert browser_message(text) is None
 
