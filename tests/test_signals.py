@@ -59,9 +59,90 @@ def test_a_signal_to_the_process_group_closes_a_headless_log(tmp_path, sig):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 128 + sig, err
+    assert proc.returncode == 130, err  # interrupted, whichever the signal
     assert "Traceback" not in err
     _check_interrupted(path, err)
+
+
+# Run 1 (the oracle) is over in a moment; run 2 takes a minute: vetoed by a teacher that is always
+# wrong, the robot never steps into the goal (on a grid without hazards), so every episode runs to
+# its step limit. The signal comes while run 2 runs, with run 1's log finished.
+SWEEP = [sys.executable, "-m", "tui_irl", "sweep", "--logs", "--mode", "veto", "--teacher", "oracle", "noisy:1",
+         "--hazards", "--seeds", "1", "--seed-start", "4", "--episodes", "3000", "--no-progress", "--format", "csv",
+         "--sessions-dir", "logs"]
+
+
+def _wait_for_run(folder: Path, teacher: str, lines: int, timeout: float = 60) -> Path:
+    """The log of the run with ``teacher`` once it holds ``lines`` lines."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for path in folder.glob("*.jsonl"):  # a log has its name once its header is written
+            data = path.read_bytes()
+            if f'"teacher":"{teacher}"'.encode() in data[:data.find(b"\n")] and data.count(b"\n") >= lines:
+                return path
+        time.sleep(0.05)
+    raise AssertionError(f"no log of teacher {teacher} with {lines} lines in {folder}")
+
+
+def _verified(path: Path) -> None:
+    done = subprocess.run([sys.executable, "-m", "tui_irl", "replay", "--verify", str(path)], env=ENV,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "identical" in done.stdout
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGHUP, signal.SIGTERM], ids=["INT", "HUP", "TERM"])
+def test_a_signal_to_the_process_group_closes_a_sweeps_log(tmp_path, sig):
+    proc = subprocess.Popen(SWEEP, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        second = _wait_for_run(tmp_path / "logs", "noisy:1", 300)
+        os.killpg(proc.pid, sig)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert out == ""  # no comparison of a sweep cut short
+    (line,) = err.strip().splitlines()
+    said = re.fullmatch(r"tui-irl: interrupted in run 2 of 2 after (\d+) steps and (\d+) episodes; its log (.+) "
+                        r"is closed; the 1 finished before it is complete", line)
+    assert said, line
+    logs = {read_log(p).config.teacher: p for p in (tmp_path / "logs").glob("*.jsonl")}
+    assert sorted(logs) == ["noisy:1", "oracle"] and logs["noisy:1"] == second
+    first, last = read_log(logs["oracle"]), read_log(logs["noisy:1"])
+    assert first.end["reason"] == "completed" and len(first.episodes) == 3000
+    assert last.warnings == []
+    assert last.end is not None and last.end["reason"] == "interrupted"
+    assert said[3] == str(second.relative_to(tmp_path))
+    assert int(said[1]) == last.end["steps"] == len(last.steps) >= 300  # every step it made is on disk
+    assert int(said[2]) == len(last.episodes)
+    for path in logs.values():
+        _verified(path)
+
+
+def test_a_signal_between_two_runs_of_a_sweep_starts_no_other(tmp_path):
+    """The signal comes as run 1's last episode ends: run 1 completes, run 2 never opens a log."""
+    from tui_irl.commands import _sweep_with_logs
+    from tui_irl.session import SessionConfig
+
+    config = SessionConfig(teacher="oracle", episodes=5)
+    seen = []
+    before = signal.getsignal(signal.SIGTERM)
+
+    def report(done: int) -> None:
+        seen.append(done)
+        if done == 5:  # as a signal would arrive: through the handler in place
+            signal.getsignal(signal.SIGTERM)(signal.SIGTERM, None)
+
+    runs, interrupted = _sweep_with_logs([config], [1, 2], tmp_path, report)
+    assert interrupted == "interrupted before run 2 of 2; the 1 finished before it is complete"
+    assert len(runs) == 1 and max(seen) == 5
+    (path,) = tmp_path.glob("*.jsonl")
+    log = read_log(path)
+    assert log.end["reason"] == "completed" and len(log.episodes) == 5
+    assert verify(log).ok
+    assert signal.getsignal(signal.SIGTERM) == before  # the sweep's handlers are gone again
 
 
 @pytest.mark.parametrize("how", [[], ["-s", "INT"], ["-s", "HUP"]], ids=["TERM", "INT", "HUP"])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import secrets
 import sys
@@ -361,6 +362,7 @@ def sweep(args: argparse.Namespace) -> int:
     from tui_irl.analysis.compare import DEFAULT_GROUP_BY, compare
     from tui_irl.analysis.sweep import agent_steps_per_second, combinations
     from tui_irl.analysis.sweep import sweep as run_sweep
+    from tui_irl.headless import INTERRUPTED
     from tui_irl.limits import MAX_SEED
     from tui_irl.term import console, progress_bar
 
@@ -380,12 +382,16 @@ def sweep(args: argparse.Namespace) -> int:
                       TimeElapsedColumn(), console=err, enabled=not args.no_progress) as bar:
         task = bar.add_task("sweep", total=sum(len(seeds) * c.episodes for c in configs))
         report = lambda n: bar.update(task, completed=n)  # noqa: E731
+        interrupted = None
         if args.logs:
-            runs = _sweep_with_logs(configs, seeds, args.sessions_dir, report)
+            runs, interrupted = _sweep_with_logs(configs, seeds, args.sessions_dir, report)
             rate = None
         else:
             runs, batches = run_sweep(configs, seeds, progress=report)
             rate = agent_steps_per_second(batches)
+    if interrupted:
+        print(f"tui-irl: {interrupted}", file=sys.stderr)
+        return INTERRUPTED
     where = f" at {rate:,.0f} agent-steps/s" if rate else ", one log per run"
     err.print(f"{len(runs)} runs: {len(configs)} combinations × {len(seeds)} seeds{where}")
     groups = compare(runs, DEFAULT_GROUP_BY)
@@ -404,27 +410,39 @@ def _check_sweep_memory(configs, n_seeds: int) -> None:
                         f"{MAX_SWEEP_BYTES / 2**30:.0f} GiB limit; use fewer seeds or episodes")
 
 
-def _sweep_with_logs(configs, seeds, sessions_dir, report):
-    """Each run by the one-session loop, with its own log (which replays and verifies)."""
+def _sweep_with_logs(configs, seeds, sessions_dir, report) -> tuple[list, str | None]:
+    """Each run by the one-session loop, with its own log (which replays and verifies).
+
+    A stop signal ends the run under way at its next step, its log closed with reason
+    ``interrupted``, and starts no other (as ``train --headless`` stops).
+
+    Returns:
+        The runs, and what was interrupted (None if nothing was).
+    """
     from tui_irl.analysis.compare import run_from_log
+    from tui_irl.headless import stop_signals, teach_to_end
     from tui_irl.session.log import read_log
     from tui_irl.session.loop import Session
     from tui_irl.session.writer import open_log
 
     runs, done = [], 0
-    for config in configs:
-        for seed in seeds:
+    total = len(configs) * len(seeds)
+    with stop_signals() as stop:
+        for number, (config, seed) in enumerate(itertools.product(configs, seeds), start=1):
+            finished = f"; the {len(runs)} finished before {'it is' if len(runs) == 1 else 'are'} complete"
+            if stop:  # between two runs
+                return runs, f"interrupted before run {number} of {total}{finished}"
             c = config.replace(seed=seed)
             writer = open_log(c, sessions_dir)
             session = Session(c, sink=writer, undo_depth=0)
-            step = session.teacher_step
-            while not session.finished:
-                step()
-            session.close()
+            if teach_to_end(session, stop, lambda n, before=done: report(before + n)) == "interrupted":
+                return runs, (f"interrupted in run {number} of {total} after {session.step_count} steps and "
+                              f"{len(session.episodes)} episodes; its log {shown(writer.path)} is closed"
+                              f"{finished if runs else ''}")
             runs.append(run_from_log(read_log(writer.path)))
             done += c.episodes
             report(done)
-    return runs
+    return runs, None
 
 
 def window_snapshot(args: argparse.Namespace) -> int:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import signal
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
@@ -16,6 +18,59 @@ from tui_irl.term import console, plain, progress_bar, session_title, summary_ta
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """Ctrl-C, kill and a closed terminal stop a run at the next step boundary."""
+INTERRUPTED = 130
+"""The exit status of a run a signal stopped (its log closed with reason ``interrupted``)."""
+
+
+@contextmanager
+def stop_signals() -> Iterator[list[int]]:
+    """While the block runs, a stop signal (:data:`STOP_SIGNALS`) is only noted in the list given.
+
+    The run checks the list at each step boundary (:func:`teach_to_end`) and closes its log.
+    The handlers stay until the block ends, so a second signal cannot cut an end record short.
+    """
+    stop: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum)) for sig in STOP_SIGNALS}
+    try:
+        yield stop
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def teach_to_end(session: Session, stop: list[int], on_episode: Callable[[int], None] | None = None) -> str:
+    """Let the session's teacher decide until the episode budget is used up or ``stop`` fills.
+
+    The log is closed either way, with reason ``completed``, ``interrupted`` (a stop signal came
+    before the last episode ended) or ``error`` (an exception, which goes on).
+
+    Args:
+        session: a session with a teacher, its log open.
+        stop: the list :func:`stop_signals` fills.
+        on_episode: called with the number of finished episodes whenever one finishes.
+
+    Returns:
+        The end reason.
+    """
+    reason = "completed"
+    try:
+        step = session.teacher_step
+        episodes = session.episodes
+        done = 0
+        while not session.finished and not stop:
+            step()
+            if len(episodes) != done:
+                done = len(episodes)
+                if on_episode is not None:
+                    on_episode(done)
+    except BaseException:
+        reason = "error"
+        raise
+    finally:
+        if stop and not session.finished:  # a signal arrived: stop at this step boundary, like a quit
+            reason = "interrupted"
+        session.close(reason)
+    return reason
 
 
 def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, log: bool = True,
@@ -26,46 +81,32 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
     table and the log path.
 
     Returns:
-        The exit status: 0, or 130 if interrupted (the log is closed cleanly either way).
+        The exit status: 0, or :data:`INTERRUPTED` (130) after a stop signal (the log is closed
+        cleanly either way).
     """
     out = console()
     err = console(stderr=True)
-    writer: LogWriter | None = open_log(config, sessions_dir) if log else None
-    memory = None if log else MemoryLog(config)
-    stop: list[int] = []
-    # The handlers stay until the log is closed: a second signal cannot cut the end record.
-    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum)) for sig in STOP_SIGNALS}
-    session = Session(config, sink=writer or memory, undo_depth=0)
-    status = 0
-    reason = "completed"
-    try:
-        try:
-            with progress_bar(
-                TextColumn("[bold]training[/]"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("episodes · success {task.fields[success]}"), TimeElapsedColumn(),
-                console=err, enabled=progress,
-            ) as bar:
-                task = bar.add_task("train", total=config.episodes, success="—")
-                step = session.teacher_step
-                done = 0
-                goals = 0
-                episodes = session.episodes
-                while not session.finished and not stop:
-                    step()
-                    if len(episodes) != done:
-                        goals += sum(e.outcome == "goal" for e in episodes[done:])
-                        done = len(episodes)
-                        bar.update(task, completed=done, success=f"{100 * goals / done:.0f} %")
-        except BaseException:
-            reason = "error"
-            raise
-        finally:
-            if stop:  # a signal arrived: stop at this step boundary, like a quit
-                reason, status = "interrupted", 128 + stop[0]
-            session.close(reason)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    with stop_signals() as stop:
+        writer: LogWriter | None = open_log(config, sessions_dir) if log else None
+        memory = None if log else MemoryLog(config)
+        session = Session(config, sink=writer or memory, undo_depth=0)
+        with progress_bar(
+            TextColumn("[bold]training[/]"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("episodes · success {task.fields[success]}"), TimeElapsedColumn(),
+            console=err, enabled=progress,
+        ) as bar:
+            task = bar.add_task("train", total=config.episodes, success="—")
+            episodes = session.episodes
+            goals = counted = 0
+
+            def on_episode(done: int) -> None:
+                nonlocal goals, counted
+                goals += sum(e.outcome == "goal" for e in episodes[counted:done])
+                counted = done
+                bar.update(task, completed=done, success=f"{100 * goals / done:.0f} %")
+
+            reason = teach_to_end(session, stop, on_episode)
+    status = INTERRUPTED if reason == "interrupted" else 0
     if status:
         err.print(f"interrupted after {session.step_count} steps and {len(session.episodes)} "
                   "episodes; the log is closed")
@@ -74,4 +115,3 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
     if writer is not None:
         out.print(plain(f"session log: {writer.path}"))
     return status
-
