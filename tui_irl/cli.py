@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from tui_irl import __version__
 from tui_irl.errors import UserError
 from tui_irl.options import Parser as _Parser
-from tui_irl.options import number, refuse_empty_text
+from tui_irl.options import check_text_options, number
 from tui_irl.serve import add_parser as add_serve_parser
 
 _COMMANDS = {
@@ -140,7 +140,7 @@ def _parser() -> _Parser:
     from tui_irl.study_cli import add_study_parser
 
     add_study_parser(sub, _Parser, TEACHER_HELP)
-    return refuse_empty_text(top)
+    return check_text_options(top)
 
 
 def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
@@ -255,6 +255,18 @@ def _main(argv: list[str]) -> int:
         from tui_irl.textsafe import shown
 
         print(f"tui-irl: error: {shown(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno != errno.ENAMETOOLONG:
+            raise
+        # The options' paths are checked as they are parsed (tui_irl.options.path); this is a
+        # path made from one, a log's or a figure's name in a folder near the limit.
+        from tui_irl.core.files import shortened
+        from tui_irl.textsafe import shown
+
+        name = os.fsdecode(exc.filename) if exc.filename is not None else "a path"
+        print(f"tui-irl: error: {shown(shortened(name))}: the path is too long for the system "
+              f"({exc.strerror})", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tui-irl: interrupted", file=sys.stderr)

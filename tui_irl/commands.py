@@ -55,13 +55,20 @@ def warn_unreachable(layout: Layout, shown_cells: int = 12) -> None:
 def config_from_args(args: argparse.Namespace) -> SessionConfig:
     """The session configuration: the preset's values, overridden by every option given.
 
+    A model teacher is fitted here, so that logs it cannot be fitted to (``model:/etc/passwd``)
+    are refused before a log is opened or a server started.
+
     Raises:
         UserError: for any value that cannot be used.
     """
+    from tui_irl.session.teachers import load_teacher_spec
+
     values = preset_values(args.preset or default_preset(args.algo))
     values.update(overrides(args))
     values["seed"] = args.seed if args.seed is not None else secrets.randbelow(2**31)
-    return SessionConfig(**values)
+    config = SessionConfig(**values)
+    load_teacher_spec(config.teacher)
+    return config
 
 
 def train(args: argparse.Namespace) -> int:
@@ -364,6 +371,7 @@ def sweep(args: argparse.Namespace) -> int:
     from tui_irl.analysis.sweep import sweep as run_sweep
     from tui_irl.headless import INTERRUPTED
     from tui_irl.limits import MAX_SEED
+    from tui_irl.session.teachers import load_teacher_spec
     from tui_irl.term import console, progress_bar
 
     if args.seed_start + args.seeds - 1 > MAX_SEED:
@@ -374,6 +382,8 @@ def sweep(args: argparse.Namespace) -> int:
     base = overrides(args, skip=("algo", "mode", "teacher", "name"))
     configs = combinations(base, args.algo, args.mode, args.teacher,
                            lambda algo: preset_values(args.preset or default_preset(algo)))
+    for teacher in dict.fromkeys(args.teacher):  # a model teacher's logs, before any run starts
+        load_teacher_spec(teacher)
     _check_sweep_memory(configs, args.seeds)
     warn_unreachable(configs[0].layout)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))

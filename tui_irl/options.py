@@ -1,8 +1,10 @@
 """Argument types and parser rules shared by every subcommand.
 
 One rule for every option: a number is checked against its bounds in :mod:`tui_irl.limits`
-(the same bounds a session's configuration is checked against), and a text value may not be
-empty. An error is one line, naming the option, and exit status 2.
+(the same bounds a session's configuration is checked against) and written with the digits
+0-9, a text value may not be empty, a path may not be longer than the system takes, and an
+address must be one the system can look up. An error is one line, naming the option, and exit
+status 2.
 
 Negative numbers are values, not options: ``--hazard-reward -1e3`` and ``--step-reward
 -1E-2`` work as ``--hazard-reward=-1e3`` does (plain argparse reads only ``-1`` and ``-0.5``
@@ -43,6 +45,50 @@ def text(value: str) -> str:
     return value
 
 
+def path(value: str) -> str:
+    """An argparse ``type`` for a file or folder: not empty, and not too long for the system.
+
+    Python would end in ``OSError: File name too long`` at the first look at such a path.
+    """
+    from tui_irl.core.files import path_too_long, shortened
+
+    problem = path_too_long(text(value))
+    if problem:
+        raise argparse.ArgumentTypeError(f"{shortened(value)!r}: {problem}")
+    return value
+
+
+MAX_HOST = 253
+"""The longest host name (DNS); an address is shorter still."""
+
+
+def host(value: str) -> str:
+    """An argparse ``type`` for an address to listen on: a name or number the system can look up.
+
+    A label over 63 characters, an empty one (``a..b``) or a character no host name can hold would
+    otherwise end the server's start in ``UnicodeError`` (the IDNA codec of the name lookup).
+    """
+    from tui_irl.core.files import shortened
+
+    text(value)
+    if len(value) > MAX_HOST:
+        raise argparse.ArgumentTypeError(f"{shortened(value)!r} is {len(value):,} characters long, more than "
+                                         f"the {MAX_HOST} a host name may have")
+    try:
+        value.encode("idna")
+    except UnicodeError:
+        raise argparse.ArgumentTypeError(f"{shortened(value)!r} is not an address or a host name (each part "
+                                         "between dots 1 to 63 letters, digits or -)") from None
+    return value
+
+
+PATH_OPTIONS = frozenset({"layout", "sessions_dir", "studies_dir", "log", "logs", "output", "figures", "snapshot",
+                          "folder", "protocol"})
+"""The options and arguments (by ``dest``) that name a file or a folder: they take :func:`path`."""
+TEXT_TYPES: dict[str, Callable[[str], str]] = {**dict.fromkeys(PATH_OPTIONS, path), "host": host}
+"""The type of a text option by its ``dest``; every other text option takes :func:`text`."""
+
+
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line and exit status 2.
 
@@ -64,17 +110,19 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {shown(message)} (see {self.prog} --help)\n")
 
 
-def refuse_empty_text(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Give every text option and argument of ``parser`` and its subcommands the :func:`text` type.
+def check_text_options(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Give every text option and argument of ``parser`` and its subcommands its type.
 
-    So no empty value (``-o ''``, ``--goal ''``) passes unnoticed, options added later included.
-    Options with a type or with choices keep theirs.
+    :func:`path` for a file or folder (:data:`PATH_OPTIONS`), :func:`host` for ``--host``,
+    :func:`text` for the rest: so no empty value (``-o ''``, ``--goal ''``), no 10 KB path and no
+    address the system cannot look up passes unnoticed, options added later included. Options
+    with a type or with choices keep theirs.
     """
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for sub in set(action.choices.values()):
-                refuse_empty_text(sub)
+                check_text_options(sub)
         elif (isinstance(action, (argparse._StoreAction, argparse._AppendAction, argparse._ExtendAction))
               and action.type is None and action.choices is None):
-            action.type = text
+            action.type = TEXT_TYPES.get(action.dest, text)
     return parser

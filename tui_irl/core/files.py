@@ -3,6 +3,8 @@
 ``/dev/zero`` would be read until memory runs out, a FIFO would block for ever, and a folder or a
 device is not what anyone meant; :func:`read_regular` refuses them all without reading, and
 refuses a file larger than the caller's limit (it never holds more than ``limit + 1`` bytes).
+:func:`path_too_long` says, before any look at it, whether a path is longer than the system takes
+(Python's ``Path.exists()`` would end in ``OSError: File name too long``).
 """
 
 from __future__ import annotations
@@ -14,6 +16,43 @@ from pathlib import Path
 
 class UnreadableFile(ValueError):
     """A file that was not read; the message says why, without the file's name."""
+
+
+def _limit(name: str, default: int) -> int:
+    try:
+        return os.pathconf("/", name)
+    except (OSError, ValueError, AttributeError):
+        return default
+
+
+PATH_MAX = _limit("PC_PATH_MAX", 4096)
+"""The longest path the system takes, in bytes, the closing NUL included (4096 on Linux)."""
+NAME_MAX = _limit("PC_NAME_MAX", 255)
+"""The longest name of one file or folder the system takes, in bytes (255 on most file systems)."""
+
+
+def path_too_long(path: str | Path) -> str | None:
+    """Why the system would refuse ``path`` as too long (``File name too long``), or None.
+
+    Checked before the path is used, so that the error names the path (shortened) rather than
+    ending in ``OSError``.
+    """
+    raw = os.fsencode(path)
+    if len(raw) >= PATH_MAX:
+        return f"the path is {len(raw):,} bytes long, more than the {PATH_MAX - 1:,} a path may have"
+    longest = max(len(name) for name in raw.split(b"/"))
+    if longest > NAME_MAX:
+        return f"a name in it is {longest:,} bytes long, more than the {NAME_MAX} a file or folder name may have"
+    return None
+
+
+def shortened(text: str | Path, keep: int = 60) -> str:
+    """``text`` as it is if it has at most ``keep`` characters, else its start and end around ``…``."""
+    text = str(text)
+    if len(text) <= keep:
+        return text
+    half = (keep - 1) // 2
+    return f"{text[:half]}…{text[-half:]}"
 
 
 _KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a device"),

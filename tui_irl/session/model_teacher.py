@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tui_irl.core.env import Warehouse
+from tui_irl.core.files import path_too_long, shortened
 from tui_irl.core.layout import Layout
 from tui_irl.core.planning import value_iteration
 from tui_irl.errors import UserError
@@ -91,8 +92,11 @@ def model_paths(spec: str) -> list[Path]:
     """The logs ``spec`` names: a file, a folder (its ``.jsonl`` files, recursively) or a glob.
 
     Raises:
-        UserError: if it names no log.
+        UserError: if it names no log, or a path too long for the system.
     """
+    problem = path_too_long(spec)
+    if problem:
+        raise UserError(f"teacher model:{shortened(spec)}: {problem}")
     p = Path(spec)
     if p.is_dir():
         found = sorted(p.rglob("*.jsonl"))
