@@ -37,7 +37,8 @@ MODES = ("replace", "shape", "veto")
 PRESETS = ("paper-q", "paper-sarsa", "fast")
 TEACHER_HELP = (
     "simulated teacher NAME[:PARAM][@BUDGET]: none (plain RL), oracle, noisy:P, probabilistic:P, "
-    "early:N, importance:T, mistake:T; @BUDGET caps the feedback it gives (default: none)"
+    "early:N, importance:T, mistake:T, model:PATH (a person fitted to the logs PATH names); @BUDGET caps "
+    "the feedback it gives (default: none): a whole number after the last @ (a PATH may hold @)"
 )
 
 
