@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from tui_irl.analysis.metrics import session_metrics
 from tui_irl.session import SessionConfig, read_log, verify
 from tui_irl.ui.app import make_app
 from tui_irl.ui.controller import SPEEDS
@@ -49,7 +50,8 @@ async def test_accept_moves_the_robot_and_is_logged_as_a_persons_decision(sessio
         await pilot.press("a")
         step = app.controller.effect.step
         assert (step.decision, step.who, step.state, step.action) == ("accept", "human", p.state, p.action)
-        assert step.human_reward == 1.0 and step.response_ms is not None and step.response_ms >= 0
+        # replace mode: an accept learns the environment reward, so no human reward is recorded
+        assert step.human_reward == 0.0 and step.response_ms is not None and step.response_ms >= 0
         grid = main(app).query_one(GridView).state
         assert grid.robot == app.controller.session.env.layout.cell(step.next_state) or step.terminated
         assert "step 1" in status(app)
@@ -60,6 +62,24 @@ async def test_accept_moves_the_robot_and_is_logged_as_a_persons_decision(sessio
     assert [r["who"] for r in log.steps] == ["human", "human"]
     assert log.end["reason"] == "quit"
     assert verify(log).ok
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("mode", ["replace", "veto"])
+async def test_plus_says_it_is_a_rejects_reward_and_an_accept_does_not_use_it(sessions, mode):
+    app = make_app(config(mode=mode), sessions_dir=sessions)
+    async with app.run_test(size=(80, 24)) as pilot:
+        labels = {b.description for (_, b, enabled, _) in app.active_bindings.values() if enabled and b.show}
+        assert {"reject +", "reject −"} <= labels and not {"bonus", "penalty"} & labels
+        await pilot.press("plus")
+        assert "(next +1, if rejected)" in status(app)
+        await pilot.press("a")
+        step = app.controller.effect.step
+        assert step.decision == "accept" and step.human_reward == 0.0 and step.reward == step.env_reward
+        await pilot.press("q")
+    log = read_log(app.controller.log_path)
+    assert log.episodes == [] or log.episodes[0]["human_reward"] == 0.0
+    assert session_metrics(log, with_policy=False).total_human_reward == 0.0
 
 
 @pytest.mark.asyncio
@@ -74,7 +94,7 @@ async def test_reject_and_reward_sizes(sessions):
         assert app.controller.effect.step.human_reward == -5.0
         await pilot.press("left_square_bracket")  # 5 -> 2
         await pilot.press("plus")
-        assert "next +2" in status(app)
+        assert "(next +2)" in status(app)  # shape: the next decision, whichever it is
         await pilot.press("r")  # a reject that carries the +2 set with '+'
         assert app.controller.effect.step.human_reward == 2.0
         assert app.controller.pending is None  # used once

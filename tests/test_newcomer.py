@@ -152,7 +152,8 @@ async def test_footer_labels_read_as_words_and_the_reward_size_is_not_called_h()
     app = make_app(paper(), log=False)
     async with app.run_test(size=(80, 24)) as pilot:
         labels = footer_labels(app)
-        assert {"accept", "reject", "bonus", "penalty", "auto", "help", "quit"} <= set(labels)
+        # replace mode: + and - set the reward a reject teaches
+        assert {"accept", "reject", "reject +", "reject −", "auto", "help", "quit"} <= set(labels)
         assert not any("h" == label.strip("+-") for label in labels)
         status = app.main_screen.query_one(StatusBar).state.line2
         assert status.startswith("reward ±1") and "h ±" not in status

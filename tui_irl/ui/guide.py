@@ -41,6 +41,23 @@ def decision_lines(mode: str, accept: float, reject: float) -> tuple[str, str]:
     return "a accept: move, learn env reward", f"r reject: move anyway, learn {reject:+g}"
 
 
+def reward_keys(mode: str) -> dict[str, str]:
+    """What ``a``, ``r`` and ``+``/``-`` do in ``mode``: rows of the help's key table, by key."""
+    if mode == "shape":
+        return {
+            "a, enter": "accept: move; learn env reward + yours (+size, or the one set)",
+            "r": "reject: move; learn env reward + yours (−size, or the one set)",
+            "+, -": "bonus or penalty: the next decision adds +size or −size",
+        }
+    reject = ("reject: stay; Q(s, a) learns your reward (−size, or the one set)" if mode == "veto"
+              else "reject: move anyway; learn your reward (−size, or the one set)")
+    return {
+        "a, enter": "accept: move; learn the environment's reward (not yours)",
+        "r": reject,
+        "+, -": "the reward the next reject teaches: +size or −size",
+    }
+
+
 def fit_pieces(pieces: list[str], width: int, sep: str = " · ") -> str:
     """The first of ``pieces``, then each further one that still fits in ``width``."""
     out = pieces[0]

@@ -14,7 +14,7 @@ from tui_irl.errors import UserError
 from tui_irl.ui.board import BOARD_BINDINGS, BoardScreen, Pace
 from tui_irl.ui.controller import Controller
 from tui_irl.ui.grid import POLICY_ARROWS
-from tui_irl.ui.guide import decision_lines, first_hint
+from tui_irl.ui.guide import decision_lines, first_hint, reward_keys
 from tui_irl.ui.panels import StatusState
 from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
 from tui_irl.ui.text import printable
@@ -29,8 +29,11 @@ class TrainScreen(BoardScreen):
     BINDINGS = [
         Binding("a,enter", "decide('accept')", "accept", key_display="a"),
         Binding("r", "decide('reject')", "reject"),
-        Binding("plus", "pending(1)", "bonus", key_display="+"),
-        Binding("minus", "pending(-1)", "penalty", key_display="-"),
+        # + and -: what they do depends on the mode (check_action keeps the mode's pair).
+        Binding("plus", "pending(1, 'shape')", "bonus", key_display="+"),
+        Binding("minus", "pending(-1, 'shape')", "penalty", key_display="-"),
+        Binding("plus", "pending(1, 'reject')", "reject +", key_display="+"),
+        Binding("minus", "pending(-1, 'reject')", "reject −", key_display="-"),
         Binding("left_square_bracket", "resize(-1)", "smaller reward", key_display="[", show=False),
         Binding("right_square_bracket", "resize(1)", "larger reward", key_display="]", show=False),
         Binding("space", "auto", "auto"),
@@ -104,7 +107,7 @@ class TrainScreen(BoardScreen):
         # What changes comes first, the session's settings last: a narrow terminal cuts those.
         line1 = (f"ep {min(s.episode + 1, budget)}/{budget} · step {s.step_count} · ε {s.agent.epsilon:.3f}"
                  f" · auto {auto} · {algo} · {cfg.mode} · {cfg.teacher}")
-        pending = "" if c.pending is None else f" (next {c.pending:+g})"
+        pending = "" if c.pending is None else f" (next {c.pending:+g}{'' if cfg.mode == 'shape' else ', if rejected'})"
         effect = "—"
         if c.effect is not None:
             st = c.effect.step
@@ -122,7 +125,8 @@ class TrainScreen(BoardScreen):
         return StatusState(line1, f"reward ±{c.reward_size:g}{pending} · last: {effect} · {log}")
 
     def help_keys(self) -> tuple[tuple[str, str], ...]:
-        return TRAIN_KEYS
+        rows = reward_keys(self.controller.config.mode)
+        return tuple((key, rows.get(key, what)) for key, what in TRAIN_KEYS)
 
     def window_info(self) -> tuple[str, int]:
         c = self.controller
@@ -160,6 +164,8 @@ class TrainScreen(BoardScreen):
     def check_action(self, action: str, parameters: tuple) -> bool | None:
         """Show and allow only the keys that apply now (the footer follows)."""
         c = self.controller
+        if action == "pending" and (parameters[1] == "shape") != (c.config.mode == "shape"):
+            return False  # the other mode's + and -
         if action in ("decide", "pending", "teacher_step", "auto"):
             return c.proposal is not None
         if action == "undo":
@@ -188,7 +194,7 @@ class TrainScreen(BoardScreen):
         self._guard(self.controller.teacher_step)
         self._changed()
 
-    def action_pending(self, sign: int) -> None:
+    def action_pending(self, sign: int, kind: str = "") -> None:
         self.controller.set_pending(sign)
         self.redraw()  # the decision lines say the reward
 
