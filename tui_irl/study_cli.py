@@ -18,6 +18,10 @@ from tui_irl.options import number
 from tui_irl.textsafe import shown
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+SELECTIONS = ("people", "simulated", "all")
+"""``study report --participants`` (``study_report.SELECTIONS``; not imported: scipy stays unloaded for --help)."""
+CORRECTIONS = ("holm", "bonferroni", "none")
+"""``study report --correction`` (``inference.CORRECTIONS``)."""
 
 
 def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
@@ -52,14 +56,22 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
     report = actions.add_parser(
         "report", help="the study's report: conditions compared within participants",
         description="Per condition, the Table 2 metrics and human effort across participants (mean, sd, a "
-        "95 %% t-interval); paired comparisons of every pair of conditions (mean difference with its interval, "
-        "Wilcoxon signed-rank and paired t p-values, Cohen's d_z); order effects; questionnaire answers. "
-        "Interrupted and practice sessions are listed, not analysed.")
+        "95 % t-interval); with more than two conditions, the Friedman test across them; paired comparisons of "
+        "every pair of conditions (mean difference with its interval, Wilcoxon signed-rank and paired t "
+        "p-values, corrected over the pairs, Cohen's d_z with its interval); order effects with the Friedman "
+        "test across positions; questionnaire answers. Interrupted and practice sessions are listed, not "
+        "analysed.")
     report.add_argument("folder", metavar="STUDY_DIR", help="a study's folder (STUDIES_DIR/<study name>)")
     report.add_argument("--format", choices=("table", "csv", "json", "md"), default="table",
                         help="table (the terminal; default), csv, json or md")
     report.add_argument("-o", "--output", metavar="FILE", help="write csv/json/md to FILE (default: stdout)")
     report.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
+    report.add_argument("--participants", choices=SELECTIONS,
+                        help="who is analysed: people (participants in the app), simulated (study run --headless) "
+                        "or all; default: the people, or the simulated participants of a study without any person")
+    report.add_argument("--correction", choices=CORRECTIONS, default="holm",
+                        help="of the pairwise p-values over the pairs of each metric: holm (default), "
+                        "bonferroni or none")
     report.add_argument("--force", action="store_true", help="replace output files that exist")
 
     from tui_irl.study_serve import add_parser as add_serve_parser
@@ -200,12 +212,14 @@ def status(args: argparse.Namespace) -> int:
     plural = "s" if len(rows) != 1 else ""
     table = Table(title=plain(f"Study {Path(args.folder).name}: {len(rows)} participant{plural}"), title_justify="left",
                   header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
-    for col in ("#", "participant", "order", *(["practice"] if practice else []), *names, "interrupted", "state"):
+    for col in ("#", "participant", "kind", "order", *(["practice"] if practice else []), *names, "interrupted",
+                "state"):
         table.add_column(plain(col), no_wrap=col != "order", overflow="fold",
                          min_width=len(col) if col != "order" else None)
     for r in rows:
         state = "running now" if r["running"] else ("finished" if r["finished"] else "unfinished")
-        cells = [str(r["index"] + 1), r["participant"], " → ".join(r["order"])]
+        cells = [str(r["index"] + 1), r["participant"], "simulated" if r["simulated"] else "person",
+                 " → ".join(r["order"])]
         if practice:
             cells.append(r["practice"] or "—")
         cells += [r["conditions"].get(n, "—") for n in names]
@@ -213,7 +227,10 @@ def status(args: argparse.Namespace) -> int:
         table.add_row(*(plain(cell) for cell in cells))
     out.print(table)
     done = sum(1 for r in rows if r["finished"])
-    out.print(f"{done} of {len(rows)} finished")
+    simulated = sum(1 for r in rows if r["simulated"])
+    people = len(rows) - simulated
+    out.print(f"{done} of {len(rows)} finished; {people} {'person' if people == 1 else 'people'}, {simulated} "
+              "simulated (study run --headless)")
     return 0
 
 
@@ -226,9 +243,9 @@ def report_tables(rep) -> list:
     from tui_irl.term import plain
 
     tables = []
-    for title, headers, rows in sections(rep):
+    for title, headers, rows, notes in sections(rep):
         table = Table(title=plain(title), title_justify="left", header_style="bold", box=box.SIMPLE_HEAD,
-                      pad_edge=False)
+                      pad_edge=False, caption=plain("\n".join(notes)) if notes else None, caption_justify="left")
         for i, h in enumerate(headers):
             table.add_column(plain(h), justify="left" if i == 0 else "right", overflow="fold")
         for r in rows:
@@ -246,7 +263,7 @@ def report(args: argparse.Namespace) -> int:
 
     if args.output and args.format == "table":
         raise UserError("-o needs --format csv, json or md")
-    rep = build_report(args.folder)
+    rep = build_report(args.folder, participants=args.participants, correction=args.correction)
     for warning in rep.warnings:
         print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
     if args.figures:

@@ -31,13 +31,13 @@ import io
 import itertools
 import json
 import math
-import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
+from tui_irl.analysis import inference
 from tui_irl.analysis.export import write_atomic
 from tui_irl.analysis.metrics import session_metrics
 from tui_irl.errors import UserError
@@ -48,6 +48,7 @@ from tui_irl.session.study import (
     PROGRESS_FORMAT,
     STUDY_FILE,
     STUDY_FORMAT,
+    balanced_latin_square,
     cut_short,
     participant_files,
     read_json,
@@ -103,7 +104,13 @@ class Summary:
 
 @dataclass(frozen=True)
 class Paired:
-    """Condition ``a`` minus condition ``b`` within participants, for one metric."""
+    """Condition ``a`` minus condition ``b`` within participants, for one metric.
+
+    The differences are rounded to :data:`~tui_irl.analysis.inference.SIGNIFICANT_DIGITS`
+    significant digits of the largest value (:func:`~tui_irl.analysis.inference.exact_differences`)
+    before anything is computed from them. ``*_adjusted`` are the p-values corrected over the
+    pairs of the same metric (:meth:`StudyReport.pairs`); here they are the p-values themselves.
+    """
 
     a: str
     b: str
@@ -112,29 +119,79 @@ class Paired:
     wilcoxon_p: float | None
     t_p: float | None
     d_z: float | None
+    wilcoxon_n: int = 0
+    """Non-zero differences (the signed-rank test drops the zeros)."""
+    w_plus: float | None = None
+    wilcoxon_method: str | None = None
+    """``exact`` or ``normal`` (above :data:`~tui_irl.analysis.inference.EXACT_MAX_N`)."""
+    t: float | None = None
+    dz_low: float | None = None
+    dz_high: float | None = None
+    wilcoxon_p_adjusted: float | None = None
+    t_p_adjusted: float | None = None
 
     def as_dict(self) -> dict:
         diff = {f"diff_{k}": v for k, v in self.diff.as_dict().items()}
         return {"a": self.a, "b": self.b, "metric": self.metric, **diff,
-                "wilcoxon_p": self.wilcoxon_p, "t_p": self.t_p, "d_z": self.d_z}
+                "wilcoxon_p": self.wilcoxon_p, "wilcoxon_p_adjusted": self.wilcoxon_p_adjusted,
+                "wilcoxon_n": self.wilcoxon_n, "w_plus": self.w_plus, "wilcoxon_method": self.wilcoxon_method,
+                "t": self.t, "t_p": self.t_p, "t_p_adjusted": self.t_p_adjusted,
+                "d_z": self.d_z, "d_z_ci_low": self.dz_low, "d_z_ci_high": self.dz_high}
 
 
 def paired(a: str, b: str, metric: str, x, y) -> Paired:
     """The paired comparison of ``x`` (condition ``a``) and ``y`` (``b``), participant by participant."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    d = x - y
+    units, q = inference.exact_differences(x, y)
+    d = units * q
     summary = Summary.of(d)
-    wp = tp = dz = None
-    if d.size >= 2:
-        sd = float(d.std(ddof=1))
-        if np.any(d != 0):
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                wp = float(stats.wilcoxon(x, y).pvalue)
-        if sd > 0:
-            tp = float(stats.ttest_rel(x, y).pvalue)
-            dz = float(d.mean()) / sd
-    return Paired(a, b, metric, summary, wp, tp, dz)
+    sr = inference.signed_rank(units) if units.size >= 2 else None
+    tt = inference.paired_t(d)
+    dz = dz_ci = None
+    if tt is not None:
+        dz = tt[0] / math.sqrt(d.size)
+        dz_ci = inference.dz_interval(dz, int(d.size), LEVEL)
+    wp = sr.p if sr else None
+    tp = tt[1] if tt else None
+    return Paired(a, b, metric, summary, wp, tp, dz, wilcoxon_n=sr.n if sr else 0,
+                  w_plus=sr.w_plus if sr else None, wilcoxon_method=sr.method if sr else None,
+                  t=tt[0] if tt else None, dz_low=dz_ci[0] if dz_ci else None, dz_high=dz_ci[1] if dz_ci else None,
+                  wilcoxon_p_adjusted=wp, t_p_adjusted=tp)
+
+
+@dataclass(frozen=True)
+class Test:
+    """A Friedman test of one metric: across the conditions, or across the positions."""
+
+    metric: str
+    n: int
+    """Participants with a value at every condition (or position)."""
+    result: inference.Omnibus | None
+
+    def as_dict(self) -> dict:
+        r = self.result
+        return {"metric": self.metric, "n": self.n, "test": "friedman", "chi2": r.chi2 if r else None,
+                "df": r.df if r else None, "p": r.p if r else None}
+
+
+def friedman_of(metric: str, table: list[list[float]]) -> Test:
+    """The Friedman test of rows of values (a row per participant), compared at 12 significant digits."""
+    if len(table) < 2:
+        return Test(metric, len(table), None)
+    units, _ = inference.exact_units(table)
+    return Test(metric, len(table), inference.friedman(units))
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Every statistic of a report, computed once for all its formats."""
+
+    per_condition: dict[str, dict[str, Summary]]
+    pairs: list[Paired]
+    omnibus: list[Test]
+    """Across the conditions, per metric (empty for two conditions)."""
+    order: dict[str, dict[int, Summary]]
+    order_tests: list[Test]
+    questionnaire: list[dict]
 
 
 @dataclass
@@ -153,27 +210,72 @@ class StudyReport:
     answers: dict[str, dict[str, list]] = field(default_factory=dict)
     """participant → condition → answers."""
     participants: list[str] = field(default_factory=list)
+    """The participants analysed (those :attr:`selection` takes), in order of arrival."""
     interrupted: list[dict] = field(default_factory=list)
     practice: list[dict] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    kinds: dict[str, str] = field(default_factory=dict)
+    """participant → ``person`` or ``simulated``, for every participant of the study."""
+    selection: str = "all"
+    """Who is analysed: ``people``, ``simulated`` or ``all`` (:data:`SELECTIONS`)."""
+    correction: str = "holm"
+    """The correction of the pairwise p-values (:data:`~tui_irl.analysis.inference.CORRECTIONS`)."""
+    orders: dict[str, list[str]] = field(default_factory=dict)
+    """participant → the order of conditions assigned."""
+    order_method: str | None = None
+    _analysis: Analysis | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def complete(self) -> list[str]:
         """Participants who completed every condition."""
         return [p for p in self.participants if len(self.values.get(p, {})) == len(self.conditions)]
 
+    @property
+    def left_out(self) -> dict[str, int]:
+        """How many participants of each kind the selection leaves out."""
+        out: dict[str, int] = {}
+        for p, kind in self.kinds.items():
+            if p not in self.participants:
+                out[kind] = out.get(kind, 0) + 1
+        return out
+
     def metric_values(self, condition: str, metric: str) -> list:
         return [self.values[p][condition][metric] for p in self.participants if condition in self.values.get(p, {})]
 
     def measured(self) -> list[str]:
         """The metrics with a value in some session (response times need a person)."""
-        return [m for m, _ in METRICS if any(v is not None for p in self.values.values() for c in p.values()
-                                              for k, v in c.items() if k == m)]
+        return [m for m, _ in METRICS if any(c.get(m) is not None for p in self.participants
+                                              for c in self.values.get(p, {}).values())]
+
+    def analysis(self) -> Analysis:
+        """The statistics, computed on first use (after the values are in) and kept."""
+        if self._analysis is None:
+            self._analysis = Analysis(self._per_condition(), self._pairs(), self._omnibus(), self._by_position(),
+                                      self._order_tests(), self._questionnaire())
+        return self._analysis
 
     def per_condition(self) -> dict[str, dict[str, Summary]]:
-        return {c: {m: Summary.of(self.metric_values(c, m)) for m, _ in METRICS} for c in self.conditions}
+        return self.analysis().per_condition
 
     def pairs(self) -> list[Paired]:
+        return self.analysis().pairs
+
+    def omnibus(self) -> list[Test]:
+        return self.analysis().omnibus
+
+    def by_position(self) -> dict[str, dict[int, Summary]]:
+        return self.analysis().order
+
+    def order_tests(self) -> list[Test]:
+        return self.analysis().order_tests
+
+    def questionnaire(self) -> list[dict]:
+        return self.analysis().questionnaire
+
+    def _per_condition(self) -> dict[str, dict[str, Summary]]:
+        return {c: {m: Summary.of(self.metric_values(c, m)) for m, _ in METRICS} for c in self.conditions}
+
+    def _pairs(self) -> list[Paired]:
         out = []
         for a, b in itertools.combinations(self.conditions, 2):
             both = [p for p in self.participants if {a, b} <= set(self.values.get(p, {}))]
@@ -181,20 +283,45 @@ class StudyReport:
                 xs = [(self.values[p][a][m], self.values[p][b][m]) for p in both]
                 xs = [(x, y) for x, y in xs if x is not None and y is not None]
                 out.append(paired(a, b, m, [x for x, _ in xs], [y for _, y in xs]))
+        for m, _ in METRICS:  # each metric's pairs are one family
+            family = [i for i, p in enumerate(out) if p.metric == m]
+            wp = inference.adjust([out[i].wilcoxon_p for i in family], self.correction)
+            tp = inference.adjust([out[i].t_p for i in family], self.correction)
+            for i, w, t in zip(family, wp, tp, strict=True):
+                out[i] = replace(out[i], wilcoxon_p_adjusted=w, t_p_adjusted=t)
         return out
 
-    def by_position(self) -> dict[str, dict[int, Summary]]:
+    def _table(self, columns, where) -> list[list[float]]:
+        """A row per participant with a value ``where(p, column)`` in every column."""
+        rows = []
+        for p in self.participants:
+            row = [where(p, col) for col in columns]
+            if all(v is not None for v in row):
+                rows.append(row)
+        return rows
+
+    def _omnibus(self) -> list[Test]:
+        if len(self.conditions) < 3:
+            return []
+        return [friedman_of(m, self._table(self.conditions, lambda p, c, m=m: self.values.get(p, {}).get(c, {}).get(m)))
+                for m, _ in METRICS]
+
+    def _at(self, p: str, pos: int, metric: str):
+        for c, at in self.positions.get(p, {}).items():
+            if at == pos and c in self.values.get(p, {}):
+                return self.values[p][c][metric]
+        return None
+
+    def _by_position(self) -> dict[str, dict[int, Summary]]:
         k = len(self.conditions)
-        out: dict[str, dict[int, Summary]] = {}
-        for m, _ in METRICS:
-            out[m] = {}
-            for pos in range(1, k + 1):
-                vals = [self.values[p][c][m] for p in self.participants for c, at in self.positions.get(p, {}).items()
-                        if at == pos and c in self.values.get(p, {})]
-                out[m][pos] = Summary.of(vals)
-        return out
+        return {m: {pos: Summary.of([self._at(p, pos, m) for p in self.participants]) for pos in range(1, k + 1)}
+                for m, _ in METRICS}
 
-    def questionnaire(self) -> list[dict]:
+    def _order_tests(self) -> list[Test]:
+        positions = range(1, len(self.conditions) + 1)
+        return [friedman_of(m, self._table(positions, lambda p, pos, m=m: self._at(p, pos, m))) for m, _ in METRICS]
+
+    def _questionnaire(self) -> list[dict]:
         out = []
         for i, q in enumerate(self.questions):
             per = {}
@@ -207,71 +334,161 @@ class StudyReport:
             out.append({**q, "per_condition": per})
         return out
 
+    def first_positions(self) -> dict[str, int]:
+        """How often each condition was assigned first, over the participants analysed."""
+        counts = dict.fromkeys(self.conditions, 0)
+        for p in self.participants:
+            order = self.orders.get(p)
+            if order and order[0] in counts:
+                counts[order[0]] += 1
+        return counts
 
-def build_report(folder: str | Path) -> StudyReport:
+    def balance(self) -> str | None:
+        """What keeps the order of conditions from being balanced, or None."""
+        k, n = len(self.conditions), len([p for p in self.participants if self.orders.get(p)])
+        if k < 2 or n == 0:
+            return None
+        firsts = ", ".join(f"{c} {v}" for c, v in self.first_positions().items())
+        if self.order_method == "latin":
+            cycle = len(balanced_latin_square(k))
+            if n % cycle:
+                return (f"{_count(n, 'participant')} do not fill whole cycles of the balanced Latin square "
+                        f"({cycle} orders for {k} conditions): first positions {firsts}; the order is not balanced")
+        elif self.order_method == "fixed":
+            return "the order is fixed: each condition always comes at the same position, so order effects and "\
+                   "the conditions' differences cannot be told apart"
+        elif len(set(self.first_positions().values())) > 1:
+            return f"the random orders are not balanced: first positions {firsts}"
+        return None
+
+
+SELECTIONS = ("people", "simulated", "all")
+"""Who ``build_report`` analyses: people only (the default), simulated participants only, or all."""
+
+
+def _count(n: int, noun: str) -> str:
+    plural = {"person": "people"}.get(noun, noun + "s")
+    return f"{n} {noun if n == 1 else plural}"
+
+
+def participant_kind(data: dict) -> str:
+    """``simulated`` or ``person``, as the progress file records it.
+
+    ``study run --headless`` sets ``simulated`` (a teacher decided every step); a participant in
+    the app is a person.
+    """
+    return "simulated" if data.get("simulated") is True else "person"
+
+
+def build_report(folder: str | Path, *, participants: str | None = None, correction: str = "holm") -> StudyReport:
     """Read a study folder into a :class:`StudyReport`.
 
+    ``participants``: who is analysed — ``people``, ``simulated`` or ``all``; by default the
+    people, or the simulated participants of a study without any person (every title says
+    which). ``correction``: of the pairwise p-values, ``holm`` (the default), ``bonferroni`` or
+    ``none``.
+
     Raises:
-        UserError: if the folder is not a study folder or holds no completed condition.
+        UserError: if the folder is not a study folder or no participant selected completed a condition.
     """
+    if participants is None:
+        folder_kinds = _kinds(Path(folder))
+        participants = "people" if "person" in folder_kinds.values() or not folder_kinds else "simulated"
+    if participants not in SELECTIONS:
+        raise UserError(f"participants must be one of {', '.join(SELECTIONS)}, not {participants!r}")
+    if correction not in inference.CORRECTIONS:
+        raise UserError(f"correction must be one of {', '.join(inference.CORRECTIONS)}, not {correction!r}")
     root = Path(folder)
     if not (root / STUDY_FILE).is_file():
         raise UserError(f"{root}: not a study folder (no {STUDY_FILE}; give STUDIES_DIR/<study name>)")
     registry = read_json(root / STUDY_FILE, STUDY_FORMAT)
     first = None
-    rep = StudyReport(name=registry["name"], folder=root, conditions=list(registry["conditions"]), questions=[])
+    rep = StudyReport(name=registry["name"], folder=root, conditions=list(registry["conditions"]), questions=[],
+                      selection=participants, correction=correction)
     for path in participant_files(root):
         data = read_json(path, PROGRESS_FORMAT)
         pid = data["participant"]
+        kind = participant_kind(data)
+        rep.kinds[pid] = kind
+        if participants != "all" and {"people": "person"}.get(participants, participants) != kind:
+            continue
         if first is None:
             first = data
+            rep.order_method = data.get("order_method")
         rep.participants.append(pid)
-        known = {e["log"] for e in data["sessions"]} | {g["log"] for e in data["sessions"] for g in e["interrupted"]}
-        for stray in sorted(path.parent.glob("*.jsonl")):  # cut off before the progress file named it
-            if stray.name not in known:
-                rep.interrupted.append({"participant": pid, "condition": None, "position": None,
-                                        "log": f"{pid}/{stray.name}", "reason": "not in the progress file"})
-        for entry in data["sessions"]:
-            where = path.parent
-            for gone in entry["interrupted"]:
-                rep.interrupted.append({"participant": pid, "condition": entry["condition"],
-                                        "position": entry["position"], "log": f"{pid}/{gone['log']}",
-                                        "reason": gone["reason"]})
-            if entry["status"] != DONE or not entry["log"]:
-                continue
-            log_path = where / entry["log"]
-            if entry["condition"] == PRACTICE:
-                rep.practice.append({"participant": pid, "log": f"{pid}/{entry['log']}"})
-                continue
-            short = cut_short(log_path)
-            if short is not None:  # not a whole session: left out, listed as interrupted
-                rep.warnings.append(f"{log_path}: {short}; left out")
-                rep.interrupted.append({"participant": pid, "condition": entry["condition"],
-                                        "position": entry["position"], "log": f"{pid}/{entry['log']}",
-                                        "reason": short})
-                continue
-            try:
-                log = read_log(log_path)
-            except UserError as exc:
-                rep.warnings.append(f"{exc}; left out")
-                continue
-            study = log.study or {}
-            if study.get("participant") != pid or study.get("condition") != entry["condition"]:
-                rep.warnings.append(f"{log_path}: its header is not {pid}'s {entry['condition']}; left out")
-                continue
-            m = session_metrics(log)
-            if m.episodes == 0:
-                rep.warnings.append(f"{log_path}: no finished episode; left out")
-                continue
-            rep.values.setdefault(pid, {})[entry["condition"]] = {k: getattr(m, k) for k, _ in METRICS}
-            rep.positions.setdefault(pid, {})[entry["condition"]] = entry["position"]
-            if entry["answers"] is not None:
-                rep.answers.setdefault(pid, {})[entry["condition"]] = entry["answers"]
+        rep.orders[pid] = list(data.get("order") or [])
+        _read_participant(rep, path, data)
     if first is not None:
         rep.questions = [dict(q) for q in first.get("questions", [])]
     if not rep.values:
-        raise UserError(f"{root}: no participant has completed a condition yet")
+        left = rep.left_out
+        hint = ", ".join(_count(v, "person" if k == "person" else "simulated participant") for k, v in left.items())
+        if participants == "people":
+            raise UserError(f"{root}: no person has completed a condition yet" +
+                            (f" ({hint}: add --participants simulated or all)" if left else ""))
+        raise UserError(f"{root}: no participant {'' if participants == 'all' else participants + ' '}"
+                        f"has completed a condition yet" + (f" ({hint}: see --participants)" if left else ""))
+    unbalanced = rep.balance()
+    if unbalanced and rep.order_method == "latin":
+        rep.warnings.append(f"{root}: {unbalanced}")
     return rep
+
+
+def _kinds(root: Path) -> dict[str, str]:
+    """participant → kind, for every progress file of a study folder (empty if it is not one)."""
+    if not (root / STUDY_FILE).is_file():
+        return {}
+    out = {}
+    for path in participant_files(root):
+        data = read_json(path, PROGRESS_FORMAT)
+        out[data["participant"]] = participant_kind(data)
+    return out
+
+
+def _read_participant(rep: StudyReport, path: Path, data: dict) -> None:
+    """Add one participant's completed conditions (and the sessions listed, not analysed) to ``rep``."""
+    pid = data["participant"]
+    known = {e["log"] for e in data["sessions"]} | {g["log"] for e in data["sessions"] for g in e["interrupted"]}
+    for stray in sorted(path.parent.glob("*.jsonl")):  # cut off before the progress file named it
+        if stray.name not in known:
+            rep.interrupted.append({"participant": pid, "condition": None, "position": None,
+                                    "log": f"{pid}/{stray.name}", "reason": "not in the progress file"})
+    for entry in data["sessions"]:
+        where = path.parent
+        for gone in entry["interrupted"]:
+            rep.interrupted.append({"participant": pid, "condition": entry["condition"],
+                                    "position": entry["position"], "log": f"{pid}/{gone['log']}",
+                                    "reason": gone["reason"]})
+        if entry["status"] != DONE or not entry["log"]:
+            continue
+        log_path = where / entry["log"]
+        if entry["condition"] == PRACTICE:
+            rep.practice.append({"participant": pid, "log": f"{pid}/{entry['log']}"})
+            continue
+        short = cut_short(log_path)
+        if short is not None:  # not a whole session: left out, listed as interrupted
+            rep.warnings.append(f"{log_path}: {short}; left out")
+            rep.interrupted.append({"participant": pid, "condition": entry["condition"],
+                                    "position": entry["position"], "log": f"{pid}/{entry['log']}",
+                                    "reason": short})
+            continue
+        try:
+            log = read_log(log_path)
+        except UserError as exc:
+            rep.warnings.append(f"{exc}; left out")
+            continue
+        study = log.study or {}
+        if study.get("participant") != pid or study.get("condition") != entry["condition"]:
+            rep.warnings.append(f"{log_path}: its header is not {pid}'s {entry['condition']}; left out")
+            continue
+        m = session_metrics(log, with_policy=False)
+        if m.episodes == 0:
+            rep.warnings.append(f"{log_path}: no finished episode; left out")
+            continue
+        rep.values.setdefault(pid, {})[entry["condition"]] = {k: getattr(m, k) for k, _ in METRICS}
+        rep.positions.setdefault(pid, {})[entry["condition"]] = entry["position"]
+        if entry["answers"] is not None:
+            rep.answers.setdefault(pid, {})[entry["condition"]] = entry["answers"]
 
 
 # --- output ---------------------------------------------------------------------------------------
@@ -299,85 +516,198 @@ def _cell(s: Summary, metric: str) -> str:
     if not s.n:
         return "—"
     if s.sd is None:
-        return _num(s.mean, metric)
-    return f"{_num(s.mean, metric)} ± {_num(s.sd, metric)}  {_ci(s, metric)}"
+        return f"{_num(s.mean, metric)}  (n={s.n})"
+    return f"{_num(s.mean, metric)} ± {_num(s.sd, metric)}  {_ci(s, metric)}  (n={s.n})"
 
 
 def _label(metric: str) -> str:
     return dict(METRICS)[metric]
 
 
-def sections(rep: StudyReport) -> list[tuple[str, list[str], list[list[str]]]]:
-    """The report as titled tables of text: ``(title, headers, rows)``."""
-    out = []
-    per = rep.per_condition()
-    measured = set(rep.measured())
-    headers = ["metric", *[f"{c} (n={per[c]['success_rate'].n})" for c in rep.conditions]]
-    rows = []
-    for m, label in METRICS:
-        if m not in measured:
-            continue
-        rows.append([label, *[_cell(per[c][m], m) for c in rep.conditions]])
+def who(rep: StudyReport) -> str:
+    """Who the report analyses, as every table's title says it: ``12 people``, ``13 participants (…)``."""
     n = len(rep.participants)
-    out.append((f"Per condition: mean ± sd [95 % t-interval], {n} participant{'s' if n != 1 else ''}, "
-                f"{len(rep.complete)} complete", headers, rows))
-    rows = []
+    if rep.selection == "people":
+        return _count(n, "person")
+    if rep.selection == "simulated":
+        return _count(n, "simulated participant")
+    kinds = [rep.kinds.get(p) for p in rep.participants]
+    people, simulated = kinds.count("person"), kinds.count("simulated")
+    return f"{_count(n, 'participant')} ({_count(people, 'person')}, {simulated} simulated)"
+
+
+CORRECTION_NAMES = {"holm": "Holm", "bonferroni": "Bonferroni"}
+
+
+def correction_text(rep: StudyReport) -> str:
+    """What was done to the pairwise p-values, for the paired table's title."""
+    pairs = len(rep.conditions) * (len(rep.conditions) - 1) // 2
+    if pairs <= 1:
+        return "one pair per metric, no correction needed"
+    if rep.correction == "none":
+        return f"uncorrected over the {pairs} pairs of each metric (--correction none)"
+    return f"{CORRECTION_NAMES[rep.correction]}-corrected over the {pairs} pairs of each metric"
+
+
+Section = tuple[str, list[str], list[list[str]], list[str]]
+"""``(title, headers, rows, notes)``."""
+
+
+def _left_out_rows(what: str, labels: list[str]) -> list[str]:
+    return [f"Left out, {what}: {'; '.join(labels)}."] if labels else []
+
+
+def _per_condition_section(rep: StudyReport, measured: list[str]) -> Section:
+    per = rep.per_condition()
+    rows = [[_label(m), *[_cell(per[c][m], m) for c in rep.conditions]] for m in measured]
+    notes = []
+    gone = [_label(m) for m, _ in METRICS if m not in measured]
+    if gone:
+        notes.append(f"Not measured (no value in any session): {', '.join(gone)}.")
+    for kind, n in rep.left_out.items():
+        noun = "person" if kind == "person" else "simulated participant"
+        notes.append(f"{_count(n, noun)} of the study left out (--participants all takes everyone).")
+    if rep.selection == "simulated" and not rep.left_out:
+        notes.append("The study has no person: its simulated participants (study run --headless) are analysed.")
+    title = (f"Per condition — {who(rep)}, {len(rep.complete)} complete: mean ± sd [95 % t-interval] (n)")
+    return title, ["metric", *rep.conditions], rows, notes
+
+
+def _omnibus_section(rep: StudyReport, measured: list[str]) -> Section:
+    rows, empty = [], []
+    for t in rep.omnibus():
+        if t.metric not in measured:
+            continue
+        if t.n == 0:
+            empty.append(_label(t.metric))
+            continue
+        r = t.result
+        rows.append([_label(t.metric), str(t.n), _num(r.chi2) if r else "—", str(r.df) if r else "—",
+                     _p(r.p if r else None)])
+    title = (f"Across the {len(rep.conditions)} conditions — {who(rep)}: {inference.FRIEDMAN_METHOD}, "
+             "over the participants with every condition")
+    return title, ["metric", "n", "chi²", "df", "p"], rows, _left_out_rows("no participant with every condition", empty)
+
+
+def _paired_section(rep: StudyReport, measured: set[str]) -> Section:
+    rows, empty = [], []
     for pr in rep.pairs():
         if pr.metric not in measured:
             continue
+        if pr.diff.n == 0:
+            empty.append(f"{pr.a} − {pr.b} {_label(pr.metric)}")
+            continue
+        dz_ci = "—" if pr.dz_low is None else f"[{_num(pr.dz_low)}, {_num(pr.dz_high)}]"
         rows.append([f"{pr.a} − {pr.b}", _label(pr.metric), str(pr.diff.n), _num(pr.diff.mean, pr.metric, diff=True),
-                     _ci(pr.diff, pr.metric, diff=True), _p(pr.wilcoxon_p), _p(pr.t_p), _num(pr.d_z)])
-    out.append(("Paired comparisons within participants (uncorrected p-values)",
-                ["pair", "metric", "n", "mean diff", "95 % CI", "Wilcoxon p", "paired t p", "d_z"], rows))
+                     _ci(pr.diff, pr.metric, diff=True), _p(pr.wilcoxon_p_adjusted), _p(pr.t_p_adjusted),
+                     _num(pr.d_z), dz_ci])
+    tag = f" ({CORRECTION_NAMES[rep.correction]})" if rep.correction in CORRECTION_NAMES and len(rep.conditions) > 2 \
+        else ""
+    notes = [f"Wilcoxon: {inference.WILCOXON_METHOD}. Paired t: {inference.T_METHOD}. d_z: mean difference / sd "
+             f"of the differences, with the 95 % {inference.DZ_METHOD}. Differences are compared at "
+             f"{inference.SIGNIFICANT_DIGITS} significant digits of the metric's largest value."]
+    notes += _left_out_rows("no participant with both conditions", empty)
+    title = f"Paired comparisons within participants — {who(rep)}: p-values {correction_text(rep)}"
+    return title, ["pair", "metric", "n", "mean diff", "95 % CI", f"Wilcoxon p{tag}", f"paired t p{tag}", "d_z",
+                   "d_z 95 % CI"], rows, notes
+
+
+def _order_section(rep: StudyReport, measured: list[str]) -> Section:
     order = rep.by_position()
+    tests = {t.metric: t for t in rep.order_tests()}
     k = len(rep.conditions)
-    rows = [[label, *[f"{_num(order[m][pos].mean, m)} (n={order[m][pos].n})" for pos in range(1, k + 1)]]
-            for m, label in METRICS if m in measured]
-    out.append(("Order effects: each metric by the position a condition was done at", ["metric",
-                *[f"position {pos}" for pos in range(1, k + 1)]], rows))
+    rows = []
+    for m in measured:
+        t = tests[m]
+        test = "—" if t.result is None else f"{_p(t.result.p)} (n={t.n})"
+        rows.append([_label(m), *[f"{_num(order[m][pos].mean, m)} (n={order[m][pos].n})" for pos in range(1, k + 1)],
+                     test])
+    balance = rep.balance()
+    notes = [f"Friedman across positions: {inference.FRIEDMAN_METHOD}, the positions in place of the conditions, "
+             "over the participants with every position."]
+    if balance:
+        notes.append(f"Warning: {balance}.")
+    title = f"Order effects — {who(rep)}: each metric by the position a condition was done at"
+    return title, ["metric", *[f"position {pos}" for pos in range(1, k + 1)], "Friedman p"], rows, notes
+
+
+def _questionnaire_section(rep: StudyReport) -> Section:
+    rows, empty = [], []
+    for q in rep.questionnaire():
+        none = []
+        for c in rep.conditions:
+            s = q["per_condition"][c]
+            if not s["n"]:
+                none.append(c)
+                continue
+            counts = " ".join(f"{v}:{n}" for v, n in s["counts"].items())
+            rows.append([q["text"], f"{q['low']}–{q['high']}", c, str(s["n"]), _num(s["mean"]), _num(s["sd"]),
+                         _num(s["median"]), counts])
+        if none:
+            empty.append(f"{q['text']} ({', '.join(none)})")
+    notes = _left_out_rows("no answers", empty)
+    if empty and "simulated" in [rep.kinds.get(p) for p in rep.participants]:
+        notes.append("Simulated participants answer no questions.")
+    title = f"Questionnaire — {who(rep)}: each question on its own scale"
+    return title, ["question", "scale", "condition", "n", "mean", "sd", "median", "answers"], rows, notes
+
+
+def sections(rep: StudyReport) -> list[Section]:
+    """The report as titled tables of text, with notes: ``(title, headers, rows, notes)``."""
+    measured = rep.measured()
+    out = [_per_condition_section(rep, measured)]
+    if len(rep.conditions) > 2:
+        out.append(_omnibus_section(rep, measured))
+    out += [_paired_section(rep, set(measured)), _order_section(rep, measured)]
     if rep.questions:
-        rows = []
-        for q in rep.questionnaire():
-            for c in rep.conditions:
-                s = q["per_condition"][c]
-                counts = " ".join(f"{v}:{n}" for v, n in s["counts"].items())
-                rows.append([q["text"], c, str(s["n"]), _num(s["mean"]), _num(s["sd"]), _num(s["median"]),
-                             counts if s["n"] else "—"])
-        out.append((f"Questionnaire (scale {rep.questions[0]['low']}–{rep.questions[0]['high']})",
-                    ["question", "condition", "n", "mean", "sd", "median", "answers"], rows))
+        out.append(_questionnaire_section(rep))
     rows = [["interrupted", r["participant"], r["condition"] or "?", r["log"]] for r in rep.interrupted]
     rows += [["practice", r["participant"], PRACTICE, r["log"]] for r in rep.practice]
-    out.append((f"Sessions listed, not analysed (logs in {rep.folder})", ["kind", "participant", "condition", "log"],
-                rows))
+    out.append((f"Sessions listed, not analysed — {who(rep)} (logs in {rep.folder})",
+                ["kind", "participant", "condition", "log"], rows, []))
     return out
 
 
 def to_markdown(rep: StudyReport) -> str:
     """The report as Markdown."""
     lines = [f"# Study report: {shown(rep.name)}", ""]
-    for title, headers, rows in sections(rep):
+    for title, headers, rows, notes in sections(rep):
         headers = [shown(h) for h in headers]
         rows = [[shown(cell) for cell in row] for row in rows]
         lines += [f"## {shown(title)}", ""]
         if not rows:
             lines += ["none", ""]
-            continue
-        lines.append("| " + " | ".join(headers) + " |")
-        lines.append("|" + "|".join("---" for _ in headers) + "|")
-        lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
-        lines.append("")
+        else:
+            lines.append("| " + " | ".join(headers) + " |")
+            lines.append("|" + "|".join("---" for _ in headers) + "|")
+            lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
+            lines.append("")
+        lines += [line for note in notes for line in (shown(note), "")]
     return "\n".join(lines)
+
+
+def methods(rep: StudyReport) -> dict:
+    """The methods of the report's statistics, by name."""
+    return {"interval": f"{LEVEL:.0%} t-interval of the mean", "wilcoxon": inference.WILCOXON_METHOD,
+            "t": inference.T_METHOD, "d_z_interval": inference.DZ_METHOD, "omnibus": inference.FRIEDMAN_METHOD,
+            "order": f"{inference.FRIEDMAN_METHOD}, across positions", "correction": rep.correction,
+            "significant_digits": inference.SIGNIFICANT_DIGITS, "exact_max_n": inference.EXACT_MAX_N}
 
 
 def to_dict(rep: StudyReport) -> dict:
     """The report as JSON-ready data (every number unrounded)."""
     return {
         "study": rep.name, "folder": str(rep.folder), "conditions": rep.conditions,
-        "participants": rep.participants, "complete": rep.complete, "level": LEVEL,
-        "interval": "t", "metrics": [m for m, _ in METRICS],
+        "selection": rep.selection, "participants": rep.participants,
+        "kinds": {p: rep.kinds[p] for p in rep.participants if p in rep.kinds}, "left_out": rep.left_out,
+        "complete": rep.complete, "level": LEVEL, "interval": "t", "correction": rep.correction,
+        "methods": methods(rep), "metrics": [m for m, _ in METRICS],
         "per_condition": {c: {m: s.as_dict() for m, s in v.items()} for c, v in rep.per_condition().items()},
+        "omnibus": [t.as_dict() for t in rep.omnibus()],
         "paired": [p.as_dict() for p in rep.pairs()],
         "order": {m: {str(pos): s.as_dict() for pos, s in v.items()} for m, v in rep.by_position().items()},
+        "order_tests": [t.as_dict() for t in rep.order_tests()],
+        "order_method": rep.order_method, "first_positions": rep.first_positions(), "order_balance": rep.balance(),
         "questionnaire": rep.questionnaire(),
         "values": rep.values, "positions": rep.positions,
         "interrupted": rep.interrupted, "practice": rep.practice, "warnings": rep.warnings,
@@ -389,36 +719,60 @@ def to_json(rep: StudyReport) -> str:
     return shown_json(json.dumps(to_dict(rep), indent=2, ensure_ascii=False)) + "\n"
 
 
+CSV_COLUMNS = ("section", "group", "metric", "n", "mean", "sd", "ci_low", "ci_high", "wilcoxon_p", "t_p", "d_z",
+               "wilcoxon_p_adjusted", "t_p_adjusted", "d_z_ci_low", "d_z_ci_high", "chi2", "df", "p", "participants")
+
+
 def to_csv(rep: StudyReport) -> str:
-    """The report as one CSV table: a row per (section, group, metric); texts shown as text."""
+    """The report as one CSV table: a row per (section, group, metric); texts shown as text.
+
+    Sections: ``condition``, ``paired``, ``omnibus`` (Friedman across the conditions),
+    ``position``, ``position_test`` (Friedman across the positions), ``question``; the last
+    column says who is analysed (``people``, ``simulated`` or ``all``).
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["section", "group", "metric", "n", "mean", "sd", "ci_low", "ci_high", "wilcoxon_p", "t_p", "d_z"])
+    w.writerow(CSV_COLUMNS)
+    empty = Summary(0, None, None, None, None)
 
     def row(section, group, metric, s: Summary, *rest):
-        w.writerow([shown(section), shown(group), shown(metric), s.n, *("" if v is None else repr(v) for v in
-                                                    (s.mean, s.sd, s.ci_low, s.ci_high, *rest))])
+        rest = rest + (None,) * (len(CSV_COLUMNS) - 9 - len(rest))
+        w.writerow([shown(section), shown(group), shown(metric), s.n,
+                    *("" if v is None else repr(v) for v in (s.mean, s.sd, s.ci_low, s.ci_high, *rest)),
+                    rep.selection])
 
     for c, v in rep.per_condition().items():
         for m, s in v.items():
-            row("condition", c, m, s, None, None, None)
+            row("condition", c, m, s)
     for p in rep.pairs():
-        row("paired", f"{p.a}-{p.b}", p.metric, p.diff, p.wilcoxon_p, p.t_p, p.d_z)
+        row("paired", f"{p.a}-{p.b}", p.metric, p.diff, p.wilcoxon_p, p.t_p, p.d_z, p.wilcoxon_p_adjusted,
+            p.t_p_adjusted, p.dz_low, p.dz_high)
+    for section, tests in (("omnibus", rep.omnibus()), ("position_test", rep.order_tests())):
+        for t in tests:
+            r = t.result
+            row(section, "friedman", t.metric, replace(empty, n=t.n), *(None,) * 7,
+                *((r.chi2, r.df, r.p) if r else (None, None, None)))
     for m, v in rep.by_position().items():
         for pos, s in v.items():
-            row("position", str(pos), m, s, None, None, None)
+            row("position", str(pos), m, s)
     for q in rep.questionnaire():
         for c, s in q["per_condition"].items():
-            row("question", c, q["text"], Summary(s["n"], s["mean"], s["sd"], s["ci_low"], s["ci_high"]),
-                None, None, None)
+            row("question", c, q["text"], Summary(s["n"], s["mean"], s["sd"], s["ci_low"], s["ci_high"]))
     return buf.getvalue()
 
 
+UNITS = {"success_rate": "per cent of episodes", "avg_total_reward": "reward per episode",
+         "avg_steps": "steps per episode", "exploration_rate": "per cent of actions",
+         "feedback": "decisions with feedback", "reject_share": "per cent of decisions", "mean_response_ms": "ms"}
+"""The y-axis label of each metric's panel (shares in per cent, as the tables give them)."""
+
+
 def write_figures(rep: StudyReport, folder: str | Path, *, force: bool = False) -> list[Path]:
-    """The figures ``study_metrics`` and ``order_effects`` as PNG and SVG in ``folder``.
+    """The figures ``study_metrics`` and ``order_effects`` as PNG and SVG (150 dpi, text as text) in ``folder``.
 
     ``study_metrics``: each participant's line across the conditions, and the mean with its
-    interval; ``order_effects``: each metric by position.
+    interval; ``order_effects``: each metric by position. A panel per metric with a mean at two
+    points or more; shares in per cent, as in the tables.
     """
     from tui_irl.analysis.figures import _pyplot
 
@@ -428,33 +782,48 @@ def write_figures(rep: StudyReport, folder: str | Path, *, force: bool = False) 
     order = rep.by_position()
     x = np.arange(len(rep.conditions))
     for name in ("study_metrics", "order_effects"):
-        fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
-        for ax, (m, label) in zip(axes.flat, METRICS, strict=False):
+        columns = {m: [per[c][m] for c in rep.conditions] if name == "study_metrics" else list(order[m].values())
+                   for m, _ in METRICS}
+        shown_metrics = [m for m, _ in METRICS if sum(s.n > 0 for s in columns[m]) >= 2]
+        gone = [_label(m) for m in rep.measured() if m not in shown_metrics]
+        cols = min(4, max(1, len(shown_metrics)))
+        rows = max(1, -(-len(shown_metrics) // cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(3.5 * cols, 3.0 * rows + 0.9), squeeze=False)
+        for ax in list(axes.flat)[len(shown_metrics):]:
+            ax.axis("off")
+        for ax, m in zip(axes.flat, shown_metrics, strict=False):
+            scale = 100.0 if m in _SHARES else 1.0
             if name == "study_metrics":
                 for p in rep.participants:
                     ys = [rep.values.get(p, {}).get(c, {}).get(m) for c in rep.conditions]
-                    ys = [np.nan if y is None else y for y in ys]
-                    ax.plot(x, ys, color="0.75", lw=0.8, marker=".")
-                stats_ = [per[c][m] for c in rep.conditions]
+                    ax.plot(x, [np.nan if y is None else y * scale for y in ys], color="0.75", lw=0.8, marker=".")
                 ax.set_xticks(x, [shown(c) for c in rep.conditions], parse_math=False)
+                ax.set_xlabel("condition")
             else:
-                stats_ = list(order[m].values())
-                ax.set_xticks(x, [f"pos {i + 1}" for i in x])
-            means = [np.nan if s.mean is None else s.mean for s in stats_]
-            lo = [0 if s.ci_low is None else s.mean - s.ci_low for s in stats_]
-            hi = [0 if s.ci_high is None else s.ci_high - s.mean for s in stats_]
+                ax.set_xticks(x, [str(i + 1) for i in x])
+                ax.set_xlabel("position")
+            stats_ = columns[m]
+            means = [np.nan if s.mean is None else s.mean * scale for s in stats_]
+            lo = [0 if s.ci_low is None else (s.mean - s.ci_low) * scale for s in stats_]
+            hi = [0 if s.ci_high is None else (s.ci_high - s.mean) * scale for s in stats_]
             ax.errorbar(x, means, yerr=[lo, hi], color="tab:blue", marker="o", capsize=4, lw=2)
-            ax.set_title(label, fontsize=10)
-            if all(s.n == 0 for s in stats_):
-                ax.text(0.5, 0.5, "no values (no person decided)", ha="center", va="center", transform=ax.transAxes)
+            ax.set_title(_label(m), fontsize=10)
+            ax.set_ylabel(UNITS[m])
             ax.set_xlim(-0.5, len(x) - 0.5)
-        axes.flat[-1].axis("off")
-        fig.suptitle(f"{shown(rep.name)}: {'per condition' if name == 'study_metrics' else 'by position'} "
-                     "(mean, 95 % t-interval)", parse_math=False)
-        fig.tight_layout()
+            ax.grid(alpha=0.3)
+        what = "per condition" if name == "study_metrics" else "by position"
+        fig.suptitle(f"{shown(rep.name)}, {shown(who(rep))}: {what} (mean, 95 % t-interval)", parse_math=False)
+        if gone:
+            fig.text(0.5, 0.01, f"not drawn (a mean at one point or none): {', '.join(gone)}", ha="center",
+                     fontsize=8)
+        if not shown_metrics:
+            axes.flat[0].text(0.5, 0.5, "no metric has a mean at two points", ha="center", va="center",
+                              transform=axes.flat[0].transAxes)
+        fig.tight_layout(rect=(0, 0.03 if gone else 0, 1, 1))
         for ext in ("png", "svg"):
             buf = io.BytesIO()
-            fig.savefig(buf, format=ext, dpi=110)
+            with plt.rc_context({"svg.fonttype": "none"}):  # SVG text stays text, as compare's figures
+                fig.savefig(buf, format=ext, dpi=150)
             path = Path(folder) / f"{name}.{ext}"
             write_atomic(path, buf.getvalue(), force=force)
             written.append(path)

@@ -464,8 +464,10 @@ def study_status(folder: str | Path) -> list[dict]:
     """Per participant: index, order, and for each condition ``done``, ``interrupted`` or ``to do``.
 
     Each row: ``{"participant", "index", "finished", "conditions": {name: state}, "interrupted": n,
-    "practice": state or None, "running": bool}``; a condition that was interrupted and not yet
-    done again reads ``interrupted``; ``running`` tells whether a live process holds its lock.
+    "practice": state or None, "running": bool, "simulated": bool}``; a condition that was
+    interrupted and not yet done again reads ``interrupted``; ``running`` tells whether a live
+    process holds its lock; ``simulated``, whether a teacher stood in for the participant
+    (``study run --headless``).
 
     Raises:
         StudyError: if the folder is not a study folder.
@@ -493,6 +495,7 @@ def study_status(folder: str | Path) -> list[dict]:
                 states[entry["condition"]] = state
         lock = Lock(root / ".locks" / f"{data['participant']}.lock", "")
         rows.append({"participant": data["participant"], "index": data["index"], "order": data["order"],
+                     "simulated": data.get("simulated") is True,
                      "finished": data.get("finished"), "conditions": states, "practice": practice,
                      "interrupted": sum(len(e["interrupted"]) for e in data["sessions"]),
                      "running": lock.holder() is not None})
