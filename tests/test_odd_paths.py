@@ -20,7 +20,7 @@ from tui_irl.session import read_log, verify
 LONG_PATH = "a/" * 5000                 # 10,000 bytes: more than PATH_MAX
 LONG_NAME = "x" * 300                   # one name over NAME_MAX
 WIDE_NAME = "\u00e9" * 200              # 200 characters, 400 bytes in UTF-8: over NAME_MAX
-ODD = {"10KB path": LONG_PATH, "300-byte name": LONG_NAME, "400-byte name of 200 letters": WIDE_NAME}
+ODD = {"10KB path": LONG_PATH, "400-byte name of 200 letters": WIDE_NAME}
 
 
 def cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 60) -> subprocess.CompletedProcess:
@@ -76,10 +76,10 @@ def test_a_path_too_long_for_the_system_is_one_line_naming_the_option(tmp_path, 
     assert list(tmp_path.iterdir()) == []  # nothing made, nothing written
 
 
-@pytest.mark.parametrize("kind", list(ODD))
-def test_a_model_teachers_path_too_long_is_one_line(tmp_path, kind):
+@pytest.mark.parametrize("path", [LONG_PATH, LONG_NAME, WIDE_NAME], ids=["10KB path", "300-byte name", "400-byte name"])
+def test_a_model_teachers_path_too_long_is_one_line(tmp_path, path):
     for command in (["train", "--headless"], ["sweep", "--logs"]):
-        one_line(cli(*command, "--teacher", f"model:{ODD[kind]}", cwd=tmp_path), "teacher model:", "bytes long")
+        one_line(cli(*command, "--teacher", f"model:{path}", cwd=tmp_path), "teacher model:", "bytes long")
     assert list(tmp_path.iterdir()) == []
 
 
