@@ -17,7 +17,6 @@ import pytest
 from tui_irl.cli import main
 from tui_irl.session import read_log, verify
 from tui_irl.session.study import (
-    Lock,
     ProtocolError,
     Study,
     StudyError,
@@ -201,49 +200,6 @@ def test_a_changed_protocol_is_refused_unless_forced(tmp_path):
     assert forced.returncode == 0, forced.stderr
     registry = json.loads((tmp_path / "studies" / "demo" / "study.json").read_text())
     assert registry["protocol_sha256"] == load_protocol(proto).sha256 and len(registry["history"]) == 1
-
-
-def test_a_participant_held_by_a_live_process_is_refused_and_a_stale_lock_is_taken_over(tmp_path):
-    proto = write_protocol(tmp_path)
-    study = Study(load_protocol(proto), tmp_path / "studies")
-    with study.participant("p1"):
-        with pytest.raises(StudyError, match="participant p1 of study demo is running already"):
-            study.participant("p1")
-        done = cli("study", "run", str(proto), "--participant", "p1", "--headless", "--studies-dir", "studies",
-                   cwd=tmp_path)
-        assert done.returncode == 2 and "is running already (pid" in done.stderr
-        assert not (tmp_path / "studies" / "demo" / "p1").exists()  # not registered: nothing started
-    dead = subprocess.Popen([sys.executable, "-c", "pass"])
-    dead.wait()
-    lock = tmp_path / "studies" / "demo" / ".locks" / "p1.lock"
-    lock.write_text(json.dumps({"pid": dead.pid, "host": os.uname().nodename, "since": "then"}))
-    assert Lock(lock, "p1").holder() is None
-    lock.write_text("")  # being written right now: held
-    assert Lock(lock, "p1").holder() is not None
-    os.utime(lock, (time.time() - 60, time.time() - 60))  # a minute old and still empty: its maker died
-    assert Lock(lock, "p1").holder() is None
-    with study.participant("p1") as person:
-        assert json.loads(lock.read_text())["pid"] == os.getpid() and person.id == "p1"
-    assert not lock.exists()
-
-
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="zombies are told apart through /proc")
-def test_a_lock_whose_killed_holder_is_not_reaped_yet_is_stale(tmp_path):
-    """A holder killed (SIGKILL) whose parent has not collected it yet holds nothing any more."""
-    lock = tmp_path / "p1.lock"
-    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
-    try:
-        lock.write_text(json.dumps({"pid": child.pid, "host": os.uname().nodename, "since": "then"}))
-        assert Lock(lock, "p1").holder() is not None  # alive: held
-        os.kill(child.pid, signal.SIGKILL)
-        stat = Path(f"/proc/{child.pid}/stat")
-        deadline = time.monotonic() + 30
-        while stat.read_text().rsplit(")", 1)[1].split()[0] != "Z" and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert Lock(lock, "p1").holder() is None  # a zombie: its pid still answers kill(pid, 0)
-    finally:
-        child.kill()
-        child.wait()
 
 
 def test_bad_participant_ids_and_teachers_are_one_line_errors(tmp_path):

@@ -8,6 +8,8 @@ runs it. The study model is :mod:`tui_irl.session.study`, the report
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import secrets
 import signal
 import sys
@@ -81,6 +83,7 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
 
 def study(args: argparse.Namespace) -> int:
     """Run ``tui-irl study ACTION``."""
+    _check_folders(args)
     if args.study_command == "run":
         return run(args)
     if args.study_command == "status":
@@ -90,6 +93,23 @@ def study(args: argparse.Namespace) -> int:
 
         return serve_study(args)
     return report(args)
+
+
+def _check_folders(args: argparse.Namespace) -> None:
+    """The folder given (``--studies-dir``, ``$TUI_IRL_STUDIES`` or ``STUDY_DIR``) must be able to be one.
+
+    Raises:
+        StudyError: naming the option and the path (too long, a file, a device).
+    """
+    from tui_irl.session.study import check_folder
+
+    if getattr(args, "folder", None) is not None:
+        check_folder(args.folder, "STUDY_DIR")
+    if hasattr(args, "studies_dir"):
+        if args.studies_dir:
+            check_folder(args.studies_dir, "--studies-dir")
+        elif os.environ.get("TUI_IRL_STUDIES"):
+            check_folder(os.environ["TUI_IRL_STUDIES"], "$TUI_IRL_STUDIES")
 
 
 def _open(args: argparse.Namespace):
@@ -166,19 +186,26 @@ def _run_headless(args: argparse.Namespace, person) -> int:
             position, k = person.progress(entry)
             label = "practice" if position == 0 else f"condition {position} of {k}"
             title = f"[bold]{label}[/] {escape(shown(entry['condition']))}"
-            with progress_bar(TextColumn(title), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
-                              console=err, enabled=not args.no_progress) as bar:
-                task = bar.add_task("run", total=config.episodes)
-                step = session.teacher_step
-                while not session.finished and not stop:
-                    step()
-                    bar.update(task, completed=len(session.episodes))
+            try:
+                with progress_bar(TextColumn(title), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
+                                  console=err, enabled=not args.no_progress) as bar:
+                    task = bar.add_task("run", total=config.episodes)
+                    step = session.teacher_step
+                    while not session.finished and not stop:
+                        step()
+                        bar.update(task, completed=len(session.episodes))
+                if not stop:
+                    session.close("completed")
+            except UserError as exc:  # the log cannot be written (a full disk): stopped, as by a signal
+                raise UserError(f"{exc}{_set_aside(person, entry, session)}") from None
+            except BaseException:  # a crash keeps its traceback; its condition is set aside all the same
+                _set_aside(person, entry, session)
+                raise
             if stop:
                 session.close("interrupted")
                 person.interrupt(entry)
                 err.print(plain(f"interrupted in {label}; the log is kept and set aside, and `study run` resumes here"))
                 return 128 + stop[0]
-            session.close("completed")
             person.complete(entry, seed)
             episodes = read_log(writer.path).episodes
             success = sum(e["outcome"] == "goal" for e in episodes) / max(1, len(episodes))
@@ -190,6 +217,23 @@ def _run_headless(args: argparse.Namespace, person) -> int:
     print(shown(f"participant {person.id} finished study {person.study.protocol.name} "
                 f"(order: {', '.join(person.order)})"))
     return 0
+
+
+def _set_aside(person, entry: dict, session) -> str:
+    """Close a session that cannot go on and set its condition aside, as an interrupt does.
+
+    Returns:
+        What became of the condition, for the end of the error's line.
+    """
+    from tui_irl.session.study import StudyError
+
+    with contextlib.suppress(Exception):  # the log's own failure is the one reported
+        session.close("error")
+    try:
+        person.interrupt(entry, "error")
+    except StudyError as exc:
+        return f"; {exc} as well, so the next `study run` sets the condition aside"
+    return "; the log is kept and set aside, and `study run` resumes at this condition"
 
 
 def status(args: argparse.Namespace) -> int:

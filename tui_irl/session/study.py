@@ -5,13 +5,13 @@ A study lives in ``STUDIES_DIR/<study name>/``::
     study.json                     the study: protocol hash, participants in order of arrival
     <participant>/progress.json    the participant: order, what is done, answers (atomic writes)
     <participant>/*.jsonl          one session log per condition (and the practice), never overwritten
-    .locks/<participant>.lock      held while that participant runs (pid and host inside)
+    .locks/<participant>.lock      flock-ed while that participant runs (pid, host, since inside)
 
 Use::
 
     protocol = load_protocol("q-vs-sarsa.toml")
     study = Study(protocol, studies_dir)          # refuses a changed protocol unless force=True
-    with study.participant("p07") as person:      # the lock; StudyError if held by a live process
+    with study.participant("p07") as person:      # the lock; LockHeld if another process holds it
         if person.finished: ...                   # told so, nothing new recorded
         person.begin()                            # after consent: registers (index, order)
         while (item := person.next_item()) is not None:
@@ -27,21 +27,34 @@ Use::
 
 A participant killed mid-condition (SIGKILL, SIGHUP) leaves ``status: "running"`` behind; the next
 :meth:`Study.participant` marks it interrupted — the log is kept, listed under ``interrupted`` and
-left out of the analysis — and the condition is run again from the start. Progress is written
-through :func:`write_json_atomic` (temporary file, fsync, rename), so it is always either the old
-or the new version. :func:`study_status` summarises a study folder for ``tui-irl study status``.
+left out of the analysis — and the condition is run again from the start. So does a condition
+marked done whose log is cut short (:func:`cut_short`: no ``end`` record, or fewer episodes than
+it asks for). Progress is written through :func:`write_json_atomic` (temporary file, fsync,
+rename), so it is always either the old or the new version; it is read by :func:`read_json`,
+which checks the whole file against its declared shape (:mod:`tui_irl.session.study_files`) and
+names the field that is wrong. :func:`study_status` summarises a study folder for
+``tui-irl study status``.
+
+The lock (:class:`Lock`) is ``flock`` on the lock file: the kernel lets it go when its holder
+ends, however it ends, so there is no stale lock to detect, and a second process is refused at
+once with the holder's pid, host and start. (POSIX only: ``fcntl``.)
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
+import errno
+import fcntl
 import json
 import os
 import socket
+import stat
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from tui_irl.core.files import UnreadableFile, path_too_long, read_regular, shortened
 from tui_irl.errors import UserError
 from tui_irl.session.protocol import (
     NAME_RE,
@@ -52,18 +65,35 @@ from tui_irl.session.protocol import (
     condition_order,
     load_protocol,
 )
+from tui_irl.session.study_files import (
+    DONE,
+    PROGRESS_FORMAT,
+    RUNNING,
+    SHAPES,
+    STUDY_FORMAT,
+    TODO,
+    ShapeError,
+    check,
+)
+from tui_irl.session.writer import describe
 
 STUDY_FILE = "study.json"
 PROGRESS_FILE = "progress.json"
-STUDY_FORMAT = "tui-irl-study"
-PROGRESS_FORMAT = "tui-irl-study-participant"
-TODO, RUNNING, DONE = "todo", "running", "done"
-FRESH_LOCK_SECONDS = 5.0
-"""A lock file that cannot be read yet is taken as held for this long (its maker may be writing it)."""
+MAX_STUDY_FILE_BYTES = 16 << 20
+"""The largest ``study.json`` or ``progress.json`` read (a participant's is a few KiB)."""
+REGISTRY_WAIT_SECONDS = 5.0
+"""How long a participant who registers waits for others registering at the same moment."""
+BUSY_SECONDS = 0.1
+"""How long :meth:`Lock.acquire` tries again while a lock is taken: :meth:`Lock.holder` takes it
+for a moment to look."""
 
 
 class StudyError(UserError):
     """A study folder or participant that cannot be used as asked."""
+
+
+class LockHeld(StudyError):
+    """A lock that another process (or another lock of this one) holds; the message names it."""
 
 
 def _now() -> str:
@@ -78,11 +108,79 @@ def studies_dir(explicit: str | Path | None = None) -> Path:
     return Path(env) if env else Path("studies")
 
 
+def check_folder(path: str | Path, what: str) -> Path:
+    """``path`` as a folder to read or to make, or a :class:`StudyError` naming ``what`` and the path.
+
+    Refused: a path the system cannot take (a name over 255 bytes, a path over 4096), one that
+    is a file or a device (``/dev/full``), one that lies under a file.
+    """
+    path = Path(path)
+    too_long = path_too_long(path)
+    if too_long:
+        raise StudyError(f"{what} {_abridged(path)}: {too_long}")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return path  # made when something is written into it
+    except OSError as exc:
+        reason = "under a file, not a folder" if exc.errno == errno.ENOTDIR else describe(exc)
+        raise StudyError(f"{what} {_abridged(path)}: {reason}") from None
+    if not stat.S_ISDIR(mode):
+        raise StudyError(f"{what} {_abridged(path)}: not a folder")
+    return path
+
+
+def _abridged(path: str | Path) -> str:
+    """A path as a message names it: shortened around ``…`` if it is very long."""
+    return shortened(path, 200)
+
+
+def _make_folders(folder: Path) -> list[Path]:
+    """Make ``folder`` and the parents it lacks, one by one; returns those made, deepest first.
+
+    (``Path.mkdir(parents=True)`` recurses once per missing folder: 2,000 of them end in
+    ``RecursionError``.)
+
+    Raises:
+        StudyError: naming the folder if it cannot be made.
+    """
+    missing: list[Path] = []
+    for f in (folder, *folder.parents):
+        try:
+            if f.is_dir():
+                break
+        except OSError:
+            pass  # mkdir says why
+        missing.append(f)
+    made: list[Path] = []
+    for f in reversed(missing):
+        try:
+            f.mkdir()
+        except FileExistsError:
+            if f.is_dir():  # made by another process meanwhile
+                continue
+            _remove_empty(made[::-1])
+            raise StudyError(f"cannot make folder {_abridged(folder)}: a file is in the way") from None
+        except OSError as exc:
+            _remove_empty(made[::-1])
+            reason = "a file is in the way" if isinstance(exc, NotADirectoryError) else describe(exc)
+            raise StudyError(f"cannot make folder {_abridged(folder)}: {reason}") from None
+        made.append(f)
+    return made[::-1]
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders (deepest first) that are still empty."""
+    for f in folders:
+        with contextlib.suppress(OSError):
+            f.rmdir()
+
+
 def write_json_atomic(path: Path, data: dict) -> None:
     """Write ``data`` as JSON to ``path`` atomically: a temporary file, fsync, then rename.
 
     Raises:
-        StudyError: if it cannot be written.
+        StudyError: if it cannot be written (the old file, if any, is left as it was).
     """
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -102,109 +200,217 @@ def write_json_atomic(path: Path, data: dict) -> None:
             tmp.unlink()
         except OSError:
             pass
-        raise StudyError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise StudyError(f"cannot write {_abridged(path)}: {describe(exc)}") from None
 
 
 def read_json(path: Path, kind: str) -> dict:
-    """Read a study's JSON file of format ``kind``.
+    """Read a study's JSON file of format ``kind`` and check it against its shape (:mod:`.study_files`).
 
     Raises:
-        StudyError: naming the file if it cannot be read or is not that kind of file.
+        StudyError: naming the file and, for a damaged one, the field that is wrong and how.
     """
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise StudyError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except ValueError as exc:
-        raise StudyError(f"{path}: not valid JSON ({exc})") from None
+        data = json.loads(read_regular(path, MAX_STUDY_FILE_BYTES).decode("utf-8"))
+    except UnreadableFile as exc:
+        raise StudyError(f"{_abridged(path)}: cannot read: {exc}") from None
+    except RecursionError:
+        raise StudyError(f"{_abridged(path)}: not valid JSON (nested too deeply)") from None
+    except ValueError as exc:  # UnicodeDecodeError included
+        raise StudyError(f"{_abridged(path)}: not valid JSON ({exc})") from None
     if not isinstance(data, dict) or data.get("format") != kind:
-        raise StudyError(f"{path}: not a {kind} file")
+        raise StudyError(f"{_abridged(path)}: not a {kind} file")
+    try:
+        check(data, SHAPES[kind])
+    except ShapeError as exc:
+        raise StudyError(f"{_abridged(path)}: {exc}") from None
+    if kind == PROGRESS_FORMAT and data["participant"] != path.parent.name:
+        raise StudyError(f"{_abridged(path)}: participant is {data['participant']!r}, but the file is in "
+                         f"the folder of {path.parent.name!r}")
     return data
 
 
-def _ended(pid: int) -> bool:
-    """Whether ``pid`` is a process that has ended and waits to be reaped (a zombie, Linux)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
-    except (OSError, IndexError):
-        return False
-
-
 class Lock:
-    """An exclusive lock file holding ``{"pid", "host", "since"}``.
+    """An exclusive lock: ``flock`` on a lock file, which the kernel lets go when its holder ends.
 
-    Created with ``O_EXCL``; a lock left by a process that is gone (same host, no such pid) is
-    stale and taken over.
+    However the holder ends (SIGKILL included), its lock ends with it, so there is no stale lock
+    to detect and take over: a lock file left by a process that is gone, or by an earlier version
+    of tui-irl (whose lock was the file's being there), holds nothing. The file holds the holder's
+    ``{"pid", "host", "since"}`` for the message that refuses a second process, and is removed
+    on :meth:`release`.
 
     Raises:
-        StudyError: from :meth:`acquire` if a live process holds it.
+        LockHeld: from :meth:`acquire` if another process (or another lock of this one) holds it.
     """
 
     def __init__(self, path: Path, what: str) -> None:
         self.path = path
         self.what = what
-        self.held = False
+        self._fd: int | None = None
+
+    @property
+    def held(self) -> bool:
+        """Whether this object holds the lock."""
+        return self._fd is not None
 
     def holder(self) -> dict | None:
-        """The live holder's record, or None if the lock is free or stale."""
+        """The record of the process that holds the lock, or None if no process holds it."""
         try:
-            info = json.loads(self.path.read_text())
-            pid, host = int(info["pid"]), str(info["host"])
-        except FileNotFoundError:
+            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK)
+        except OSError:  # no lock file: free (one that cannot be opened cannot be locked either)
             return None
-        except (OSError, ValueError, KeyError, TypeError):  # being written now, or its writer died
+        try:
             try:
-                young = time.time() - self.path.stat().st_mtime < FRESH_LOCK_SECONDS
-            except OSError:
-                return None
-            return {"pid": "?", "host": "?", "since": "just now"} if young else None
-        if host != socket.gethostname():
-            return info  # cannot tell from here: assume it is alive
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # shared: lookers do not stop each other
+            except BlockingIOError:
+                return _record(fd)
+            fcntl.flock(fd, fcntl.LOCK_UN)
             return None
-        except PermissionError:
-            return info
-        return None if _ended(pid) else info
+        finally:
+            os.close(fd)
 
     def acquire(self) -> Lock:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        record = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": _now()})
-        for _ in range(3):
-            try:
-                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-            except FileExistsError:
-                holder = self.holder()
-                if holder is not None:
-                    raise StudyError(f"{self.what} is running already (pid {holder.get('pid')} on "
-                                     f"{holder.get('host')}, since {holder.get('since')})") from None
-                try:
-                    self.path.unlink()  # stale: its process is gone
-                except FileNotFoundError:
-                    pass
-                continue
-            except OSError as exc:
-                raise StudyError(f"cannot create lock {self.path}: {exc.strerror or exc}") from None
-            with os.fdopen(fd, "w") as f:
-                f.write(record)
-            self.held = True
+        """Take the lock, or refuse at once (within :data:`BUSY_SECONDS`) if it is held.
+
+        Raises:
+            StudyError: naming the holder if the lock is held; naming the file if it cannot be made.
+        """
+        if self._fd is not None:
             return self
-        raise StudyError(f"cannot take the lock {self.path}")
+        made = _make_folders(self.path.parent)
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                _remove_empty(made)
+                raise StudyError(f"cannot create lock {_abridged(self.path)}: {describe(exc)}") from None
+            if not _flock(fd):
+                holder = _record(fd)
+                os.close(fd)
+                raise LockHeld(f"{self.what} is running already (pid {holder['pid']} on {holder['host']}, "
+                                 f"since {holder['since']})")
+            if _same_file(fd, self.path):
+                break
+            os.close(fd)  # released and removed between the open and the lock: lock the new file
+        record = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": _now()}).encode()
+        try:
+            os.ftruncate(fd, 0)
+            if os.pwrite(fd, record, 0) != len(record):
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        except OSError as exc:  # a full disk: leave no empty lock file behind
+            with contextlib.suppress(OSError):
+                self.path.unlink()
+            os.close(fd)
+            _remove_empty(made)
+            raise StudyError(f"cannot write lock {_abridged(self.path)}: {describe(exc)}") from None
+        self._fd = fd
+        return self
 
     def release(self) -> None:
-        if self.held:
-            self.held = False
-            try:
-                self.path.unlink()
-            except FileNotFoundError:
-                pass
+        """Let the lock go and remove its file (only while it is still this lock's file)."""
+        if self._fd is None:
+            return
+        fd, self._fd = self._fd, None
+        if _same_file(fd, self.path):
+            with contextlib.suppress(OSError):
+                self.path.unlink()  # still locked here: a process that opened it meanwhile sees it gone
+        os.close(fd)
 
     def __enter__(self) -> Lock:
-        return self if self.held else self.acquire()
+        return self.acquire()
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def _flock(fd: int) -> bool:
+    """Lock ``fd`` exclusively without waiting; True if taken (tried again for :data:`BUSY_SECONDS`)."""
+    deadline = time.monotonic() + BUSY_SECONDS
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    """Whether ``path`` still names the file open as ``fd``."""
+    try:
+        a, b = os.fstat(fd), os.stat(path)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def _record(fd: int) -> dict:
+    """The holder's record in a lock file, ``?`` for what it does not say (it may be being written)."""
+    try:
+        info = json.loads(os.pread(fd, 4096, 0))
+    except (OSError, ValueError):
+        info = None
+    if not isinstance(info, dict):
+        info = {}
+    return {"pid": str(info.get("pid", "?")), "host": str(info.get("host", "?")),
+            "since": str(info.get("since", "just now"))}
+
+
+def _exists(path: Path) -> bool:
+    """Whether ``path`` exists (a path the system cannot take is a :class:`StudyError` naming it)."""
+    try:
+        return path.exists()
+    except OSError as exc:
+        raise StudyError(f"{_abridged(path)}: {describe(exc)}") from None
+
+
+MAX_END_BYTES = 64 << 20
+"""The most of a log's end :func:`cut_short` reads to find its last line (the end record holds
+the Q-table: about 330 KB on the largest layout)."""
+
+
+def _last_line(f) -> bytes:
+    """The last line of the open binary file ``f`` (read from the end, at most :data:`MAX_END_BYTES`)."""
+    size = f.seek(0, os.SEEK_END)
+    chunk = 1 << 16
+    while True:
+        start = max(0, size - chunk)
+        f.seek(start)
+        tail = f.read(size - start)
+        cut = tail.rfind(b"\n", 0, len(tail) - 1)
+        if cut >= 0 or start == 0 or chunk >= MAX_END_BYTES:
+            return tail[cut + 1:]
+        chunk *= 4
+
+
+def cut_short(log: Path) -> str | None:
+    """Why the log of a condition marked done is not a whole session, or None if it is one.
+
+    A whole session's log ends with its ``end`` record after as many episodes as its header asks
+    for; only the first and the last line are read. A log cut short (a copy broken off, a disk
+    that lost its end) is set aside as interrupted by :class:`Participant`, shown so by
+    :func:`study_status` and left out by the report. A log that cannot be read at all is not
+    judged here (None): the report says why it leaves it out.
+    """
+    try:
+        with open(log, "rb") as f:
+            header = json.loads(f.readline(MAX_END_BYTES))
+            last = _last_line(f)
+        asked = header["config"]["episodes"]
+    except (OSError, ValueError, RecursionError, KeyError, TypeError):
+        return None
+    if not last.endswith(b"\n"):
+        return "cut short: its log ends in the middle of a line"
+    try:
+        end = json.loads(last)
+    except (ValueError, RecursionError):
+        return "cut short: its last line is not a record"
+    if not isinstance(end, dict) or end.get("type") != "end":
+        return "cut short: its log has no end record"
+    episodes = end.get("episodes")
+    if isinstance(asked, int) and isinstance(episodes, int) and episodes < asked:
+        return f"cut short: its log holds {episodes} of {asked} episodes"
+    return None
 
 
 class Study:
@@ -226,7 +432,7 @@ class Study:
         self.folder = studies_dir(root) / protocol.name
         self.force = force
         self._file = self.folder / STUDY_FILE
-        if self._file.exists():
+        if _exists(self._file):
             data = read_json(self._file, STUDY_FORMAT)
             if data.get("protocol_sha256") != protocol.sha256 and not force:
                 raise StudyError(
@@ -239,7 +445,7 @@ class Study:
 
     def registry(self) -> dict:
         """The contents of ``study.json`` (an empty registry before the first participant)."""
-        if self._file.exists():
+        if _exists(self._file):
             return read_json(self._file, STUDY_FORMAT)
         return {"format": STUDY_FORMAT, "version": 1, "name": self.protocol.name,
                 "protocol": str(self.protocol.path), "protocol_sha256": self.protocol.sha256,
@@ -249,12 +455,12 @@ class Study:
     def _register(self, participant: str) -> int:
         """Add ``participant`` in order of arrival; returns its index (from 0)."""
         lock = self._lock("_study", f"study {self.protocol.name}'s registry")
-        deadline = time.monotonic() + FRESH_LOCK_SECONDS
+        deadline = time.monotonic() + REGISTRY_WAIT_SECONDS
         while True:  # another participant registering holds it for a moment
             try:
                 lock.acquire()
                 break
-            except StudyError:
+            except LockHeld:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.02)
@@ -265,7 +471,7 @@ class Study:
                 data["protocol_sha256"] = self.protocol.sha256
             if participant not in data["participants"]:
                 data["participants"].append(participant)
-            self.folder.mkdir(parents=True, exist_ok=True)
+            _make_folders(self.folder)
             write_json_atomic(self._file, data)
             return data["participants"].index(participant)
 
@@ -296,13 +502,20 @@ class Participant:
         self.folder = study.folder / participant
         self.file = self.folder / PROGRESS_FILE
         self.recovered: list[str] = []
-        """Logs this call found interrupted (a kill or a dropped connection) and set aside."""
-        self.data: dict | None = read_json(self.file, PROGRESS_FORMAT) if self.file.exists() else None
+        """Logs this call found interrupted (a kill, a dropped connection, a log cut short) and set aside."""
+        self.data: dict | None = read_json(self.file, PROGRESS_FORMAT) if _exists(self.file) else None
         if self.data is not None:
             for entry in self.data["sessions"]:
                 if entry["status"] == RUNNING:
                     self.recovered.append(entry["log"])
                     self._set_aside(entry, "interrupted")
+                elif entry["status"] == DONE and entry["condition"] != PRACTICE:
+                    short = cut_short(self.folder / entry["log"])
+                    if short is not None:  # done, but its log is not a whole session: run again
+                        self.recovered.append(entry["log"])
+                        self._set_aside(entry, short)
+                        entry.update(done=None, answers=self._entry(entry["condition"], 0)["answers"])
+                        self.data["finished"] = None
             if self.recovered:
                 self.save()
 
@@ -346,7 +559,7 @@ class Participant:
         if protocol.practice is not None:
             sessions.append(self._entry(PRACTICE, 0))
         sessions += [self._entry(name, i) for i, name in enumerate(order, start=1)]
-        self.folder.mkdir(parents=True, exist_ok=True)
+        _make_folders(self.folder)
         self.data = {
             "format": PROGRESS_FORMAT, "version": 1, "study": protocol.name, "participant": self.id,
             "index": index, "order_method": protocol.order, "order": order,
@@ -454,7 +667,7 @@ def participant_files(folder: Path) -> list[Path]:
     """The progress files of a study folder, in order of arrival where ``study.json`` says it."""
     found = {p.parent.name: p for p in folder.glob(f"*/{PROGRESS_FILE}")}
     order: list[str] = []
-    if (folder / STUDY_FILE).exists():
+    if _exists(folder / STUDY_FILE):
         order = [p for p in read_json(folder / STUDY_FILE, STUDY_FORMAT)["participants"] if p in found]
     order += sorted(set(found) - set(order))
     return [found[p] for p in order]
@@ -473,17 +686,23 @@ def study_status(folder: str | Path) -> list[dict]:
         StudyError: if the folder is not a study folder.
     """
     root = Path(folder)
+    if not _exists(root):
+        raise StudyError(f"{_abridged(root)}: no such study folder")
     if not root.is_dir():
-        raise StudyError(f"{root}: no such study folder")
-    if not (root / STUDY_FILE).exists() and not list(root.glob(f"*/{PROGRESS_FILE}")):
+        raise StudyError(f"{_abridged(root)}: not a folder")
+    if not _exists(root / STUDY_FILE) and not list(root.glob(f"*/{PROGRESS_FILE}")):
         raise StudyError(f"{root}: not a study folder (no {STUDY_FILE}, no participants)")
     rows = []
     for path in participant_files(root):
         data = read_json(path, PROGRESS_FORMAT)
         states: dict[str, str] = {}
         practice = None
+        cut = 0
         for entry in data["sessions"]:
-            if entry["status"] == DONE:
+            if entry["status"] == DONE and entry["condition"] != PRACTICE and cut_short(path.parent / entry["log"]):
+                state = "interrupted"  # as the next `study run` will find it
+                cut += 1
+            elif entry["status"] == DONE:
                 state = "done" if entry["answers"] is not None else "questionnaire"
             elif entry["status"] == RUNNING:
                 state = "running"
@@ -496,8 +715,8 @@ def study_status(folder: str | Path) -> list[dict]:
         lock = Lock(root / ".locks" / f"{data['participant']}.lock", "")
         rows.append({"participant": data["participant"], "index": data["index"], "order": data["order"],
                      "simulated": data.get("simulated") is True,
-                     "finished": data.get("finished"), "conditions": states, "practice": practice,
-                     "interrupted": sum(len(e["interrupted"]) for e in data["sessions"]),
+                     "finished": None if cut else data["finished"], "conditions": states, "practice": practice,
+                     "interrupted": cut + sum(len(e["interrupted"]) for e in data["sessions"]),
                      "running": lock.holder() is not None})
     return rows
 
@@ -505,13 +724,16 @@ def study_status(folder: str | Path) -> list[dict]:
 __all__ = [
     "PRACTICE",
     "Lock",
+    "LockHeld",
     "Participant",
     "Protocol",
     "ProtocolError",
     "Study",
     "StudyError",
     "balanced_latin_square",
+    "check_folder",
     "condition_order",
+    "cut_short",
     "load_protocol",
     "participant_files",
     "read_json",
