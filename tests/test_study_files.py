@@ -28,7 +28,7 @@ ENV = {k: v for k, v in os.environ.items() if k not in ("TUI_IRL_SESSIONS", "TUI
 
 def tui(*args: str, cwd: Path, preexec=None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "tui_irl", *args], cwd=cwd, env={**ENV, "COLUMNS": "200"},
-                          capture_output=True, text=True, timeout=120, preexec_fn=preexec)
+                          capture_output=True, text=True, timeout=60, preexec_fn=preexec)
 
 
 def _as_people(studies: Path) -> None:
@@ -264,6 +264,18 @@ def test_a_log_with_fewer_episodes_than_its_header_asks_is_cut_short(finished, t
     assert cut_short(log) is None
     forge(log, lambda records: records[0]["config"].update(episodes=60))  # the chain computed afresh
     assert cut_short(log) == "cut short: its log holds 3 of 60 episodes"
+
+
+def test_a_condition_log_that_is_a_fifo_is_not_waited_for(study):
+    """status and run look at the end of each done condition's log: a FIFO there must not block them."""
+    log = _log_of(study, "p1", "a")
+    log.unlink()
+    os.mkfifo(log)
+    status = tui("study", "status", "studies/demo", cwd=study)  # before, the open of the FIFO waited for ever
+    assert status.returncode == 0 and "2 of 2 finished" in status.stdout, status.stderr
+    run = tui("study", "run", "demo.toml", "--participant", "p1", "--headless", "--studies-dir", "studies",
+              cwd=study)
+    assert run.returncode == 0 and "has finished study demo already" in run.stdout, run.stderr
 
 
 # --- full disks -------------------------------------------------------------------------------------

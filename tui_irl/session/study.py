@@ -393,7 +393,10 @@ def cut_short(log: Path) -> str | None:
     judged here (None): the report says why it leaves it out.
     """
     try:
-        with open(log, "rb") as f:
+        fd = os.open(log, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO would block the open for ever
+        with os.fdopen(fd, "rb") as f:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                return None
             header = json.loads(f.readline(MAX_END_BYTES))
             last = _last_line(f)
         asked = header["config"]["episodes"]
