@@ -53,21 +53,21 @@ def test_identical_conditions_give_no_p_values_and_no_effect_size():
     assert (single.diff.n, single.diff.ci_low, single.t_p) == (1, None, None)
 
 
-def make_study(tmp_path: Path, answers: dict[str, list[list[int]]]) -> Path:
-    """Participants run through the API with a teacher, answering as ``answers`` says."""
-    proto = write_protocol(tmp_path, BASE.format(episodes=4).replace(
-        "[[conditions]]", "[study.practice]\nepisodes = 1\n\n[[conditions]]", 1))
-    study = Study(load_protocol(proto), tmp_path / "studies")
-    for seed, (pid, given) in enumerate(answers.items()):
+def run_participants(proto: Path, studies: Path, people: dict[str, bool], answer) -> Path:
+    """Run each participant (``id → simulated``) through the protocol with a teacher, by the study API.
+
+    ``answer(i, pid, entry)`` gives the ``i``-th participant's answers after ``entry``'s condition.
+    """
+    study = Study(load_protocol(proto), studies)
+    for i, (pid, simulated) in enumerate(people.items()):
         with study.participant(pid) as person:
-            person.begin()
-            given = iter(given)
+            person.begin(simulated=simulated)
             while (item := person.next_item()) is not None:
                 kind, entry = item
                 if kind == "questions":
-                    person.answer(entry, next(given))
+                    person.answer(entry, answer(i, pid, entry))
                     continue
-                config, header = person.start(entry, seed=seed * 10 + entry["position"], teacher="noisy:0.3")
+                config, header = person.start(entry, seed=i * 10 + entry["position"], teacher="noisy:0.3")
                 writer = open_log(config, person.folder, study=header)
                 person.running(entry, writer.path)
                 session = Session(config, sink=writer, undo_depth=0)
@@ -75,7 +75,16 @@ def make_study(tmp_path: Path, answers: dict[str, list[list[int]]]) -> Path:
                     session.teacher_step()
                 session.close()
                 person.complete(entry, config.seed)
-    return tmp_path / "studies" / "demo"
+    return studies / study.protocol.name
+
+
+def make_study(tmp_path: Path, answers: dict[str, list[list[int]]]) -> Path:
+    """People run through the API with a teacher, answering as ``answers`` says."""
+    proto = write_protocol(tmp_path, BASE.format(episodes=4).replace(
+        "[[conditions]]", "[study.practice]\nepisodes = 1\n\n[[conditions]]", 1))
+    given = {pid: iter(a) for pid, a in answers.items()}
+    return run_participants(proto, tmp_path / "studies", dict.fromkeys(answers, False),
+                            lambda i, pid, entry: next(given[pid]))
 
 
 def test_the_report_measures_each_completed_condition_and_pairs_them_within_participants(tmp_path):

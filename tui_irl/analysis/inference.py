@@ -52,7 +52,9 @@ def quantum(values) -> float:
     if not np.all(np.isfinite(x)):
         raise ValueError("values must be finite")
     top = float(np.max(np.abs(x))) if x.size else 0.0
-    return 1.0 if top == 0.0 else 10.0 ** (math.floor(math.log10(top)) - SIGNIFICANT_DIGITS + 1)
+    if top == 0.0:
+        return 1.0
+    return max(10.0 ** (math.floor(math.log10(top)) - SIGNIFICANT_DIGITS + 1), math.ulp(0.0))  # subnormals
 
 
 def exact_units(values) -> tuple[np.ndarray, float]:
@@ -72,7 +74,7 @@ def exact_differences(x, y) -> tuple[np.ndarray, float]:
     """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     q = quantum(np.concatenate([x, y]))
-    return np.rint((x - y) / q).astype(np.int64), q
+    return np.rint(x / q - y / q).astype(np.int64), q  # x − y itself could overflow
 
 
 def doubled_ranks(values) -> np.ndarray:

@@ -142,10 +142,11 @@ class Paired:
 def paired(a: str, b: str, metric: str, x, y) -> Paired:
     """The paired comparison of ``x`` (condition ``a``) and ``y`` (``b``), participant by participant."""
     units, q = inference.exact_differences(x, y)
-    d = units * q
-    summary = Summary.of(d)
+    with np.errstate(over="ignore", invalid="ignore"):  # differences past the float range: no mean, no t
+        d = units * q
+        summary = Summary.of(d)
+        tt = inference.paired_t(d) if np.all(np.isfinite(d)) else None
     sr = inference.signed_rank(units) if units.size >= 2 else None
-    tt = inference.paired_t(d)
     dz = dz_ci = None
     if tt is not None:
         dz = tt[0] / math.sqrt(d.size)
@@ -352,7 +353,7 @@ class StudyReport:
         if self.order_method == "latin":
             cycle = len(balanced_latin_square(k))
             if n % cycle:
-                return (f"{_count(n, 'participant')} do not fill whole cycles of the balanced Latin square "
+                return (f"{who(self)} do not fill whole cycles of the balanced Latin square "
                         f"({cycle} orders for {k} conditions): first positions {firsts}; the order is not balanced")
         elif self.order_method == "fixed":
             return "the order is fixed: each condition always comes at the same position, so order effects and "\
@@ -435,7 +436,7 @@ def build_report(folder: str | Path, *, participants: str | None = None, correct
 
 
 def _kinds(root: Path) -> dict[str, str]:
-    """participant → kind, for every progress file of a study folder (empty if it is not one)."""
+    """Participant → kind, for every progress file of a study folder (empty if it is not one)."""
     if not (root / STUDY_FILE).is_file():
         return {}
     out = {}
