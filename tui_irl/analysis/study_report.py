@@ -544,10 +544,10 @@ def correction_text(rep: StudyReport) -> str:
     """What was done to the pairwise p-values, for the paired table's title."""
     pairs = len(rep.conditions) * (len(rep.conditions) - 1) // 2
     if pairs <= 1:
-        return "one pair per metric, no correction needed"
+        return "p-values uncorrected (one pair per metric)"
     if rep.correction == "none":
-        return f"uncorrected over the {pairs} pairs of each metric (--correction none)"
-    return f"{CORRECTION_NAMES[rep.correction]}-corrected over the {pairs} pairs of each metric"
+        return f"p-values uncorrected over the {pairs} pairs of each metric (--correction none)"
+    return f"p-values {CORRECTION_NAMES[rep.correction]}-corrected over the {pairs} pairs of each metric"
 
 
 Section = tuple[str, list[str], list[list[str]], list[str]]
@@ -604,11 +604,11 @@ def _paired_section(rep: StudyReport, measured: set[str]) -> Section:
                      _num(pr.d_z), dz_ci])
     tag = f" ({CORRECTION_NAMES[rep.correction]})" if rep.correction in CORRECTION_NAMES and len(rep.conditions) > 2 \
         else ""
-    notes = [f"Wilcoxon: {inference.WILCOXON_METHOD}. Paired t: {inference.T_METHOD}. d_z: mean difference / sd "
-             f"of the differences, with the 95 % {inference.DZ_METHOD}. Differences are compared at "
+    notes = [f"Methods: {inference.WILCOXON_METHOD}; {inference.T_METHOD}; d_z = mean difference / sd of the "
+             f"differences, its 95 % interval by the {inference.DZ_METHOD}. Differences are compared at "
              f"{inference.SIGNIFICANT_DIGITS} significant digits of the metric's largest value."]
     notes += _left_out_rows("no participant with both conditions", empty)
-    title = f"Paired comparisons within participants — {who(rep)}: p-values {correction_text(rep)}"
+    title = f"Paired comparisons within participants — {who(rep)}: {correction_text(rep)}"
     return title, ["pair", "metric", "n", "mean diff", "95 % CI", f"Wilcoxon p{tag}", f"paired t p{tag}", "d_z",
                    "d_z 95 % CI"], rows, notes
 
@@ -624,8 +624,8 @@ def _order_section(rep: StudyReport, measured: list[str]) -> Section:
         rows.append([_label(m), *[f"{_num(order[m][pos].mean, m)} (n={order[m][pos].n})" for pos in range(1, k + 1)],
                      test])
     balance = rep.balance()
-    notes = [f"Friedman across positions: {inference.FRIEDMAN_METHOD}, the positions in place of the conditions, "
-             "over the participants with every position."]
+    notes = [f"Friedman p: {inference.FRIEDMAN_METHOD}, across the positions in place of the conditions, over "
+             "the participants with a value at every position."]
     if balance:
         notes.append(f"Warning: {balance}.")
     title = f"Order effects — {who(rep)}: each metric by the position a condition was done at"
