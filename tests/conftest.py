@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from tui_irl.session import Session, SessionConfig, open_log, read_log
-from tui_irl.session.logline import digest
+from tui_irl.session.logline import digest, json_line, split_hash
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -59,6 +59,26 @@ def forge(path: Path, edit) -> None:
         previous = digest(previous, body.encode()).encode()
         lines.append(f'{body},"hash":"{previous.decode()}"}}\n')
     path.write_text("".join(lines))
+
+
+def as_older_schema(path: Path, schema: int = 2) -> Path:
+    """Make the log of a session run with ``Session(config, schema=2)`` the file tui-irl wrote
+    before schema 3: the header says ``schema`` and has no ``teacher_model``; every other line
+    keeps its text, with the hash chain computed again (schema 1 has no ``hash`` at all)."""
+    bodies = [split_hash(line)[0] for line in path.read_bytes().splitlines()]
+    header = json.loads(bodies[0] + b"}")
+    header["schema"] = schema
+    header.pop("teacher_model", None)
+    bodies[0] = json_line(header)[:-2].encode()  # without its closing brace and newline
+    lines, previous = [], b""
+    for body in bodies:
+        if schema == 1:
+            lines.append(body + b"}\n")
+            continue
+        previous = digest(previous, body).encode()
+        lines.append(body + b',"hash":"' + previous + b'"}\n')
+    path.write_bytes(b"".join(lines))
+    return path
 
 
 async def run_until(pilot, condition, limit: float = 20.0) -> None:

@@ -14,14 +14,16 @@ import pytest
 
 from tui_irl.cli import main
 from tui_irl.session import Session, SessionConfig, open_log
+from tui_irl.session.logline import SCHEMA
 
-from conftest import finish_and_resume, forge
+from conftest import as_older_schema, finish_and_resume, forge
 
 
-def _real_log(folder: Path) -> Path:
+def _real_log(folder: Path, schema: int = SCHEMA) -> Path:
+    """The log of a session whose records follow ``schema``'s rules (the header says 3)."""
     config = SessionConfig(teacher="oracle", episodes=2, alpha=0.5, seed=7, max_steps=30, preset="fast")
     writer = open_log(config, folder)
-    session = Session(config, sink=writer)
+    session = Session(config, sink=writer, schema=schema)
     session.feedback("accept", response_ms=250.5)
     session.feedback("reject", -2.0, response_ms=1200.0)
     session.teacher_step()
@@ -272,9 +274,9 @@ FILE_DAMAGE = {
     "huge-line-number": (lambda ls: ls.__setitem__(1, ls[1].replace(b'"step":0', b'"step":' + b"9" * 5000, 1)), 2,
                          ("step", "digits")),
     "header-not-first": (lambda ls: ls.__setitem__(slice(0, 2), [ls[1], ls[0]]), 1, ("'type'",)),
-    "schema-unknown": (lambda ls: ls.__setitem__(0, ls[0].replace(b'"schema":2', b'"schema":7')), 1, ("schema 7",)),
-    "schema-true": (lambda ls: ls.__setitem__(0, ls[0].replace(b'"schema":2', b'"schema":true')), 1, ("schema",)),
-    "schema-1-with-hashes": (lambda ls: ls.__setitem__(0, ls[0].replace(b'"schema":2', b'"schema":1')), 1,
+    "schema-unknown": (lambda ls: ls.__setitem__(0, ls[0].replace(b'"schema":3', b'"schema":7')), 1, ("schema 7",)),
+    "schema-true": (lambda ls: ls.__setitem__(0, ls[0].replace(b'"schema":3', b'"schema":true')), 1, ("schema",)),
+    "schema-1-with-hashes": (lambda ls: ls.__setitem__(0, ls[0].replace(b'"schema":3', b'"schema":1')), 1,
                              ("unknown field 'hash'",)),
     "hash-removed": (lambda ls: ls.__setitem__(2, ls[2][: ls[2].rindex(b',"hash"')] + b"}"), 3, ("'hash'",)),
     "hash-changed": (lambda ls: ls.__setitem__(2, ls[2][:-3] + (b"0" if ls[2][-3:-2] != b"0" else b"1") + b'"}'), 3,
@@ -322,13 +324,9 @@ def test_a_log_cut_at_its_end_verifies_as_far_as_it_goes_and_says_so(tmp_path, c
         assert "no end record" in text and "hash chain intact" in text
 
 
-def test_a_schema_1_log_verifies_and_says_it_has_no_chain(tmp_path, capsys, original):
-    records = _lines(original)
-    for rec in records:
-        rec.pop("hash")
-    records[0]["schema"] = 1
-    log = tmp_path / "old.jsonl"
-    log.write_text("".join(json.dumps(r, separators=(",", ":")) + "\n" for r in records))
+def test_a_schema_1_log_verifies_and_says_it_has_no_chain(tmp_path, capsys):
+    log = as_older_schema(_real_log(tmp_path, schema=1), 1)
+    assert b'"hash"' not in log.read_bytes()
     status, text = _run(capsys, "replay", "--verify", str(log))
     assert status == 0, text
     assert "identical" in text and "no hash chain (schema 1)" in text

@@ -79,7 +79,7 @@ def test_header_holds_the_whole_configuration(sessions):
     writer = open_log(config, sessions)
     Session(config, sink=writer).close()
     first = json.loads(writer.path.read_text().splitlines()[0])
-    assert first["type"] == "header" and first["schema"] == 2 and first["tool"] == "tui-irl"
+    assert first["type"] == "header" and first["schema"] == 3 and first["tool"] == "tui-irl"
     assert first["version"] == __version__
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", first["created"])
     assert first["seed"] == 9 and first["parent"] is None

@@ -5,10 +5,16 @@ the SHA-256 of the whole file with the one the writer produced before its hot pa
 (recorded from that code). Any change to any byte of any line — a float's text, a key's order,
 a digest of the hash chain — changes it. Every log also passes ``replay --verify``.
 
+The hashes were recorded from schema 2 logs. A schema 3 log (what the writer writes now) must
+be that same file but for its header's schema number: with the number set back to 2 and the
+chain computed again (:func:`conftest.as_older_schema`) it hashes to the recorded value.
+
 Two cases changed when the log began to record only the human reward that entered an update
 (an accept's reward in ``replace`` and ``veto`` is 0 now): :data:`BEFORE` keeps their hashes
-from the code before that rule, and ``Session(legacy=True)`` — what verify uses for such logs —
-must still write exactly those bytes, which must still verify.
+from the code before that rule, and ``Session(schema=2)`` — what verify uses for a schema 2
+log — must still write exactly those bytes, which must still verify. Their schema 2 files as
+written between that rule and schema 3 (the current records under a schema 2 header) are
+refused: the header's schema decides which rules replay follows.
 """
 
 from __future__ import annotations
@@ -24,10 +30,11 @@ from pathlib import Path
 import pytest
 
 from tui_irl.session import Session, SessionConfig, open_log, read_log, verify
+from tui_irl.session import replay as replay_module
 from tui_irl.session import writer as writer_module
-from tui_irl.session.replay import LEGACY_NOTE
+from tui_irl.session.replay import OLD_RULES_NOTE
 
-from conftest import run_logged
+from conftest import as_older_schema, run_logged
 
 
 class _FixedDatetime(real_dt.datetime):
@@ -84,29 +91,58 @@ BEFORE = {
 """The hashes of the cases whose bytes the human-reward rule changed, written by the code before it."""
 
 
+@pytest.fixture
+def replays(monkeypatch) -> list:
+    """Every session verify builds, counted: one per log checked."""
+    made: list = []
+    real = replay_module.Session
+
+    def counted(*args, **kwargs):
+        made.append(kwargs.get("schema"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(replay_module, "Session", counted)
+    return made
+
+
 @pytest.mark.parametrize("name", list(BEFORE))
-def test_logs_written_before_the_human_reward_rule_are_remade_and_verify(fixed_header, tmp_path, monkeypatch, name):
+def test_logs_written_before_the_human_reward_rule_are_remade_and_verify(fixed_header, tmp_path, monkeypatch,
+                                                                         replays, name):
     import conftest
 
-    monkeypatch.setattr(conftest, "Session", functools.partial(Session, legacy=True))
+    monkeypatch.setattr(conftest, "Session", functools.partial(Session, schema=2))
     run, changes, undo_every, current = CASES[name]
-    path = run(SessionConfig(**changes), tmp_path, undo_every=undo_every)
+    path = as_older_schema(run(SessionConfig(**changes), tmp_path, undo_every=undo_every))
     data = path.read_bytes()
     assert hashlib.sha256(data).hexdigest() == BEFORE[name] != current
     report = verify(read_log(path))
     assert report.ok, report.message
-    assert LEGACY_NOTE in report.notes
+    assert OLD_RULES_NOTE in report.notes
+    assert replays == [2]  # replayed once, by the rules of its schema
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_a_seeded_session_writes_exactly_the_same_bytes(fixed_header, tmp_path, name):
+def test_a_seeded_session_writes_exactly_the_same_bytes(fixed_header, tmp_path, replays, name):
     run, changes, undo_every, expected = CASES[name]
     path = run(SessionConfig(**changes), tmp_path, undo_every=undo_every)
     data = path.read_bytes()
-    assert hashlib.sha256(data).hexdigest() == expected, data[:300]
+    assert data.startswith(b'{"type":"header","schema":3,')
     report = verify(read_log(path))
     assert report.ok, report.message
-    assert LEGACY_NOTE not in report.notes
+    assert OLD_RULES_NOTE not in report.notes and replays == [3]
+    assert hashlib.sha256(as_older_schema(path).read_bytes()).hexdigest() == expected, data[:300]
+
+
+@pytest.mark.parametrize("name", list(BEFORE))
+def test_a_schema_2_log_with_the_current_records_is_refused(fixed_header, tmp_path, replays, name):
+    """The file these cases wrote between the human-reward rule and schema 3: the current
+    records under a schema 2 header. Replay follows the header (once): it differs."""
+    run, changes, undo_every, expected = CASES[name]
+    path = as_older_schema(run(SessionConfig(**changes), tmp_path, undo_every=undo_every))
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == expected
+    report = verify(read_log(path))
+    assert not report.ok and "human_reward differs" in report.message
+    assert replays == [2]
 
 
 def test_the_fixed_benchmark_log_passes_replay_verify(fixed_header, tmp_path):

@@ -14,7 +14,7 @@ from tui_irl.core.planning import value_iteration
 from tui_irl.session import Session, SessionConfig, read_log
 
 import conftest
-from conftest import run_logged
+from conftest import as_older_schema, run_logged
 
 
 def step(n, episode, t, state, action, nxt, *, explored=False, decision="accept", who="human",
@@ -154,8 +154,8 @@ def test_human_reward_given_counts_what_entered_an_update_in_old_and_new_logs(se
     +h recorded): the metric is the same for both, the rejects' −h and, in shape, the accepts' +h."""
     config = SessionConfig(mode=mode, teacher="noisy:0.3", alpha=0.5, episodes=6, seed=2)
     new = read_log(run_logged(config, sessions / "new"))
-    monkeypatch.setattr(conftest, "Session", functools.partial(Session, legacy=True))
-    old = read_log(run_logged(config, sessions / "old"))
+    monkeypatch.setattr(conftest, "Session", functools.partial(Session, schema=2))
+    old = read_log(as_older_schema(run_logged(config, sessions / "old")))
     accepts = sum(r["decision"] == "accept" and r["feedback"] for r in old.steps)
     rejects = sum(r["decision"] == "reject" for r in old.steps)
     assert accepts and rejects and all(r["human_reward"] == 1.0 for r in old.steps if r["decision"] == "accept")

@@ -14,9 +14,9 @@ from tui_irl.core.agents import Sarsa
 from tui_irl.core.layout import Layout
 from tui_irl.session import Session, SessionConfig, open_log, read_log, run_batch, verify
 from tui_irl.session.config import preset_values
-from tui_irl.session.replay import LEGACY_NOTE
+from tui_irl.session.replay import OLD_RULES_NOTE
 
-from conftest import run_logged
+from conftest import as_older_schema, run_logged
 
 RIGHT = 3
 
@@ -268,19 +268,19 @@ def test_the_rebuilt_table_has_the_update_that_landed_after_a_veto_of_its_entry(
 
 
 def test_a_log_written_before_shows_the_waiting_value_and_still_verifies(sessions, monkeypatch):
-    """Seed 1054 written as before (Session(legacy=True)): its veto of the waiting entry shows
-    the value of the update that waited, and verify accepts it as such a log."""
+    """Seed 1054 written as before (a schema 2 log): its veto of the waiting entry shows the
+    value of the update that waited, and verify accepts it as such a log."""
     import conftest
 
-    monkeypatch.setattr(conftest, "Session", functools.partial(Session, legacy=True))
+    monkeypatch.setattr(conftest, "Session", functools.partial(Session, schema=2))
     config = SessionConfig(**{**preset_values("fast"), "algo": "sarsa", "mode": "veto",
                               "teacher": "noisy:0.2", "episodes": 25, "seed": 1054})
-    log = read_log(run_logged(config, sessions))
+    log = read_log(as_older_schema(run_logged(config, sessions)))
     steps, rows, _, _ = reference_rows_of_old(log)
     differ = [rec for rec, row in zip(steps, rows, strict=True) if rec["q"] != row]
     assert differ and all(not rec["executed"] for rec in differ)
     report = verify(log)
-    assert report.ok and LEGACY_NOTE in report.notes
+    assert report.ok and OLD_RULES_NOTE in report.notes
 
 
 def reference_rows_of_old(log):

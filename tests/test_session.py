@@ -672,7 +672,7 @@ def test_the_records_count_only_the_human_reward_that_entered_the_update(mode):
 
 def test_a_session_that_makes_the_old_records_keeps_the_reward_as_given():
     config = SessionConfig(alpha=0.5, episodes=1, max_steps=5, seed=3)
-    old, new = Session(config, legacy=True), Session(config)
+    old, new = Session(config, schema=2), Session(config)
     while not new.finished:
         a, b = old.feedback("accept", 2.0), new.feedback("accept", 2.0)
         assert (a.human_reward, b.human_reward) == (2.0, 0.0)

@@ -1,26 +1,32 @@
-"""Reading session logs: JSON Lines, schema 2 (hash-chained) or 1, validated as they are read.
+"""Reading session logs: JSON Lines, schema 3, 2 (both hash-chained) or 1, validated as they are read.
 
-Schema 2 (documented in full in the README, "Session log format")::
+Schema 3 (documented in full in the README, "Session log format")::
 
-    {"type":"header","schema":2,"tool":"tui-irl","version":...,"created":...,"seed":...,
+    {"type":"header","schema":3,"tool":"tui-irl","version":...,"created":...,"seed":...,
      "config":{...},"parent":null,"hash":"…"}
     {"type":"step","step":0,"episode":0,"t":0,"state":5,"action":3,...,"hash":"…"}
     {"type":"undo","step":41,"episode":3,"t":5,"hash":"…"}
     {"type":"episode","episode":0,"steps":12,"env_reward":10.0,...,"hash":"…"}
     {"type":"end","reason":"completed","steps":...,"episodes":...,"q":[[...],...],"hash":"…"}
 
-Schema 1 is the same without ``hash``. Every field is checked: its type, its range, its
-enumeration, the order of the keys, and how records follow each other; a schema 2 log's hash
-chain (:mod:`tui_irl.session.logline`) must hold on every line. Anything wrong is reported as
-``file:line: what is wrong``; a last line cut off by a crash is dropped with a warning, so a
-crashed session's log still loads up to its last complete record.
+Schema 2 has the same lines; its records follow the older rules (a step's ``human_reward`` is
+the reward given, used by the update or not; a SARSA veto of the entry of an update that waits
+shows that update's value), and a fitted teacher's header has no ``teacher_model``: replay
+makes a log's records by the rules of its schema (:class:`~tui_irl.session.loop.Session`'s
+``schema``). Schema 1 is schema 2 without ``hash``. Every field is checked: its type, its
+range, its enumeration, the order of the keys, and how records follow each other; a schema 2
+or 3 log's hash chain (:mod:`tui_irl.session.logline`) must hold on every line. Anything wrong
+is reported as ``file:line: what is wrong``; a last line cut off by a crash is dropped with a
+warning, so a crashed session's log still loads up to its last complete record.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,9 +34,9 @@ from tui_irl.core.files import UnreadableFile, read_regular
 from tui_irl.errors import LogFormatError, UserError
 from tui_irl.limits import MAX_LOG_BYTES
 from tui_irl.session.config import PRESETS, SessionConfig
-from tui_irl.session.logline import HASH_DIGITS, SCHEMA, TOOL, digest, split_hash
+from tui_irl.session.logline import CHAINED, HASH_DIGITS, SCHEMA, SELF_CONTAINED, TOOL, digest, split_hash
 
-SCHEMAS = (1, 2)
+SCHEMAS = (1, 2, 3)
 """The schemas it reads (:data:`SCHEMA`, from :mod:`.logline`, is the one it writes)."""
 END_REASONS = ("completed", "quit", "interrupted", "error", "disconnected")
 OUTCOMES = ("goal", "hazard", "timeout")
@@ -57,6 +63,8 @@ _HEADER: dict[str, tuple] = {
     "seed": _INT, "config": (dict,), "parent": (dict, type(None)),
 }
 _HEADER_OPTIONAL: dict[str, tuple] = {"study": (dict,)}
+_HEADER_OPTIONAL_3: dict[str, tuple] = {**_HEADER_OPTIONAL, "teacher_model": (dict,)}
+"""Schema 3 adds ``teacher_model``: what a ``model:PATH`` teacher decides by (:data:`_TEACHER_MODEL`)."""
 _RECORDS: dict[str, dict[str, tuple]] = {
     "step": {"type": (str,), "step": _INT, "episode": _INT, "t": _INT, "state": _INT,
              "action": _INT, "explored": (bool,), "epsilon": _NUM, "decision": (str,),
@@ -76,6 +84,15 @@ _KEY_ORDER_2 = {kind: (*keys, "hash") for kind, keys in _KEY_ORDER.items()}
 _PARENT = {"log": (str,), "step": _INT, "frame": _INT}
 _STUDY = {"name": (str,), "participant": (str,), "condition": (str,), "position": _INT,
           "protocol_sha256": (str,)}
+_TEACHER_MODEL = {"pooled": (list,), "states": (list,), "decisions": _INT, "sources": (list,)}
+"""A fitted teacher's header field (schema 3), written by :meth:`.model_teacher.FittedRates.to_record`:
+``pooled`` — the accept rates of an optimal and of a non-optimal proposal over all states;
+``states`` — one ``[optimal, non-optimal]`` pair per cell of the layout, each a rate of its own
+or null for the pooled one; ``decisions`` — the person's decisions fitted; ``sources`` — the
+SHA-256 (64 hex digits) of each log fitted."""
+MAX_MODEL_SOURCES = 100_000
+"""The most source logs a fitted teacher's header may name."""
+_SHA256 = re.compile(r"[0-9a-f]{64}")
 _LARGEST = 2**1023
 """Whole numbers beyond this are no doubles: a field that holds a number refuses them."""
 _STR_OR_NULL = (str, type(None))
@@ -120,8 +137,13 @@ class SessionLog:
 
     @property
     def schema(self) -> int:
-        """The log's schema: 2 carries a hash chain, 1 does not."""
+        """The log's schema: 3 the current records, 2 the older ones; 1 has no hash chain."""
         return self.header.get("schema", SCHEMA)
+
+    @property
+    def teacher_model(self) -> dict | None:
+        """A fitted teacher's rates and sources (schema 3, teacher ``model:PATH``), else None."""
+        return self.header.get("teacher_model")
 
     @property
     def end(self) -> dict | None:
@@ -222,7 +244,7 @@ def _check_record(rec: object, where: str, schema: int) -> dict:
     if spec is None:
         raise LogFormatError(f"{where}: unknown record type {_show(kind)} "
                              f"(field 'type' must be {', '.join(_RECORDS)})")
-    _check_keys(rec, _KEY_ORDER_2[kind] if schema >= 2 else _KEY_ORDER[kind], where, kind)
+    _check_keys(rec, _KEY_ORDER_2[kind] if schema >= CHAINED else _KEY_ORDER[kind], where, kind)
     _check_fields(rec, spec, where, kind)
     for key in _NONNEGATIVE.get(kind, ()):
         if not 0 <= rec[key] <= _INT64:
@@ -268,10 +290,11 @@ def _check_header(rec: dict, where: str) -> SessionConfig:
     """Every field of the header, and its configuration; returns the configuration."""
     schema = rec["schema"]
     spec = dict(_HEADER)
-    if schema >= 2:
+    if schema >= CHAINED:
         spec["hash"] = (str,)
+    optional = _HEADER_OPTIONAL_3 if schema >= SELF_CONTAINED else _HEADER_OPTIONAL
     for key in rec:
-        if key not in spec and key not in _HEADER_OPTIONAL:
+        if key not in spec and key not in optional:
             raise LogFormatError(f"{where}: header has an unknown field {_show(key)}")
     _check_fields(rec, spec, where, "header")
     try:
@@ -306,12 +329,64 @@ def _check_header(rec: dict, where: str) -> SessionConfig:
         raise LogFormatError(f"{where}: bad configuration: {exc}") from None
     except (TypeError, ValueError, OverflowError) as exc:  # a value the checks above let through
         raise LogFormatError(f"{where}: bad configuration: {exc}") from None
+    _check_teacher_model(rec, cfg, where, schema)
     if cfg.preset is not None and (not isinstance(cfg.preset, str) or cfg.preset not in PRESETS):
         raise LogFormatError(f"{where}: config field 'preset' must be one of {', '.join(PRESETS)} or null, "
                              f"not {_show(cfg.preset)}")
     if isinstance(rec["seed"], bool) or rec["seed"] != cfg.seed:
         raise LogFormatError(f"{where}: header field 'seed' is {rec['seed']}, but config.seed is {cfg.seed}")
     return cfg
+
+
+def _check_teacher_model(rec: dict, cfg: SessionConfig, where: str, schema: int) -> None:
+    """A schema 3 header holds ``teacher_model`` exactly when its teacher is ``model:PATH``."""
+    from tui_irl.session.teachers import parse_teacher
+
+    fitted = parse_teacher(cfg.teacher).name == "model"
+    if "teacher_model" not in rec:
+        if fitted and schema >= SELF_CONTAINED:
+            raise LogFormatError(f"{where}: header is missing 'teacher_model' (the fitted rates of its "
+                                 f"teacher {_show(cfg.teacher)})")
+        return
+    if not fitted:
+        raise LogFormatError(f"{where}: header field 'teacher_model' is for a model:PATH teacher only, "
+                             f"not {_show(cfg.teacher)}")
+    model = rec["teacher_model"]
+    if not isinstance(model, dict):
+        raise LogFormatError(f"{where}: header field 'teacher_model' must be an object, not {_show(model)}")
+    _sub_object(model, _TEACHER_MODEL, where, "teacher_model")
+    name = "header field 'teacher_model."
+    if tuple(model) != tuple(_TEACHER_MODEL):
+        raise LogFormatError(f"{where}: {name[:-1]}' has its fields out of order ({', '.join(model)})")
+    _rates(model["pooled"], where, name + "pooled'", pooled=True)
+    n_cells = cfg.layout.n_cells
+    if len(model["states"]) != n_cells:
+        raise LogFormatError(f"{where}: {name}states' must hold one pair per cell of the layout ({n_cells}), "
+                             f"not {len(model['states'])}")
+    for pair in model["states"]:
+        _rates(pair, where, name + "states'", pooled=False)
+    if not 1 <= model["decisions"] <= _INT64:
+        raise LogFormatError(f"{where}: {name}decisions' must be a count from 1 to 2**63-1, "
+                             f"not {_show(model['decisions'])}")
+    sources = model["sources"]
+    if not 1 <= len(sources) <= MAX_MODEL_SOURCES:
+        raise LogFormatError(f"{where}: {name}sources' must name 1 to {MAX_MODEL_SOURCES:,} logs, not {len(sources):,}")
+    for digest_text in sources:
+        if not isinstance(digest_text, str) or not _SHA256.fullmatch(digest_text):
+            raise LogFormatError(f"{where}: {name}sources' must hold SHA-256 digests (64 hex digits, "
+                                 f"lower case), not {_show(digest_text)}")
+
+
+def _rates(pair: object, where: str, name: str, *, pooled: bool) -> None:
+    """``[optimal, non-optimal]`` accept rates: numbers in [0, 1] (null too, where not ``pooled``)."""
+    what = "accept rates in [0, 1]" if pooled else "accept rates in [0, 1] or null (the pooled rate)"
+    if not isinstance(pair, list) or len(pair) != 2:
+        raise LogFormatError(f"{where}: {name} must hold pairs of {what}, not {_show(pair)}")
+    for v in pair:
+        if v is None and not pooled:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v <= 1:  # NaN fails the bounds
+            raise LogFormatError(f"{where}: {name} must hold pairs of {what}, not {_show(v)}")
 
 
 def _sub_object(value: dict, spec: dict, where: str, name: str, *, optional: tuple = ()) -> None:
@@ -354,10 +429,25 @@ def read_log(path: str | Path) -> SessionLog:
             is dropped with a warning in :attr:`SessionLog.warnings`.
     """
     p = Path(path)
+    return _load(p, _read(p))
+
+
+def read_log_and_digest(path: str | Path) -> tuple[SessionLog, str]:
+    """:func:`read_log`, and the SHA-256 of the bytes it read (64 hex digits)."""
+    p = Path(path)
+    data = _read(p)
+    return _load(p, data), hashlib.sha256(data).hexdigest()
+
+
+def _read(p: Path) -> bytes:
     try:
-        data = read_regular(p, MAX_LOG_BYTES)  # not /dev/zero, a FIFO or a folder; not too big
+        return read_regular(p, MAX_LOG_BYTES)  # not /dev/zero, a FIFO or a folder; not too big
     except UnreadableFile as exc:
         raise LogFormatError(f"{p}: cannot read: {exc}") from None
+
+
+def _load(p: Path, data: bytes) -> SessionLog:
+    """Validate the bytes ``data`` of the log at ``p``."""
     if not data.strip():
         raise NotASessionLog(f"{p}: empty file, not a tui-irl session log")
     if data.startswith(b"\xef\xbb\xbf"):
@@ -393,7 +483,7 @@ def read_log(path: str | Path) -> SessionLog:
             if isinstance(schema, bool) or schema not in SCHEMAS:
                 raise LogFormatError(
                     f"{where}: unknown log schema {_show(schema)} (header field 'schema': this tui-irl "
-                    "reads schemas 1 and 2)"
+                    f"reads schemas {', '.join(map(str, SCHEMAS[:-1]))} and {SCHEMAS[-1]})"
                 )
             config = _check_header(rec, where)
             header = rec
@@ -405,8 +495,8 @@ def read_log(path: str | Path) -> SessionLog:
                 raise LogFormatError(f"{where}: record after the end record")
             if rec["type"] == "resume" and (not records or records[-1]["type"] != "end"):
                 raise LogFormatError(f"{where}: a resume record must follow an end record")
-        if schema >= 2:
-            previous = _chain(raw, rec, previous, where)
+        if schema >= CHAINED:
+            previous = _chain(raw, rec, previous, where, schema)
         if number > 1:
             rec["_line"] = number
             records.append(rec)
@@ -420,11 +510,11 @@ def read_log(path: str | Path) -> SessionLog:
     return log
 
 
-def _chain(raw: bytes, rec: dict, previous: bytes, where: str) -> bytes:
-    """Check a schema 2 line's digest against the chain; the digest for the next line."""
+def _chain(raw: bytes, rec: dict, previous: bytes, where: str, schema: int) -> bytes:
+    """Check a chained line's digest against the chain; the digest for the next line."""
     parts = split_hash(raw)
     if parts is None or rec.get("hash") != parts[1] or len(parts[1]) != HASH_DIGITS:
-        raise LogFormatError(f"{where}: field 'hash' must end the line as 32 hex digits (schema 2)")
+        raise LogFormatError(f"{where}: field 'hash' must end the line as 32 hex digits (schema {schema})")
     body, carried = parts
     if digest(previous, body) != carried:
         raise LogFormatError(

@@ -1,6 +1,6 @@
-"""The text of log lines, and the hash chain that links them (schema 2).
+"""The text of log lines, and the hash chain that links them (schemas 2 and 3).
 
-Every line of a schema 2 log ends with ``,"hash":"<32 hex digits>"}``. The digest is the first
+Every line of a schema 2 or 3 log ends with ``,"hash":"<32 hex digits>"}``. The digest is the first
 128 bits of SHA-256 over the previous line's digest (its 32 hex digits as ASCII; nothing for the
 header) followed by the line's own text up to the comma before ``"hash"``::
 
@@ -21,8 +21,13 @@ from __future__ import annotations
 import hashlib
 import json
 
-SCHEMA = 2
-"""The log schema this version writes."""
+SCHEMA = 3
+"""The log schema this version writes (see :mod:`.log` for what each schema holds)."""
+CHAINED = 2
+"""The first schema with a hash chain."""
+SELF_CONTAINED = 3
+"""The first schema whose records hold only the human reward that entered the update and
+whose header holds a fitted teacher's rates (``teacher_model``): a log that replays on its own."""
 TOOL = "tui-irl"
 """The ``tool`` of every header this program writes."""
 HASH_KEY = ',"hash":"'
@@ -44,7 +49,7 @@ def digest(previous: bytes, body: bytes) -> str:
 
 
 def split_hash(raw: bytes) -> tuple[bytes, str] | None:
-    """A schema 2 line's body and the digest it carries, or None if it does not end with one."""
+    """A chained line's body and the digest it carries, or None if it does not end with one."""
     line = raw
     if len(line) < _TAIL or not line.endswith(b'"}'):
         return None

@@ -42,8 +42,10 @@ Feedback modes (``SessionConfig.mode``; h is the human reward given with the dec
 
 The human reward of a record (and an episode's total) is the part that entered the update:
 all of it in ``shape`` and on a reject, none on an accept in ``replace`` or ``veto`` (recorded
-as 0; see :func:`human_reward_used`). Logs written before this rule record it as given; replay
-verifies them with the records made as they were then (``Session(legacy=True)``).
+as 0; see :func:`human_reward_used`). These are the record rules of log schema 3. Schemas 1
+and 2 record the human reward as given, and a veto of a waiting SARSA update's entry there
+shows that update's value; ``Session(config, schema=2)`` makes its records so (the learning is
+the same), and replay verifies a log by the rules of its header's schema.
 
 Everything random — start cells, ε-greedy choices and tie-breaks, noisy teachers — comes from
 one ``numpy.random.Generator`` made from ``config.seed``; undo restores its state exactly.
@@ -52,7 +54,7 @@ one ``numpy.random.Generator`` made from ``config.seed``; undo restores its stat
 from __future__ import annotations
 
 from collections import deque
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
@@ -63,7 +65,11 @@ from tui_irl.core.rng import UniformStream
 from tui_irl.errors import UserError
 from tui_irl.limits import MAX_REWARD
 from tui_irl.session.config import SessionConfig
+from tui_irl.session.logline import SCHEMA, SELF_CONTAINED
 from tui_irl.session.teachers import ACCEPT, REJECT, Teacher, make_teacher, needs_plan, parse_teacher
+
+if TYPE_CHECKING:
+    from tui_irl.session.model_teacher import FittedRates
 
 GOAL, HAZARD, TIMEOUT = "goal", "hazard", "timeout"
 DEFAULT_UNDO_DEPTH = 1_000
@@ -201,7 +207,9 @@ class Sink(Protocol):
     A sink may also have ``row_changed(state)``: the session calls it when a waiting SARSA
     update lands on an entry whose last record showed another value (a veto of that entry came
     in between), so the next record of ``state`` changes two entries (the log writer then writes
-    that row afresh).
+    that row afresh). And it may have ``teacher_model``: the fitted rates
+    (:class:`~.model_teacher.FittedRates`) its log's header records, which a ``model:PATH``
+    teacher then decides by.
     """
 
     def step(self, step: Step) -> None: ...
@@ -249,14 +257,23 @@ class Session:
             fastest, for scripts).
         buffered_rng: draw the generator's numbers a block at a time (the same numbers; see
             :mod:`tui_irl.core.rng`). Only a test turns it off, to prove that.
-        legacy: make the records as logs written before the current record rules were (the
-            human reward as given, used or not; a veto of a waiting SARSA update's entry showing
-            that update's value). The learning is the same; replay uses it to verify such logs.
+        schema: the log schema whose record rules the records follow: 3 (the default, what
+            the writer writes) or 1 and 2 (the human reward as given, used or not; a veto of a
+            waiting SARSA update's entry showing that update's value). The learning is the same;
+            replay passes a log's schema.
+        teacher_model: the rates a ``model:PATH`` teacher decides by (a log's
+            :attr:`~.log.SessionLog.teacher_model`, read back); without them, the sink's
+            ``teacher_model``, else a fit of the logs PATH names, made now.
+
+    Raises:
+        ValueError: for a schema that is no log schema.
     """
 
     def __init__(self, config: SessionConfig, *, sink: Sink | None = None,
                  undo_depth: int = DEFAULT_UNDO_DEPTH, buffered_rng: bool = True,
-                 legacy: bool = False) -> None:
+                 schema: int = SCHEMA, teacher_model: FittedRates | None = None) -> None:
+        if isinstance(schema, bool) or schema not in range(1, SCHEMA + 1):
+            raise ValueError(f"no log schema {schema!r} (1 to {SCHEMA})")
         self.config = config
         self.rng = np.random.default_rng(config.seed)
         self.env = Warehouse(
@@ -267,8 +284,11 @@ class Session:
         self.agent = make_agent(config, self.env.n_states, self.env.n_actions, self.rng)
         spec = parse_teacher(config.teacher)
         self._plan: Plan | None = None
+        if teacher_model is None:
+            teacher_model = getattr(sink, "teacher_model", None)
         self.teacher: Teacher = make_teacher(
-            spec, self.plan if needs_plan(spec) else None, self.rng, config.reward_size, layout=config.layout
+            spec, self.plan if needs_plan(spec) else None, self.rng, config.reward_size, layout=config.layout,
+            rates=teacher_model,
         )
         self.stream = UniformStream(self.rng) if buffered_rng else None
         # What the hot path checks before each decision (a full dummy list without a stream).
@@ -297,8 +317,9 @@ class Session:
         self._defer = self._sarsa and self._veto
         """SARSA under veto: an executed step's update waits for the next action executed."""
         self._pending: _Pending | None = None
-        self._legacy = legacy
-        self._accept_counts = legacy or human_reward_used(config.mode, ACCEPT)
+        self._old_records = schema < SELF_CONTAINED
+        """Records by the rules of schemas 1 and 2."""
+        self._accept_counts = self._old_records or human_reward_used(config.mode, ACCEPT)
         """Whether an accept's human reward goes into its record (a reject's always does)."""
         self._goal = self.env.layout.index(self.env.layout.goal)
         self._undo: deque | None = deque(maxlen=undo_depth) if undo_depth > 0 else None
@@ -528,7 +549,7 @@ class Session:
                 continue
             before.append(patching)
             if rec.state == w.s:
-                if i and rec.action == w.a and not self._legacy:
+                if i and rec.action == w.a and not self._old_records:
                     patching = False
                 if patching:
                     row = list(rec.q)

@@ -11,9 +11,13 @@ Each rate is the posterior mean under a Beta(1, 1) prior, ``(accepts + 1) / (dec
 
 As a teacher it judges every proposal, like a person: it accepts with the fitted probability
 of the proposal's kind and state, and rejects otherwise (one uniform draw from the session's
-generator per decision). ``@BUDGET`` caps its feedback as for the other teachers. The fit is
-deterministic, so a session with this teacher replays exactly as long as the logs it was
-fitted on are unchanged.
+generator per decision). ``@BUDGET`` caps its feedback as for the other teachers.
+
+A session's log keeps what its teacher decides by (:class:`FittedRates`: the pooled rates, each
+state's own, and the SHA-256 of every log fitted) in its header's ``teacher_model`` (schema 3),
+and replay uses those rates: the log verifies on its own, whatever becomes of the logs it was
+fitted on. A schema 2 log has only the path; replay fits those logs again (the fit is
+deterministic), so it verifies as long as they are unchanged.
 """
 
 from __future__ import annotations
@@ -43,12 +47,52 @@ def layout_key(layout: Layout) -> str:
 
 
 @dataclass(frozen=True)
+class FittedRates:
+    """What a fitted teacher decides by in one session, as the header of its log keeps it.
+
+    ``pooled`` is the accept rate of an optimal and of a non-optimal proposal over all states;
+    ``states`` has an ``(optimal, non-optimal)`` pair for each state of the session's layout,
+    each a rate of the state's own or None where the pooled rate applies; ``decisions`` counts
+    the human decisions fitted, and ``sources`` holds the SHA-256 of each log fitted.
+    """
+
+    pooled: tuple[float, float]
+    states: tuple[tuple[float | None, float | None], ...]
+    decisions: int
+    sources: tuple[str, ...]
+
+    def accept_table(self, optimal: np.ndarray) -> np.ndarray:
+        """The accept probability of every ``(state, action)``.
+
+        Args:
+            optimal: the ``(n_states, 4)`` optimal-action table of the session's environment.
+        """
+        if optimal.shape[0] != len(self.states):
+            raise ValueError(f"fitted rates for {len(self.states)} states, not {optimal.shape[0]}")
+        p_opt, p_non = self.pooled
+        opt = np.array([p_opt if o is None else o for o, _ in self.states], float)
+        non = np.array([p_non if n is None else n for _, n in self.states], float)
+        return np.where(optimal, opt[:, None], non[:, None])
+
+    def to_record(self) -> dict:
+        """The header field ``teacher_model`` (declared and checked in :mod:`.log`)."""
+        return {"pooled": list(self.pooled), "states": [list(pair) for pair in self.states],
+                "decisions": self.decisions, "sources": list(self.sources)}
+
+    @classmethod
+    def from_record(cls, record: dict) -> FittedRates:
+        """Read back :meth:`to_record`'s output (a header the log reader has checked)."""
+        return cls(pooled=tuple(record["pooled"]), states=tuple(tuple(pair) for pair in record["states"]),
+                   decisions=record["decisions"], sources=tuple(record["sources"]))
+
+
+@dataclass(frozen=True)
 class HumanModel:
     """Accept counts of a person's recorded decisions.
 
     ``counts`` is ``(n_states, 4)``: accepted optimal, optimal, accepted non-optimal, non-optimal
     proposals per state, on the layout :attr:`layout` (the first log's; logs on other layouts
-    count in the pooled rates only).
+    count in the pooled rates only). ``digests`` holds the SHA-256 of each of the ``sources``.
     """
 
     sources: tuple[str, ...]
@@ -56,6 +100,7 @@ class HumanModel:
     counts: np.ndarray
     pooled: tuple[int, int, int, int]
     decisions: int = field(default=0)
+    digests: tuple[str, ...] = field(default=())
 
     @staticmethod
     def rate(accepts, n):
@@ -68,6 +113,23 @@ class HumanModel:
         a_opt, n_opt, a_non, n_non = self.pooled
         return float(self.rate(a_opt, n_opt)), float(self.rate(a_non, n_non))
 
+    def rates(self, layout: Layout | None, n_states: int) -> FittedRates:
+        """The rates a teacher decides by in an environment.
+
+        Args:
+            layout: its layout; per-state rates apply only if it is the fitted one.
+            n_states: its number of states.
+        """
+        own: list[tuple[float | None, float | None]] = [(None, None)] * n_states
+        if layout is not None and layout_key(layout) == self.layout and self.counts.shape[0] == n_states:
+            c = self.counts
+            opt = self.rate(c[:, 0], c[:, 1])
+            non = self.rate(c[:, 2], c[:, 3])
+            own = [(float(opt[s]) if c[s, 1] >= MIN_DECISIONS else None,
+                    float(non[s]) if c[s, 3] >= MIN_DECISIONS else None) for s in range(n_states)]
+        return FittedRates(pooled=self.pooled_rates, states=tuple(own), decisions=self.decisions,
+                           sources=self.digests)
+
     def accept_table(self, optimal: np.ndarray, layout: Layout | None) -> np.ndarray:
         """The accept probability of every ``(state, action)`` of an environment.
 
@@ -75,17 +137,7 @@ class HumanModel:
             optimal: the environment's ``(n_states, 4)`` optimal-action table.
             layout: its layout; per-state rates apply only if it is the fitted one.
         """
-        p_opt, p_non = self.pooled_rates
-        n_states = optimal.shape[0]
-        opt = np.full(n_states, p_opt)
-        non = np.full(n_states, p_non)
-        if layout is not None and layout_key(layout) == self.layout and self.counts.shape[0] == n_states:
-            c = self.counts
-            own = c[:, 1] >= MIN_DECISIONS
-            opt[own] = self.rate(c[own, 0], c[own, 1])
-            own = c[:, 3] >= MIN_DECISIONS
-            non[own] = self.rate(c[own, 2], c[own, 3])
-        return np.where(optimal, opt[:, None], non[:, None])
+        return self.rates(layout, optimal.shape[0]).accept_table(optimal)
 
 
 def model_paths(spec: str) -> list[Path]:
@@ -121,15 +173,16 @@ def fit_model(spec: str) -> HumanModel:
 
 @lru_cache(maxsize=16)
 def _fit(paths: tuple[str, ...], _mtimes: tuple[int, ...]) -> HumanModel:
-    from tui_irl.session.log import read_log
+    from tui_irl.session.log import read_log_and_digest
 
     pooled = np.zeros(4, np.int64)
     counts: np.ndarray | None = None
     first_layout: str | None = None
     plans: dict[str, np.ndarray] = {}
     used = []
+    digests = []
     for path in paths:
-        log = read_log(path)
+        log, sha256 = read_log_and_digest(path)
         human = [s for s in log.steps if s["who"] == "human"]
         if not human:
             continue
@@ -156,19 +209,41 @@ def _fit(paths: tuple[str, ...], _mtimes: tuple[int, ...]) -> HumanModel:
         elif layout_key(c.layout) == first_layout:
             counts = counts + here
         used.append(path)
+        digests.append(sha256)
     if counts is None:
         raise UserError(f"teacher model: none of the {len(paths)} logs holds a human decision to fit")
     return HumanModel(sources=tuple(used), layout=first_layout, counts=counts,
-                      pooled=tuple(int(x) for x in pooled), decisions=int(pooled[1] + pooled[3]))
+                      pooled=tuple(int(x) for x in pooled), decisions=int(pooled[1] + pooled[3]),
+                      digests=tuple(digests))
+
+
+def session_rates(spec: str, layout: Layout) -> FittedRates:
+    """The rates a session with teacher ``spec`` (``model:PATH``) on ``layout`` decides by.
+
+    Fitted now: what a new log's header records.
+
+    Raises:
+        UserError: as :func:`fit_model`.
+    """
+    from tui_irl.session.teachers import parse_teacher
+
+    return fit_model(parse_teacher(spec).path).rates(layout, layout.n_cells)
 
 
 class ModelTeacher(Teacher):
-    """Accepts with the fitted person's probability for the proposal's kind and state."""
+    """Accepts with the fitted person's probability for the proposal's kind and state.
 
-    def __init__(self, spec: TeacherSpec, plan, rng, reward_size: float, *, layout: Layout | None = None) -> None:
+    ``rates``: what to decide by (a log's ``teacher_model``); without them, the logs the spec
+    names are fitted now.
+    """
+
+    def __init__(self, spec: TeacherSpec, plan, rng, reward_size: float, *, layout: Layout | None = None,
+                 rates: FittedRates | None = None) -> None:
         super().__init__(spec, plan, rng, reward_size)
-        self.model = fit_model(spec.path)
-        self.table = self.model.accept_table(plan.optimal, layout)
+        if rates is None:
+            rates = fit_model(spec.path).rates(layout, plan.optimal.shape[0])
+        self.rates = rates
+        self.table = rates.accept_table(plan.optimal)
         """Accept probability by ``(state, action)``."""
 
     def _judge(self, proposal):

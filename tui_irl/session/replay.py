@@ -7,10 +7,11 @@ final Q-table — must equal the log exactly (floats compared by their bits). A 
 continued past its episode budget is continued in the replay as well. A log that a crash cut
 short (no end record) is checked as far as it goes.
 
-A log written before the current record rules (:class:`~tui_irl.session.loop.Session`'s
-``legacy``: the human reward recorded as given, used or not; a SARSA veto of the entry of an
-update that waited showing that update's value) is checked against the records made as they
-were then: the whole log must follow one of the two.
+The records are made by the rules of the log's schema (:class:`~tui_irl.session.loop.Session`'s
+``schema``): a schema 1 or 2 log by the older ones (the human reward recorded as given, used or
+not; a SARSA veto of the entry of an update that waited showing that update's value), a schema 3
+log by the current ones. A ``model:PATH`` teacher decides by the rates its schema 3 header
+records (``teacher_model``); a schema 2 log has none, so the logs PATH names are fitted again.
 """
 
 from __future__ import annotations
@@ -19,9 +20,14 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from tui_irl.session.log import SessionLog
+from tui_irl.session.logline import CHAINED, SELF_CONTAINED
 from tui_irl.session.loop import STEP_FIELDS, Episode, Session, Step
+
+if TYPE_CHECKING:
+    from tui_irl.session.model_teacher import FittedRates
 
 
 class Mismatch(Exception):
@@ -133,7 +139,7 @@ def rebuild(log: SessionLog, *, sink=None, until: Callable[[dict], bool] | None 
     Returns:
         The session in the state after the records that were applied.
     """
-    session = Session(log.config, sink=sink)
+    session = Session(log.config, sink=sink, teacher_model=teacher_model(log))
     done = 0
     for rec in log.records:
         kind = rec["type"]
@@ -169,34 +175,37 @@ def _apply_step(session: Session, rec: dict) -> None:
                          response_ms=rec["response_ms"])
 
 
-LEGACY_NOTE = "older records (human rewards as given, used or not): checked as tui-irl wrote them then"
-"""What verify adds to the notes of a log written before the current record rules."""
+OLD_RULES_NOTE = "records of schema 1 and 2 (human rewards as given, used or not): checked by that schema's rules"
+"""What verify adds to the notes of a schema 1 or 2 log."""
+
+
+def teacher_model(log: SessionLog) -> FittedRates | None:
+    """The rates a ``model:PATH`` teacher of ``log`` decides by, as its header records them.
+
+    A :class:`~.model_teacher.FittedRates`, or None: another teacher, or a schema 2 log.
+    """
+    record = log.teacher_model
+    if record is None:
+        return None
+    from tui_irl.session.model_teacher import FittedRates as Rates
+
+    return Rates.from_record(record)
 
 
 def verify(log: SessionLog) -> VerifyReport:
     """Rebuild the session of ``log`` and check every record against it.
 
-    The records are made by the current rules and, if the log differs from them, as logs were
-    written before; the log verifies if it follows one of them throughout.
+    The records are made by the rules of the log's schema (see the module's text).
 
     Returns:
-        A :class:`VerifyReport`; ``ok`` is False with the first difference in ``message`` (of
-        the rules that got further).
+        A :class:`VerifyReport`; ``ok`` is False with the first difference in ``message``.
+
+    Raises:
+        UserError: for a schema 2 log of a ``model:PATH`` teacher whose logs cannot be fitted.
     """
-    report = _verify(log, legacy=False)
-    if report.ok:
-        return report
-    older = _verify(log, legacy=True)
-    if older.ok:
-        older.notes = (*older.notes, LEGACY_NOTE)
-        return older
-    return older if older.steps > report.steps else report
-
-
-def _verify(log: SessionLog, *, legacy: bool) -> VerifyReport:
     records = deque(log.records)
     checker = _Checker(records, complete=log.end is not None)
-    session = Session(log.config, sink=checker, legacy=legacy)
+    session = Session(log.config, sink=checker, schema=log.schema, teacher_model=teacher_model(log))
     try:
         # Driven by the log's records; the checker takes them as the session reports them
         # (later, for records that wait for a SARSA update under veto).
@@ -228,10 +237,12 @@ def _verify(log: SessionLog, *, legacy: bool) -> VerifyReport:
 def _notes(log: SessionLog) -> tuple[str, ...]:
     """What verify says beside the replay: the hash chain, and a missing end record."""
     notes = []
-    if log.schema >= 2:
+    if log.schema >= CHAINED:
         notes.append(f"hash chain intact over {log.lines} lines")
     else:
         notes.append("no hash chain (schema 1): an edit of a person's decision cannot be detected")
+    if log.schema < SELF_CONTAINED:
+        notes.append(OLD_RULES_NOTE)
     if log.end is None:
         notes.append("no end record: the session did not close (a crash or a kill); "
                      "checked as far as the log goes")
@@ -264,7 +275,8 @@ def branch(log: SessionLog, frames: int, sessions_dir=None):
                 break
             step += 1 if rec["type"] == "step" else -1
             done += 1
-    writer = open_log(log.config, sessions_dir, parent={"log": str(log.path), "step": step, "frame": frames})
+    writer = open_log(log.config, sessions_dir, parent={"log": str(log.path), "step": step, "frame": frames},
+                      teacher_model=teacher_model(log))
     try:
         session = rebuild(log, sink=writer, frames=frames)
         if session.closed:

@@ -288,8 +288,10 @@ def needs_plan(spec: TeacherSpec) -> bool:
 
 
 def make_teacher(spec: str | TeacherSpec, plan: Plan | None, rng: np.random.Generator, reward_size: float,
-                 *, layout=None) -> Teacher:
+                 *, layout=None, rates=None) -> Teacher:
     """Build the teacher a spec names (``layout``: the session's, for ``model``'s per-state rates).
+
+    ``rates``: ``model``'s :class:`~.model_teacher.FittedRates` from a log, instead of a fit now.
 
     Raises:
         TeacherSpecError: if the spec is bad.
@@ -301,5 +303,5 @@ def make_teacher(spec: str | TeacherSpec, plan: Plan | None, rng: np.random.Gene
     if parsed.name == "model":
         from tui_irl.session.model_teacher import ModelTeacher
 
-        return ModelTeacher(parsed, plan, rng, reward_size, layout=layout)
+        return ModelTeacher(parsed, plan, rng, reward_size, layout=layout, rates=rates)
     return TEACHERS[parsed.name](parsed, plan, rng, reward_size)

@@ -27,12 +27,17 @@ import os
 import secrets
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tui_irl import __version__
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.logline import SCHEMA, TOOL, LineFormatter, json_line
 from tui_irl.session.loop import Episode, Step
+from tui_irl.session.teachers import parse_teacher
+
+if TYPE_CHECKING:
+    from tui_irl.session.model_teacher import FittedRates
 
 FLUSH_SECONDS = 0.001
 """Longest time a record waits in memory while steps come faster than this."""
@@ -117,6 +122,13 @@ def _create_whole(path: Path, first: bytes) -> int:
     return fd
 
 
+def _fitted(config: SessionConfig) -> FittedRates:
+    """The rates of ``config``'s ``model:PATH`` teacher, fitted now."""
+    from tui_irl.session.model_teacher import session_rates
+
+    return session_rates(config.teacher, config.layout)
+
+
 def _negative_zero_possible(config: SessionConfig) -> bool:
     """Whether the session's rewards can be ``-0.0`` (a reward size of 0 gives −0.0 on a reject)."""
     values = (config.goal_reward, config.hazard_reward, config.step_reward)
@@ -135,17 +147,25 @@ class LogWriter:
         parent: for a branched session, ``{"log": path, "step": n, "frame": f}`` of where it came from.
         study: for a session of a study, ``{"name", "participant", "condition", "position",
             "protocol_sha256"}`` (written in the header when given).
+        teacher_model: for a ``model:PATH`` teacher, the rates it decides by (a branch's, from
+            its parent); without them the logs PATH names are fitted now. The header records
+            them, and the session the writer is the sink of decides by them.
 
     Raises:
         LogWriteError: if the file exists or cannot be created or written.
+        UserError: if a ``model:PATH`` teacher's logs cannot be fitted (before any file is made).
     """
 
     def __init__(self, path: str | Path, config: SessionConfig, *, parent: dict | None = None,
-                 study: dict | None = None) -> None:
+                 study: dict | None = None, teacher_model: FittedRates | None = None) -> None:
         self.path = Path(path)
         self.closed = True
         self.failure: str | None = None
         """Why writing stopped, once a write failed."""
+        self.teacher_model = teacher_model
+        """What a ``model:PATH`` teacher decides by, as the header records it (None for the others)."""
+        if teacher_model is None and parse_teacher(config.teacher).name == "model":
+            self.teacher_model = _fitted(config)
         self._fmt = LineFormatter(config.layout.n_cells, exact_zeros=_negative_zero_possible(config))
         header = {
             "type": "header", "schema": SCHEMA, "tool": TOOL, "version": __version__,
@@ -154,6 +174,8 @@ class LogWriter:
         }
         if study is not None:
             header["study"] = study
+        if self.teacher_model is not None:
+            header["teacher_model"] = self.teacher_model.to_record()
         first = self._fmt.record(header).encode()
         try:
             self._fd = _create_whole(self.path, first)
@@ -324,19 +346,20 @@ def new_log_path(folder: Path, config: SessionConfig, *, now: _dt.datetime | Non
 
 
 def open_log(config: SessionConfig, folder: str | Path | None = None, *, parent: dict | None = None,
-             study: dict | None = None) -> LogWriter:
+             study: dict | None = None, teacher_model: FittedRates | None = None) -> LogWriter:
     """Create a new log for ``config`` in the sessions folder, trying the next name if one is taken.
 
-    ``parent`` and ``study`` go into the header as :class:`LogWriter` describes.
+    ``parent``, ``study`` and ``teacher_model`` go into the header as :class:`LogWriter` describes.
 
     Raises:
         LogWriteError: if the log cannot be created (the message says why: a full disk, …).
+        UserError: if a ``model:PATH`` teacher's logs cannot be fitted.
     """
     base = sessions_dir(folder)
     for _ in range(100):
         path = new_log_path(base, config)
         try:
-            return LogWriter(path, config, parent=parent, study=study)
+            return LogWriter(path, config, parent=parent, study=study, teacher_model=teacher_model)
         except LogWriteError:
             if not os.path.lexists(path):  # not a race for the name: a real failure
                 raise
