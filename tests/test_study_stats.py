@@ -152,9 +152,9 @@ def small_report(k: int = 3, n: int = 8, *, correction: str = "holm") -> StudyRe
     return rep
 
 
-FLOOR_PYTHON = os.environ.get("TUI_IRL_FLOOR_PYTHON", "/tmp/scipyfloor/bin/python")
+FLOOR_PYTHON = os.environ.get("TUI_IRL_FLOOR_PYTHON", "/tmp/tui-irl-scipy-floor/bin/python")
 """A Python with the floor scipy (1.10) and numpy below 2, made by hand:
-``python -m venv /tmp/scipyfloor && /tmp/scipyfloor/bin/pip install 'scipy==1.10.1' 'numpy<2' gymnasium``."""
+``python -m venv /tmp/tui-irl-scipy-floor && /tmp/tui-irl-scipy-floor/bin/pip install 'scipy==1.10.1' 'numpy<2' gymnasium``."""
 
 _FLOOR_SCRIPT = """
 import json, sys
