@@ -379,14 +379,15 @@ def _check_teacher_model(rec: dict, cfg: SessionConfig, where: str, schema: int)
 
 def _rates(pair: object, where: str, name: str, *, pooled: bool) -> None:
     """``[optimal, non-optimal]`` accept rates: numbers in [0, 1] (null too, where not ``pooled``)."""
-    what = "accept rates in [0, 1]" if pooled else "accept rates in [0, 1] or null (the pooled rate)"
+    what = ("must be a pair of accept rates in [0, 1]" if pooled
+            else "must hold pairs of accept rates in [0, 1] or null (the pooled rate)")
     if not isinstance(pair, list) or len(pair) != 2:
-        raise LogFormatError(f"{where}: {name} must hold pairs of {what}, not {_show(pair)}")
+        raise LogFormatError(f"{where}: {name} {what}, not {_show(pair)}")
     for v in pair:
         if v is None and not pooled:
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v <= 1:  # NaN fails the bounds
-            raise LogFormatError(f"{where}: {name} must hold pairs of {what}, not {_show(v)}")
+            raise LogFormatError(f"{where}: {name} {what}, not {_show(v)}")
 
 
 def _sub_object(value: dict, spec: dict, where: str, name: str, *, optional: tuple = ()) -> None:
