@@ -243,8 +243,9 @@ def _settled(path: Path, quiet: float = 0.5, limit: float = 30.0) -> bytes:
     return data
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP])
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP, signal.SIGTERM])
 def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set_aside(tmp_path, sig):
+    """SIGKILL leaves the condition running; a stop signal ends it as train --headless ends: 130, one line."""
     long_first = BASE.replace('preset = "fast"\nepisodes = {episodes}', 'preset = "paper-q"\nepisodes = 10000',
                               1).format(episodes=3)
     proto = write_protocol(tmp_path, long_first)  # the first condition (a) takes a while
@@ -256,17 +257,20 @@ def test_a_participant_killed_mid_condition_resumes_there_and_the_cut_log_is_set
     try:
         entry = _wait_running(tmp_path, "p1")
         proc.send_signal(sig)
-        proc.communicate(timeout=60)
+        _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == (-signal.SIGKILL if sig == signal.SIGKILL else 128 + signal.SIGHUP)
+    assert proc.returncode == (-signal.SIGKILL if sig == signal.SIGKILL else 130)
+    if sig != signal.SIGKILL:
+        assert stderr.strip().splitlines() == ["interrupted in condition 1 of 2; the log is kept and set aside, "
+                                               "and `study run` resumes here"]
     cut = tmp_path / "studies" / "demo" / "p1" / entry["log"]
     cut_bytes = _settled(cut)  # the log writer process writes what it had received, then ends
     log = read_log(cut)  # valid up to its last complete step
     assert len(log.steps) > 0 and len(log.episodes) < 10000
-    if sig == signal.SIGHUP:
+    if sig != signal.SIGKILL:
         assert log.end["reason"] == "interrupted"
         assert progress(tmp_path, "p1")["sessions"][0]["interrupted"][0]["reason"] == "interrupted"
     status = cli("study", "status", "studies/demo", cwd=tmp_path)

@@ -104,7 +104,7 @@ def test_a_second_study_run_is_refused_at_once_naming_the_first(tmp_path):
     assert second.stderr.strip().splitlines() == [
         f"tui-irl: error: participant p1 of study demo is running already (pid {first.pid} on "
         f"{os.uname().nodename}, since {second.stderr.split('since ')[1].strip()}"]
-    assert first.returncode == 128 + signal.SIGINT
+    assert first.returncode == 130  # as train --headless: whichever the stop signal
     assert not (tmp_path / "studies" / "demo" / ".locks" / "p1.lock").exists()  # let go and removed
 
 

@@ -11,7 +11,6 @@ import argparse
 import contextlib
 import os
 import secrets
-import signal
 import sys
 from pathlib import Path
 
@@ -19,7 +18,6 @@ from tui_irl.errors import UserError
 from tui_irl.options import number
 from tui_irl.textsafe import shown
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 SELECTIONS = ("people", "simulated", "all")
 """``study report --participants`` (``study_report.SELECTIONS``; not imported: scipy stays unloaded for --help)."""
 CORRECTIONS = ("holm", "bonferroni", "none")
@@ -160,60 +158,59 @@ def _served() -> bool:
 
 
 def _run_headless(args: argparse.Namespace, person) -> int:
+    """A simulated participant: each condition's teacher decides; a stop signal sets the condition aside.
+
+    Returns:
+        0, or :data:`~tui_irl.headless.INTERRUPTED` (130) after a stop signal, whichever it was.
+    """
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
 
+    from tui_irl.headless import INTERRUPTED, stop_signals, teach_to_end
     from tui_irl.session.log import read_log
     from tui_irl.session.loop import Session
     from tui_irl.session.writer import open_log
-    from tui_irl.term import console, plain, progress_bar
+    from tui_irl.term import console, progress_bar
 
     person.begin(simulated=True)
     err = console(stderr=True)
-    stop: list[int] = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum)) for sig in STOP_SIGNALS}
-    try:
+    with stop_signals() as stop:
         while (item := person.next_item()) is not None:
             kind, entry = item
             if kind == "questions":  # a simulated participant answers nothing
                 person.answer(entry, [None] * len(person.study.protocol.questions))
                 continue
+            position, k = person.progress(entry)
+            label = "practice" if position == 0 else f"condition {position} of {k}"
+            if stop:  # came between two conditions: the next one does not start
+                print(f"interrupted before {label}; `study run` resumes there", file=sys.stderr)
+                return INTERRUPTED
             seed = seed_for(args, entry)
             config, header = person.start(entry, seed=seed, teacher=args.teacher)
             writer = open_log(config, person.folder, study=header)
             person.running(entry, writer.path)
             session = Session(config, sink=writer, undo_depth=0)
-            position, k = person.progress(entry)
-            label = "practice" if position == 0 else f"condition {position} of {k}"
             title = f"[bold]{label}[/] {escape(shown(entry['condition']))}"
             try:
                 with progress_bar(TextColumn(title), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
                                   console=err, enabled=not args.no_progress) as bar:
                     task = bar.add_task("run", total=config.episodes)
-                    step = session.teacher_step
-                    while not session.finished and not stop:
-                        step()
-                        bar.update(task, completed=len(session.episodes))
-                if not stop:
-                    session.close("completed")
+                    reason = teach_to_end(session, stop, lambda done, task=task: bar.update(task, completed=done))
             except UserError as exc:  # the log cannot be written (a full disk): stopped, as by a signal
                 raise UserError(f"{exc}{_set_aside(person, entry, session)}") from None
             except BaseException:  # a crash keeps its traceback; its condition is set aside all the same
                 _set_aside(person, entry, session)
                 raise
-            if stop:
-                session.close("interrupted")
+            if reason == "interrupted":
                 person.interrupt(entry)
-                err.print(plain(f"interrupted in {label}; the log is kept and set aside, and `study run` resumes here"))
-                return 128 + stop[0]
+                print(f"interrupted in {label}; the log is kept and set aside, and `study run` resumes here",
+                      file=sys.stderr)  # one line, however narrow the terminal
+                return INTERRUPTED
             person.complete(entry, seed)
             episodes = read_log(writer.path).episodes
             success = sum(e["outcome"] == "goal" for e in episodes) / max(1, len(episodes))
             print(shown(f"{person.id}: {label}: {entry['condition']}: {len(episodes)} episodes, success "
                         f"{100 * success:.0f} %, log {writer.path}"))
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     print(shown(f"participant {person.id} finished study {person.study.protocol.name} "
                 f"(order: {', '.join(person.order)})"))
     return 0
