@@ -7,6 +7,7 @@ downloads one). Each test runs its own server on a free port, so the tests run i
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -16,6 +17,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+import pyte
 import pytest
 from playwright.sync_api import sync_playwright
 from test_serve_exits import Server
@@ -51,17 +53,36 @@ def serve(tmp_path):
 
 
 class Visitor:
-    """A browser tab on the served page; it records what the app's websocket sends."""
+    """A browser tab on the served page; it records what the app's websocket sends, and the
+    terminal size the page asks for."""
 
-    def __init__(self, browser, url: str) -> None:
-        self.page = browser.new_page(viewport=VIEWPORT)
+    def __init__(self, browser, url: str, viewport: dict | None = None) -> None:
+        self.page = browser.new_page(viewport=viewport or VIEWPORT)
         self.screen = bytearray()
         self.seen = 0
-        self.page.on("websocket", lambda ws: ws.on("framereceived", self._received))
+        self.size: tuple[int, int] | None = None
+        self.page.on("websocket", self._opened)
         self.response = self.page.goto(url)
 
+    def _opened(self, ws) -> None:
+        ws.on("framereceived", self._received)
+        ws.on("framesent", self._sent)
+
     def _received(self, payload) -> None:
-        self.screen += payload if isinstance(payload, bytes) else payload.encode()
+        if isinstance(payload, bytes):  # the screen; text frames are the server's own (pong)
+            self.screen += payload
+
+    def _sent(self, payload) -> None:
+        message = json.loads(payload)
+        if message[0] == "resize":
+            self.size = (message[1]["width"], message[1]["height"])
+
+    def terminal_lines(self) -> list[str]:
+        """The rows of the page's terminal: what the app has sent, played on a terminal of its size."""
+        width, height = self.size or (80, 24)
+        screen = pyte.Screen(width, height)
+        pyte.ByteStream(screen).feed(bytes(self.screen))
+        return screen.display
 
     def wait_for_app(self, text: str = "episode 1", timeout: float = 30.0) -> None:
         """Until the app has drawn ``text`` (by default the training screen's proposal line) since
@@ -303,3 +324,30 @@ def test_two_visitors_at_once_for_the_last_session_one_gets_it_and_one_the_full_
     wait_until(lambda: len(server.logs()) == 1)
     for page in pages:
         page.close()
+
+
+# --- the first frame ----------------------------------------------------------------------------------
+FIRST_FRAME = {"serve": ("", "episode 1", ("a accept", "r reject", "q quit")),
+               "study serve": ("?participant=p1", "Instructions", ("start", "leave"))}
+"""Per command: the page's query, what its first screen shows, and the keys its footer names."""
+
+
+def footer_shows(visitor: Visitor, keys: tuple[str, ...]) -> bool:
+    footer = visitor.terminal_lines()[-1]
+    return all(key in footer for key in keys)
+
+
+@pytest.mark.parametrize("viewport", [{"width": 800, "height": 500}, {"width": 1366, "height": 768}],
+                         ids=lambda v: f"{v['width']}x{v['height']}")
+@pytest.mark.parametrize("command", FIRST_FRAME)
+def test_the_first_served_screen_shows_its_keys_before_any_key_is_pressed(browser, request, command, viewport):
+    server = request.getfixturevalue("study_serve" if command == "study serve" else "serve")()
+    query, first, keys = FIRST_FRAME[command]
+    visitor = Visitor(browser, server.url + query, viewport)
+    visitor.wait_for_app(first)
+    deadline = time.monotonic() + 20
+    while not footer_shows(visitor, keys) and time.monotonic() < deadline:
+        visitor.page.wait_for_timeout(50)  # the page's frames arrive while Playwright waits
+    assert footer_shows(visitor, keys), f"the footer is {visitor.terminal_lines()[-1].strip()!r} with no key pressed"
+    assert visitor.size is not None and visitor.size[0] >= 80  # the page's own size, not the 80x24 default
+    visitor.page.close()

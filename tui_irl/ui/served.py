@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 
-from textual import messages
+from textual import events, messages
 from textual.drivers.web_driver import WebDriver
 
 from tui_irl.web_messages import terminal_size
@@ -72,6 +72,14 @@ class ServedDriver(WebDriver):
         self._write = self._write_out  # every packet Textual's web driver sends goes through it
         self._gone = False
         """Whether the server has gone (the end of the input, or a write that failed)."""
+
+    def start_application_mode(self) -> None:
+        super().start_application_mode()
+        # Textual's web driver starts the app blurred (its page may not hold the keyboard yet), and
+        # a blurred app's footer shows no keys: they came with the first key pressed. The served
+        # page gives the terminal the keyboard at once, so the app starts focused (after the
+        # driver's blur: messages are handled in order); a later blur from the page still counts.
+        self._app.call_later(self._app.post_message, events.AppFocus())
 
     def _write_out(self, data: bytes) -> int:
         """Write a packet to the server whole; once the server is gone, drop it."""
