@@ -220,12 +220,13 @@ def test_the_largest_rewards_keep_every_line_readable(tmp_path):
     assert cli("replay", "--verify", str(path), cwd=tmp_path).returncode == 0
 
 
-def test_the_greedy_walk_is_capped_by_the_number_of_states(tmp_path):
-    """A billion steps per episode: the summary's greedy walk stops once it must be looping."""
+def test_the_greedy_success_of_a_billion_step_limit_comes_at_once(tmp_path):
+    """A billion steps per episode: the summary's greedy success (the chain's matrix raised to the
+    step limit by squaring) is computed without walking them."""
     done = cli("train", "--headless", "--no-progress", "--no-log", "--episodes", "1", "--seed", "3",
                "--max-steps", "1000000000", cwd=tmp_path, timeout=60)
     assert done.returncode == 0, done.stderr
-    assert "Greedy: success from all starts" in done.stdout
+    assert "Greedy: success, ties at random" in done.stdout
 
 
 def _log_with(tmp_path: Path, **config) -> Path:

@@ -40,6 +40,35 @@ def test_bootstrap_ci_is_seeded_and_covers_the_mean():
     assert bootstrap_ci([5.0]) == (5.0, 5.0)
 
 
+def test_one_run_has_no_interval():
+    st = describe([5.0])
+    assert (st.n, st.mean, st.std) == (1, 5.0, 0.0)
+    assert (st.interval, st.ci_low, st.ci_high) == (None, None, None)
+    assert st.as_dict()["interval"] is None and st.as_dict()["ci_low"] is None
+
+
+@pytest.mark.parametrize("n", [2, 3, 12, 29])
+def test_below_30_runs_the_interval_is_the_t_interval(n):
+    from scipy import stats
+
+    x = np.random.default_rng(n).normal(0.5, 0.1, size=n)
+    st = describe(x)
+    assert st.interval == "t"
+    expected = stats.t.interval(0.95, n - 1, loc=x.mean(), scale=stats.sem(x))
+    assert (st.ci_low, st.ci_high) == pytest.approx(expected, rel=1e-12)
+    if n == 2:  # not the range of the two values, as a percentile bootstrap gives
+        assert st.ci_low < x.min() and st.ci_high > x.max()
+        assert bootstrap_ci(x) == pytest.approx((x.min(), x.max()))
+
+
+@pytest.mark.parametrize("n", [30, 31, 100])
+def test_from_30_runs_the_interval_is_the_seeded_bootstrap(n):
+    x = np.random.default_rng(n).normal(0.5, 0.1, size=n)
+    st = describe(x, seed=4)
+    assert st.interval == "bootstrap"
+    assert (st.ci_low, st.ci_high) == bootstrap_ci(x, seed=4)
+
+
 def test_describe_gives_the_iqm_only_from_five_runs():
     assert describe([1.0, 2.0, 3.0, 4.0]).iqm is None
     st = describe([1.0, 2.0, 3.0, 4.0, 5.0])
@@ -98,7 +127,9 @@ def test_json_carries_numbers_and_configurations(runs):
     doc = json.loads(to_json(compare(all_runs), group_by=("algo", "mode", "teacher"), seed=3))
     assert doc["bootstrap"]["seed"] == 3 and doc["group_by"] == ["algo", "mode", "teacher"]
     g = doc["groups"][0]
-    assert g["n"] == 5 and set(g["stats"]["avg_steps"]) == {"n", "mean", "std", "ci_low", "ci_high", "iqm"}
+    assert g["n"] == 5
+    assert set(g["stats"]["avg_steps"]) == {"n", "mean", "std", "interval", "ci_low", "ci_high", "iqm"}
+    assert g["stats"]["avg_steps"]["interval"] == "t"
     assert SessionConfig.from_dict(g["runs"][0]["config"]) == all_runs[0].config
     assert g["runs"][0]["steps_per_episode"] == all_runs[0].metrics.steps_per_episode
 
@@ -107,7 +138,7 @@ def test_markdown_has_a_column_per_group_and_the_iqm(runs):
     _, all_runs = runs
     md = to_markdown(compare(all_runs))
     header = md.splitlines()[0]
-    assert "oracle (n=5)" in header and "none (n=4)" in header
+    assert "oracle (n=5, t-interval)" in header and "none (n=4, t-interval)" in header
     assert "| Success rate |" in md and "| IQM |" in md and "±" in md
 
 
@@ -161,6 +192,7 @@ def test_the_compare_command(runs, tmp_path):
     done = cli("compare", str(folder), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "Success rate" in done.stdout and "Steps per episode" in done.stdout  # table and charts
+    assert "(n=5, t-interval)" in done.stdout and "t-interval below 30 runs" in done.stdout
     done = cli("compare", str(folder), "--format", "json", "-o", "c.json", "--figures", "figs", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     sizes = {g["label"]: g["n"] for g in json.loads((tmp_path / "c.json").read_text())["groups"]}

@@ -28,7 +28,7 @@ async def test_pick_sessions_and_compare_them(sessions):
         await pilot.press("a", "c")
         await pilot.pause()
         text = screen_text(app)
-        assert "Success rate" in text and text.count("(n=3)") == 2
+        assert "Success rate" in text and text.count("(n=3, t-interval)") == 2
         steps = app.screen.query_one("#c-steps", GroupsChart)
         labels = [label for label, _ in steps._data[1]]
         assert sorted(labels) == ["Q-learning · replace · none", "Q-learning · replace · oracle"]

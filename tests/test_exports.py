@@ -49,9 +49,13 @@ def test_csv_and_json_say_the_unit_of_every_value(six_groups):
     rows = _rows(groups)
     units = {r["metric"]: r["unit"] for r in rows}
     assert units == UNITS
-    for name in ("success_rate", "exploration_rate", "hazard_rate", "timeout_rate", "reject_share"):
+    for name in ("success_rate", "exploration_rate", "hazard_rate", "timeout_rate", "reject_share_of_decisions",
+                 "reject_share_of_feedback", "policy_expected_success"):
         assert units[name] == "fraction"
-        assert all(0.0 <= float(r["value"]) <= 1.0 for r in rows if r["metric"] == name)
+        values = [r["value"] for r in rows if r["metric"] == name and r["value"] != ""]
+        assert values and all(0.0 <= float(v) <= 1.0 for v in values)
+    # without a teacher no feedback is given, so there is no share of it
+    assert {r["value"] for r in rows if r["metric"] == "reject_share_of_feedback" and r["teacher"] == "none"} == {""}
     assert (units["avg_steps"], units["mean_response_ms"], units["avg_total_reward"]) == ("steps", "ms", "reward")
     doc = json.loads(to_json(groups, group_by=("teacher",), seed=0))
     assert doc["units"] == {name: UNITS[name] for name, _, _ in ROWS}
@@ -78,7 +82,7 @@ def test_group_by_session_labels_name_the_run(six_groups):
     assert labels[-1] == "SARSA · replace · noisy:0.4 · seed 4"
     assert len(set(labels)) == len(labels)
     md = to_markdown(groups).splitlines()[0]
-    assert "SARSA · replace · oracle · seed 4 (n=1)" in md
+    assert "SARSA · replace · oracle · seed 4 (n=1, no interval)" in md
 
 
 def test_group_by_session_tells_alike_runs_apart_by_their_file(six_groups):
@@ -136,3 +140,58 @@ def test_svg_figures_keep_their_text_as_text(six_groups, tmp_path):
     assert "<path id=\"DejaVuSans" not in svg  # no glyph outlines
     metrics = (tmp_path / "metrics.svg").read_text()
     assert "Success rate" in re.findall(r"<text[^>]*>([^<]*)</text>", metrics)
+
+
+@pytest.fixture(scope="module")
+def three_sizes():
+    """Groups of 30, 2 and 1 runs: the percentile bootstrap, the t-interval and no interval."""
+    runs = []
+    for teacher, seeds in (("oracle", range(30)), ("none", range(2)), ("noisy:0.2", range(1))):
+        runs += sweep([SessionConfig(teacher=teacher, alpha=0.5, episodes=8, max_steps=30)], list(seeds))[0]
+    return compare(runs)
+
+
+METHODS = (("bootstrap", "percentile bootstrap"), ("t", "t-interval"), (None, "no interval"))
+
+
+def test_every_output_names_the_interval_method(three_sizes):
+    from rich.console import Console
+
+    from tui_irl.term import comparison_table
+
+    groups = three_sizes
+    assert [g.n for g in groups] == [30, 2, 1]
+    md = to_markdown(groups)
+    header = md.splitlines()[0]
+    doc = json.loads(to_json(groups, group_by=("teacher",), seed=0))
+    rows = _rows(groups)
+    out = Console(record=True, width=220)
+    out.print(comparison_table(groups))
+    table = out.export_text()
+    for g, jg, (code, label) in zip(groups, doc["groups"], METHODS, strict=True):
+        assert f"(n={g.n}, {label})" in header
+        assert f"(n={g.n}, {label})" in table
+        for name, st in g.stats.items():
+            if st is None:
+                continue
+            assert st.interval == code and jg["stats"][name]["interval"] == code
+            assert (jg["stats"][name]["ci_low"], jg["stats"][name]["ci_high"]) == (st.ci_low, st.ci_high)
+            for row in (r for r in rows if r["group"] == g.label and r["metric"] == name):
+                if code is None:
+                    assert (row["interval"], row["ci_low"], row["ci_high"]) == ("", "", "")
+                else:
+                    assert (row["interval"], float(row["ci_low"]), float(row["ci_high"])) == (code, st.ci_low,
+                                                                                             st.ci_high)
+    assert doc["groups"][2]["stats"]["avg_steps"]["ci_low"] is None
+    assert set(doc["intervals"]) == {"level", "t", "bootstrap", "none"}
+    assert "t-interval below 30 runs, percentile bootstrap from 30, none for one run" in md
+    assert "t-interval below 30 runs, percentile bootstrap from 30, none for one run" in table
+
+
+def test_a_cell_over_fewer_runs_than_its_column_names_its_own():
+    from tui_irl.analysis.export import cell
+    from tui_irl.analysis.stats import describe
+
+    assert cell(describe([1.0, 2.0, 4.0]), "number", n=30).endswith("(n=3, t-interval)")
+    assert cell(describe([0.5]), "share", n=2) == "50.0 % (n=1, no interval)"
+    assert "(n=" not in cell(describe([1.0, 2.0, 4.0]), "number", n=3)

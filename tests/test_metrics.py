@@ -8,8 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from tui_irl.analysis import running_mean, session_metrics
-from tui_irl.analysis.metrics import environment, final_q, policy_quality
+from tui_irl.analysis import metrics, running_mean, session_metrics
+from tui_irl.analysis.metrics import environment, final_q, greedy_success, policy_quality
+from tui_irl.core.layout import Layout
 from tui_irl.core.planning import value_iteration
 from tui_irl.session import Session, SessionConfig, read_log
 
@@ -84,7 +85,9 @@ def test_human_effort(three_episodes):
     m = session_metrics(three_episodes)
     assert m.decisions == 8  # steps 0-7
     assert m.feedback == 4  # steps 0-3
-    assert m.rejects == 1 and m.reject_share == pytest.approx(1 / 8)
+    assert m.rejects == 1 and m.reject_share_of_decisions == pytest.approx(1 / 8)
+    assert m.reject_share_of_feedback == pytest.approx(1 / 4)  # 1 reject among the 4 with feedback
+    assert m.reject_share == m.reject_share_of_decisions  # the former name still reads
     assert m.human_decisions == 4
     assert m.mean_response_ms == pytest.approx(250.0)  # (100 + 200 + 300 + 400) / 4
     # replace mode: the accepts' +1 (recorded as given, as logs before the rule did) entered no
@@ -119,18 +122,91 @@ def test_a_log_with_no_finished_episode(tmp_path):
     assert (m.episodes, m.success_rate, m.avg_steps, m.exploration_rate) == (0, 0.0, 0.0, 0.0)
 
 
+def walk_ties(q, env, steps):
+    """Each state's chance of reaching the goal within ``steps`` steps, ties split evenly: the
+    chain followed one step at a time, in plain Python."""
+    goal = env.layout.index(env.layout.goal)
+    v = [0.0] * env.n_states
+    for _ in range(steps):
+        new = []
+        for s in range(env.n_states):
+            tied = [a for a in range(4) if q[s, a] == q[s].max()]
+            chance = 0.0
+            for a in tied:
+                nxt, _, done = env.transition(s, a)
+                chance += (nxt == goal if done else v[nxt]) / len(tied)
+            new.append(chance)
+        v = new
+    return v
+
+
 def test_policy_quality_of_known_tables():
     config = SessionConfig()
     env = environment(config)
     plan = value_iteration(env, config.gamma)
-    assert policy_quality(plan.q, env, plan).success_from_start == 1.0
+    assert policy_quality(plan.q, env, plan).expected_success == 1.0
     assert policy_quality(plan.q, env, plan).optimal_share == 1.0
-    # All zeros: every action ties, so no cell counts as optimal, and "first greedy" is UP,
-    # which reaches the goal from no free cell (row 3 goes up to (2,2) only from (3,2): a hazard).
+    # All zeros: every action ties, so no cell counts as optimal, and the greedy policy is a
+    # random walk (the first of the tied actions, UP, reaches the goal from no free cell).
     zeros = np.zeros_like(plan.q)
     quality = policy_quality(zeros, env, plan)
     assert quality.optimal_share == 0.0
-    assert quality.success_from_start == 0.0
+    walk = walk_ties(zeros, env, config.max_steps)
+    assert quality.expected_success == pytest.approx(np.mean([walk[s] for s in env.free_states]), rel=1e-12)
+    assert 0.0 < quality.expected_success < 1.0
+
+
+def tie_layout(max_steps):
+    """Row 0: A (0,0), B (0,1), the goal (0,2); row 1: C (1,0), a hazard (1,1), D (1,2)."""
+    config = SessionConfig(layout=Layout(rows=2, cols=3, goal=(0, 2), hazards=((1, 1),)), max_steps=max_steps)
+    env = environment(config)
+    up, down, left, right = range(4)
+    q = np.full((6, 4), -1.0)
+    a, b, c, d = (env.layout.index(cell) for cell in ((0, 0), (0, 1), (1, 0), (1, 2)))
+    q[a, [up, right]] = 1.0  # up bumps the wall (stays on A), right goes to B
+    q[b, [right, down]] = 1.0  # the goal or the hazard
+    q[c, up] = 1.0  # to A
+    q[d, [up, down, right]] = 1.0  # the goal, or two bumps
+    return q, env, value_iteration(env, config.gamma), (a, b, c, d)
+
+
+def test_greedy_success_averages_over_ties():
+    """The agent breaks ties at random, so the greedy policy's success is an expectation over them.
+
+    Within T = 4 steps: A reaches B in one of its first 3 steps with chance 1 − (1/2)³, and B
+    reaches the goal with chance 1/2; C moves to A first; D hits the goal on each step with 1/3.
+    """
+    q, env, plan, (a, b, c, d) = tie_layout(max_steps=4)
+    chances = greedy_success(q, env)
+    expected = {a: (1 - 0.5**3) / 2, b: 0.5, c: (1 - 0.5**2) / 2, d: 1 - (2 / 3) ** 4}
+    assert {s: chances[s] for s in expected} == pytest.approx(expected, rel=1e-12)
+    assert policy_quality(q, env, plan).expected_success == pytest.approx(np.mean(list(expected.values())),
+                                                                          rel=1e-12)
+    # Taking the first tied action instead (up on A, right on B, up on D) would give 0, 1, 0, 1.
+    assert policy_quality(q, env, plan).expected_success != 0.5
+    # With a step limit of 10⁹ each chance is its limit: 1/2, 1/2, 1/2 and 1.
+    q, env, plan, (a, b, c, d) = tie_layout(max_steps=10**9)
+    chances = greedy_success(q, env)
+    assert [chances[s] for s in (a, b, c, d)] == pytest.approx([0.5, 0.5, 0.5, 1.0], rel=1e-12)
+
+
+def test_greedy_success_of_a_large_layout_walks_the_chain(monkeypatch):
+    """Beyond 256 states the chain is walked step by step (and a walk still unsettled after the
+    budget takes its limit); both give what raising the chain's matrix to the step limit gives."""
+    layout = Layout(rows=17, cols=17, goal=(8, 8), hazards=((0, 16), (16, 0)), shelves=((8, 7), (7, 8)))
+    q = np.zeros((17 * 17, 4))
+    q[:, 3] = np.arange(17 * 17) % 3 == 0  # right is greedy in every third state: other ties elsewhere
+    for steps in (40, 10**9):
+        env = environment(SessionConfig(layout=layout, max_steps=steps))
+        walked = greedy_success(q, env)
+        monkeypatch.setattr(metrics, "DENSE_MAX_STATES", 10_000)
+        dense = greedy_success(q, env)
+        monkeypatch.undo()
+        assert walked == pytest.approx(dense, rel=1e-9, abs=1e-12)
+        assert 0.0 < dense[env.free_states].mean() < 1.0
+    monkeypatch.setattr(metrics, "ITERATION_BUDGET", 5)  # unsettled after 5 steps: the limit
+    assert greedy_success(q, env) == pytest.approx(dense, rel=1e-9, abs=1e-12)
+    assert not np.array_equal(walk_ties(q, env, 5), greedy_success(q, env))
 
 
 def test_running_mean():
@@ -162,3 +238,35 @@ def test_human_reward_given_counts_what_entered_an_update_in_old_and_new_logs(se
     expected = float(accepts - rejects) if mode == "shape" else -float(rejects)
     assert session_metrics(new, with_policy=False).total_human_reward == expected
     assert session_metrics(old, with_policy=False).total_human_reward == expected
+
+
+def test_a_teacher_that_only_rejects_reads_all_of_its_feedback_as_rejects(tmp_path):
+    """``mistake:2`` speaks only to reject: every piece of its feedback is a reject, though most
+    decisions get no feedback at all; in a log and in the sweep's engine alike."""
+    from tui_irl.analysis.compare import metric_value
+    from tui_irl.analysis.sweep import sweep
+
+    config = SessionConfig(teacher="mistake:2", alpha=0.5, episodes=20, seed=0)
+    m = session_metrics(read_log(run_logged(config, tmp_path)))
+    assert m.feedback > 0 and m.rejects == m.feedback
+    assert m.reject_share_of_feedback == 1.0
+    assert m.reject_share_of_decisions == pytest.approx(m.rejects / m.decisions)
+    assert m.reject_share_of_decisions < 1
+    assert metric_value(m, "reject_share_of_feedback") == 1.0
+    (run,), _ = sweep([config], [0])
+    swept = run.metrics
+    assert swept.feedback > 0 and swept.reject_share_of_feedback == 1.0
+    assert swept.reject_share_of_decisions == pytest.approx(swept.rejects / swept.decisions)
+    assert swept.reject_share_of_decisions < 1
+
+
+def test_without_feedback_there_is_no_share_of_it(tmp_path):
+    from tui_irl.analysis.compare import metric_value
+    from tui_irl.analysis.sweep import sweep
+
+    config = SessionConfig(teacher="none", alpha=0.5, episodes=5, seed=0)
+    m = session_metrics(read_log(run_logged(config, tmp_path)))
+    assert (m.feedback, m.reject_share_of_decisions, m.reject_share_of_feedback) == (0, 0.0, None)
+    assert metric_value(m, "reject_share_of_feedback") is None
+    (run,), _ = sweep([config], [0])
+    assert run.metrics.reject_share_of_feedback is None

@@ -35,7 +35,9 @@ def metric_rows(m: SessionMetrics) -> list[tuple[str, str]]:
         ("Episodes (goal / hazard / timeout)",
          f"{m.episodes} ({pct(m.success_rate)} / {pct(m.hazard_rate)} / {pct(m.timeout_rate)})"),
         ("Feedback given", f"{m.feedback} of {m.decisions} decisions"),
-        ("Rejected", f"{m.rejects} ({pct(m.reject_share)})"),
+        ("Rejected, of all decisions", f"{m.rejects} ({pct(m.reject_share_of_decisions)})"),
+        ("Rejected, of feedback given", "—" if m.reject_share_of_feedback is None
+         else pct(m.reject_share_of_feedback)),
         ("Human reward given", f"{m.total_human_reward:+.1f}"),
         ("Decisions by a person", str(m.human_decisions)),
         ("Mean response time", "—" if m.mean_response_ms is None else f"{m.mean_response_ms:.0f} ms"),
@@ -43,7 +45,7 @@ def metric_rows(m: SessionMetrics) -> list[tuple[str, str]]:
         ("Mean Q (up, down, left, right)", ", ".join(f"{v:.4f}" for v in m.mean_q)),
     ]
     if m.policy is not None:
-        rows.append(("Greedy: success from all starts", pct(m.policy.success_from_start)))
+        rows.append(("Greedy: success, ties at random", pct(m.policy.expected_success)))
         rows.append(("Greedy: optimal cells", pct(m.policy.optimal_share)))
     return rows
 
@@ -116,6 +118,14 @@ def spinner(message: str, *, enabled: bool = True):
     return err.status(plain(message))
 
 
+def natural_width(out: Console, renderable) -> int:
+    """The width ``renderable`` takes on ``out`` when nothing in it wraps or folds."""
+    from rich.measure import Measurement
+
+    unbounded = out.options.update_width(1 << 20)  # within the console's width, the measure stops at it
+    return Measurement.get(out, unbounded, renderable).maximum
+
+
 def console(stderr: bool = False) -> Console:
     """A rich console that respects NO_COLOR and a non-terminal output.
 
@@ -128,20 +138,23 @@ def console(stderr: bool = False) -> Console:
 def comparison_table(groups, title: str = "Comparison") -> Table:
     """The comparison, one column per group: mean ± std [95 % CI], and the IQM from 5 runs.
 
+    Each column's header names its intervals' method (t-interval below 30 runs, percentile
+    bootstrap from 30, none for one run).
+
     Group labels come from the logs: they are shown as text, never read as markup.
     """
     from tui_irl.analysis.compare import ROWS
-    from tui_irl.analysis.export import cell, iqm_cell
+    from tui_irl.analysis.export import INTERVALS, cell, column_header, iqm_cell
 
     table = Table(title=plain(title), title_justify="left", header_style="bold")
     table.add_column("Metric")
     for g in groups:
-        table.add_column(Text(f"{shown(g.label)}\n(n={g.n})"), justify="right")
+        table.add_column(Text(column_header(shown(g.label), g.n, "\n")), justify="right")
     for i, (name, label, kind) in enumerate(ROWS):
-        table.add_row(label, *(cell(g.stats[name], kind, "\n") for g in groups), end_section=i == 3)
+        table.add_row(label, *(cell(g.stats[name], kind, "\n", g.n) for g in groups), end_section=i == 3)
     if any(g.n >= 5 for g in groups):
         table.add_section()
         for name, label, kind in ROWS[:4]:
             table.add_row(f"IQM: {label.lower()}", *(iqm_cell(g.stats[name], kind) for g in groups))
-    table.caption = "mean ± standard deviation [95 % bootstrap confidence interval of the mean]"
+    table.caption = f"mean ± standard deviation [{INTERVALS}]"
     return table

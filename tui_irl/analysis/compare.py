@@ -3,9 +3,11 @@
 A *run* is one session's metrics with its configuration (from a log, or one agent of a sweep).
 Runs that share the values of the ``group_by`` fields — by default algorithm, feedback mode and
 teacher — form a *group*; each group is a column of the comparison, with the mean, standard
-deviation, seeded 95 % bootstrap confidence interval and (from 5 runs) interquartile mean of
-every metric. Grouping by ``session`` gives one column per run, labelled with what the run is
-(:func:`run_name`: algorithm, mode, teacher, seed), plus its file name where two are alike.
+deviation, 95 % confidence interval of the mean (none for one run, the t-interval below 30 runs,
+a seeded percentile bootstrap from 30: :func:`~tui_irl.analysis.stats.interval`) and (from 5
+runs) interquartile mean of every metric. Grouping by ``session`` gives one column per run,
+labelled with what the run is (:func:`run_name`: algorithm, mode, teacher, seed), plus its file
+name where two are alike.
 """
 
 from __future__ import annotations
@@ -35,10 +37,11 @@ ROWS: tuple[tuple[str, str, str], ...] = (
     ("hazard_rate", "Hazard rate", "share"),
     ("timeout_rate", "Timeout rate", "share"),
     ("feedback", "Feedback given (decisions)", "number"),
-    ("reject_share", "Reject share", "share"),
+    ("reject_share_of_decisions", "Rejected, of all decisions", "share"),
+    ("reject_share_of_feedback", "Rejected, of feedback given", "share"),
     ("mean_response_ms", "Mean response time (ms)", "number"),
     ("total_human_reward", "Human reward given", "number"),
-    ("policy_success", "Greedy: success from all starts", "share"),
+    ("policy_expected_success", "Greedy: success, ties at random", "share"),
     ("policy_optimal", "Greedy: optimal cells", "share"),
 )
 """The comparison's rows: metric name, label, and whether it is a share (shown as %)."""
@@ -52,10 +55,11 @@ UNITS: dict[str, str] = {
     "hazard_rate": "fraction",
     "timeout_rate": "fraction",
     "feedback": "decisions",
-    "reject_share": "fraction",
+    "reject_share_of_decisions": "fraction",
+    "reject_share_of_feedback": "fraction",
     "mean_response_ms": "ms",
     "total_human_reward": "reward",
-    "policy_success": "fraction",
+    "policy_expected_success": "fraction",
     "policy_optimal": "fraction",
 }
 """The unit of every row's value in the files: ``fraction`` for rates and shares (0 to 1, not
@@ -97,8 +101,8 @@ def run_name(config: SessionConfig) -> str:
 
 def metric_value(m: SessionMetrics, name: str) -> float | None:
     """The value of row ``name`` for one run (None where it does not apply)."""
-    if name == "policy_success":
-        return None if m.policy is None else m.policy.success_from_start
+    if name == "policy_expected_success":
+        return None if m.policy is None else m.policy.expected_success
     if name == "policy_optimal":
         return None if m.policy is None else m.policy.optimal_share
     value = getattr(m, name)
@@ -175,7 +179,7 @@ def compare(runs: list[Run], group_by: tuple[str, ...] = DEFAULT_GROUP_BY, *, se
     Args:
         runs: the runs, in the order their groups' columns should appear.
         group_by: configuration fields that define a group; ``()`` makes each run a group.
-        seed: seed of the bootstrap.
+        seed: seed of the bootstrap (groups of 30 runs or more).
     """
     groups: list[Group] = []
     if not group_by:

@@ -7,14 +7,17 @@
   ``custom-RxC-<hash>``; ``preset`` is empty when none was used. ``unit`` says what ``value``
   is measured in: ``fraction`` for every rate and share (0 to 1), ``reward``, ``steps``,
   ``decisions`` or ``ms`` otherwise (:data:`~tui_irl.analysis.compare.UNITS`). ``value`` is
-  empty where a metric does not apply, such as response time without a person. Statistics are
-  left to the reader's tools; the JSON and Markdown carry them.
-* **JSON** — the tool and version, how runs were grouped, the bootstrap's seed and resamples, the
-  row names and their units, and per group its label and key, the statistics of every metric (``n``, ``mean``,
-  ``std``, ``ci_low``, ``ci_high``, ``iqm``), and its runs with their configurations and
-  metrics.
-* **Markdown** — the comparison table, one column per group: ``mean ± std [ci_low, ci_high]``,
-  and the IQM from 5 runs.
+  empty where a metric does not apply, such as response time without a person. Then the
+  group's 95 % interval of the metric's mean, the same on each of the group's rows:
+  ``interval`` (its method: ``t`` below 30 runs, ``bootstrap`` from 30, empty for one run and
+  no interval), ``ci_low``, ``ci_high``. Other statistics are left to the reader's tools.
+* **JSON** — the tool and version, how runs were grouped, the interval rule and the bootstrap's
+  seed and resamples, the row names and their units, and per group its label and key, the
+  statistics of every metric (``n``, ``mean``, ``std``, ``interval``, ``ci_low``, ``ci_high``,
+  ``iqm``; ``interval`` and the bounds null for one run), and its runs with their
+  configurations and metrics.
+* **Markdown** — the comparison table, one column per group, its header naming the interval's
+  method: ``mean ± std [ci_low, ci_high]``, and the IQM from 5 runs.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from pathlib import Path
 
 from tui_irl import __version__
 from tui_irl.analysis.compare import ROWS, UNITS, Group, layout_name, metric_value
-from tui_irl.analysis.stats import BOOTSTRAP_RESAMPLES, Stat
+from tui_irl.analysis.stats import BOOTSTRAP_MIN_RUNS, BOOTSTRAP_RESAMPLES, LEVEL, METHOD_LABELS, Stat, method
 from tui_irl.errors import UserError
 
 
@@ -110,15 +113,36 @@ def _kind(mode: int) -> str:
     return "a special file"
 
 
-def cell(stat: Stat | None, kind: str, sep: str = " ") -> str:
-    """``mean ± std [lo, hi]`` in the row's unit (a share as %); one run: just the value."""
+INTERVALS = (f"{100 * LEVEL:.0f} % confidence interval of the mean: t-interval below {BOOTSTRAP_MIN_RUNS} runs, "
+             f"percentile bootstrap from {BOOTSTRAP_MIN_RUNS}, none for one run")
+"""What the tables' intervals are, in words."""
+
+
+def method_label(n: int) -> str:
+    """The interval's method for ``n`` runs, as a table names it (``no interval`` for one)."""
+    name = method(n)
+    return "no interval" if name is None else METHOD_LABELS[name]
+
+
+def column_header(label: str, n: int, sep: str = " ") -> str:
+    """A group's column header: its label, its runs and its intervals' method."""
+    return f"{label}{sep}(n={n}, {method_label(n)})"
+
+
+def cell(stat: Stat | None, kind: str, sep: str = " ", n: int | None = None) -> str:
+    """``mean ± std [lo, hi]`` in the row's unit (a share as %); one run: just the value.
+
+    ``n`` is the column's number of runs: a cell over fewer (a metric some runs lack) names its
+    own number and method.
+    """
     if stat is None:
         return "—"
     f = (lambda v: f"{100 * v:.1f}") if kind == "share" else (lambda v: f"{v:.2f}")
     unit = " %" if kind == "share" else ""
-    if stat.n == 1:
-        return f"{f(stat.mean)}{unit}"
-    return f"{f(stat.mean)} ± {f(stat.std)}{unit}{sep}[{f(stat.ci_low)}, {f(stat.ci_high)}]"
+    own = "" if n is None or stat.n == n else f" (n={stat.n}, {method_label(stat.n)})"
+    if stat.ci_low is None or stat.ci_high is None:
+        return f"{f(stat.mean)}{unit}{own}"
+    return f"{f(stat.mean)} ± {f(stat.std)}{unit}{sep}[{f(stat.ci_low)}, {f(stat.ci_high)}]{own}"
 
 
 def iqm_cell(stat: Stat | None, kind: str) -> str:
@@ -129,7 +153,7 @@ def iqm_cell(stat: Stat | None, kind: str) -> str:
 
 CSV_COLUMNS = ("group", "run", "source", "algo", "mode", "teacher", "seed", "preset", "alpha", "gamma", "epsilon",
                "epsilon_decay", "epsilon_min", "max_steps", "reward_size", "layout", "episodes", "metric", "unit",
-               "value")
+               "value", "interval", "ci_low", "ci_high")
 """The CSV's header (see the module docstring)."""
 
 
@@ -146,7 +170,10 @@ def to_csv(groups: list[Group]) -> str:
                    repr(c.reward_size), layout_name(c.layout), r.metrics.episodes]
             for name, _, _ in ROWS:
                 value = metric_value(r.metrics, name)
-                writer.writerow([*run, name, UNITS[name], "" if value is None else repr(value)])
+                st = g.stats.get(name)
+                ci = ["", "", ""] if st is None or st.interval is None else [st.interval, repr(st.ci_low),
+                                                                             repr(st.ci_high)]
+                writer.writerow([*run, name, UNITS[name], "" if value is None else repr(value), *ci])
     return out.getvalue()
 
 
@@ -157,7 +184,10 @@ def to_json(groups: list[Group], *, group_by: tuple[str, ...], seed: int) -> str
         "version": __version__,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z"),
         "group_by": list(group_by) or ["session"],
-        "bootstrap": {"seed": seed, "resamples": BOOTSTRAP_RESAMPLES, "level": 0.95},
+        "intervals": {"level": LEVEL, "t": f"2 to {BOOTSTRAP_MIN_RUNS - 1} runs: mean ± t(0.975, n − 1) · sd / √n",
+                      "bootstrap": f"from {BOOTSTRAP_MIN_RUNS} runs: percentile bootstrap of the mean",
+                      "none": "one run: no interval"},
+        "bootstrap": {"seed": seed, "resamples": BOOTSTRAP_RESAMPLES, "level": LEVEL},
         "metrics": [name for name, _, _ in ROWS],
         "units": {name: UNITS[name] for name, _, _ in ROWS},
         "groups": [
@@ -183,11 +213,11 @@ def to_json(groups: list[Group], *, group_by: tuple[str, ...], seed: int) -> str
 
 def to_markdown(groups: list[Group]) -> str:
     """The comparison table in Markdown."""
-    head = "| Metric | " + " | ".join(f"{g.label} (n={g.n})" for g in groups) + " |"
+    head = "| Metric | " + " | ".join(column_header(g.label, g.n) for g in groups) + " |"
     rule = "|---|" + "---|" * len(groups)
     lines = [head, rule]
     for name, label, kind in ROWS:
-        lines.append(f"| {label} | " + " | ".join(cell(g.stats[name], kind) for g in groups) + " |")
+        lines.append(f"| {label} | " + " | ".join(cell(g.stats[name], kind, n=g.n) for g in groups) + " |")
     if any(g.n >= 5 for g in groups):
         lines.append("")
         lines.append("| IQM | " + " | ".join(g.label for g in groups) + " |")
@@ -195,5 +225,5 @@ def to_markdown(groups: list[Group]) -> str:
         for name, label, kind in ROWS:
             lines.append(f"| {label} | " + " | ".join(iqm_cell(g.stats[name], kind) for g in groups) + " |")
     lines.append("")
-    lines.append("Cells: mean ± standard deviation [95 % bootstrap confidence interval of the mean].")
+    lines.append(f"Cells: mean ± standard deviation [{INTERVALS}].")
     return "\n".join(lines) + "\n"

@@ -143,7 +143,7 @@ def _metrics(plt, groups: list[Group]):
             st = g.stats[name]
             if st is None:
                 continue
-            err = [[(st.mean - st.ci_low) * scale], [(st.ci_high - st.mean) * scale]] if st.n > 1 else None
+            err = None if st.ci_low is None else [[(st.mean - st.ci_low) * scale], [(st.ci_high - st.mean) * scale]]
             ax.barh(i, st.mean * scale, xerr=err, capsize=3, color=f"C{i % 10}", height=0.7)
         ax.set_title(label, fontsize="medium", wrap=True)
         ax.set_xlabel("per cent" if kind == "share" else "")
@@ -151,7 +151,7 @@ def _metrics(plt, groups: list[Group]):
         ax.axvline(0, color="black", linewidth=0.6)
     axes[0].set_yticks(ticks, [f"{g.label} (n={g.n})" for g in groups], fontsize="small")
     axes[0].invert_yaxis()  # the first group on top, as in the table
-    fig.suptitle("Performance metrics (mean, 95 % bootstrap interval)")
+    fig.suptitle("Performance metrics (mean, 95 % interval: t below 30 runs, percentile bootstrap from 30)")
     fig.tight_layout()
     return fig
 

@@ -60,6 +60,7 @@ def runs_from_batch(result: BatchResult) -> list[Run]:
         outcome = result.outcome[i]
         decisions = int(decisions_total[i])
         rejects = int(result.rejects[i].sum())
+        feedback = int(result.feedback[i].sum())  # every reject is feedback
         metrics = SessionMetrics(
             episodes=result.episodes,
             avg_total_reward=float(result.env_reward[i].mean()),
@@ -69,9 +70,10 @@ def runs_from_batch(result: BatchResult) -> list[Run]:
             hazard_rate=float((outcome == HAZARD).mean()),
             timeout_rate=float((outcome == TIMEOUT).mean()),
             decisions=decisions,
-            feedback=int(result.feedback[i].sum()),
+            feedback=feedback,
             rejects=rejects,
-            reject_share=rejects / decisions if decisions else 0.0,
+            reject_share_of_decisions=rejects / decisions if decisions else 0.0,
+            reject_share_of_feedback=rejects / feedback if feedback else None,
             human_decisions=0,
             mean_response_ms=None,
             total_human_reward=float(result.human_reward[i].sum()),

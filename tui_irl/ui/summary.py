@@ -58,8 +58,8 @@ def summary_table(m: SessionMetrics, config, width: int = 70) -> Text:
     row("Exploration rate", pct(m.exploration_rate), s[4],
         "moves chosen at random (ε), not by the values learned")
     if m.policy is not None:
-        row("Greedy policy: success from all starts", pct(m.policy.success_from_start), "",
-            "free cells from which the best-known moves reach the goal")
+        row("Greedy policy: success from all starts", pct(m.policy.expected_success), "",
+            "free cells whose best-known moves reach the goal (ties at random)")
         row("Greedy policy: optimal cells", pct(m.policy.optimal_share), "",
             "free cells whose best-known move is a shortest-route move; 100 % = all")
     scale = scale_for(m.mean_q)
@@ -72,10 +72,12 @@ def summary_table(m: SessionMetrics, config, width: int = 70) -> Text:
 def effort_lines(m: SessionMetrics) -> str:
     """The episodes' outcomes and the human effort, in three plain lines."""
     response = "—" if m.mean_response_ms is None else f"{m.mean_response_ms:.0f} ms"
+    given = "" if m.reject_share_of_feedback is None else f", {pct(m.reject_share_of_feedback)} of feedback"
     return (f"{m.episodes} episodes: goal {pct(m.success_rate)} · hazard {pct(m.hazard_rate)} · "
             f"timeout {pct(m.timeout_rate)}\n"
             f"feedback on {m.feedback} of {m.decisions} decisions · rejected {m.rejects} "
-            f"({pct(m.reject_share)}) · human reward {m.total_human_reward:+.1f}\n"
+            f"({pct(m.reject_share_of_decisions)} of decisions{given}) · "
+            f"human reward {m.total_human_reward:+.1f}\n"
             f"by a person: {m.human_decisions} decisions, mean response {response} · undone {m.undos}")
 
 
