@@ -14,11 +14,13 @@ from tui_irl.ui.study import (
     BreakScreen,
     ConsentScreen,
     InstructionsScreen,
+    LeaveDialog,
     QuestionnaireScreen,
     StudyApp,
     StudyTrainScreen,
     ThankYouScreen,
     reflow,
+    resume_command,
 )
 
 from conftest import run_until
@@ -62,6 +64,11 @@ def screen_text(app) -> str:
     return "\n".join(strip.text for strip in app.screen._compositor.render_strips())
 
 
+def page_words(app) -> str:
+    """The screen's text as one line: the box's borders gone, every run of spaces one space."""
+    return " ".join(screen_text(app).replace("│", " ").split())
+
+
 async def finish_session(pilot, app) -> None:
     """Accept every proposal until the session's screen is gone."""
     screen = app.screen
@@ -71,12 +78,21 @@ async def finish_session(pilot, app) -> None:
         await pilot.pause()
 
 
-async def through_the_first_condition(pilot, app) -> None:
-    """From the instructions to the questionnaire after the first condition."""
+async def into_the_first_session(pilot, app) -> None:
+    """From the consent (if asked) or the instructions to the first session's training screen."""
+    await run_until(pilot, lambda: isinstance(app.screen, (ConsentScreen, InstructionsScreen)))
+    if isinstance(app.screen, ConsentScreen):
+        await pilot.press("y")
     await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
     await pilot.press("enter")
     await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
     await pilot.press("enter")
+    await run_until(pilot, lambda: isinstance(app.screen, StudyTrainScreen))
+
+
+async def through_the_first_condition(pilot, app) -> None:
+    """From the instructions to the questionnaire after the first condition."""
+    await into_the_first_session(pilot, app)
     await finish_session(pilot, app)
     await run_until(pilot, lambda: isinstance(app.screen, QuestionnaireScreen))
 
@@ -154,6 +170,8 @@ async def test_quitting_mid_condition_sets_it_aside_and_the_next_run_resumes_the
         await pilot.press("enter")
         await run_until(pilot, lambda: isinstance(app.screen, StudyTrainScreen))
         await pilot.press("a", "q")
+        await run_until(pilot, lambda: isinstance(app.screen, LeaveDialog))
+        await pilot.press("y")
     app.settle()
     person.close()
     second = person.sessions[1]
@@ -222,3 +240,209 @@ async def test_protocol_texts_are_shown_as_text_with_controls_escaped(tmp_path):
         await pilot.press("q")
     app.settle()
     app.person.close()
+
+
+# --- leaving asks first -----------------------------------------------------------------------------
+def leave_dialogs(app) -> int:
+    return sum(isinstance(s, LeaveDialog) for s in app.screen_stack)
+
+
+@pytest.mark.asyncio
+async def test_q_in_a_condition_asks_first_and_only_y_leaves(tmp_path):
+    app, person = make_app(tmp_path, consent=False, practice=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await into_the_first_session(pilot, app)
+        train = app.screen
+        await pilot.press("a", "q")
+        await run_until(pilot, lambda: isinstance(app.screen, LeaveDialog))
+        text = screen_text(app)
+        assert "Leave the study?  y / n" in text
+        assert "y leave the study" in text and "n stay" in text  # the footer
+        assert resume_command(person) in app.screen.comeback and "--participant p01" in text
+        assert "start again from its first episode" in text
+        await pilot.press("n")  # stays
+        await run_until(pilot, lambda: app.screen is train)
+        await pilot.press("a")
+        assert train.controller.session.step_count == 2  # the session goes on
+        await pilot.press("q", "q")  # a slip typed twice: still one question, still there
+        await run_until(pilot, lambda: isinstance(app.screen, LeaveDialog))
+        await pilot.pause()
+        assert leave_dialogs(app) == 1 and app.is_running
+        await pilot.press("escape")  # stays too
+        await run_until(pilot, lambda: app.screen is train)
+        await pilot.press("ctrl+c")  # asks as q does
+        await run_until(pilot, lambda: isinstance(app.screen, LeaveDialog))
+        await pilot.press("y")
+        await run_until(pilot, lambda: not app.is_running)
+    app.settle()
+    person.close()
+    first = person.sessions[0]
+    assert first["status"] == "todo" and [g["reason"] for g in first["interrupted"]] == ["quit"]
+    steps = read_log(person.folder / first["interrupted"][0]["log"]).steps
+    assert [s["decision"] for s in steps] == ["accept", "accept"]
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("where", [InstructionsScreen, BreakScreen, QuestionnaireScreen])
+async def test_q_on_a_page_of_the_study_asks_first(tmp_path, where):
+    app, person = make_app(tmp_path, consent=False, practice=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        if where is QuestionnaireScreen:
+            await through_the_first_condition(pilot, app)
+        else:
+            await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
+            if where is BreakScreen:
+                await pilot.press("enter")
+        await run_until(pilot, lambda: isinstance(app.screen, where))
+        page = app.screen
+        await pilot.press("q")
+        await run_until(pilot, lambda: isinstance(app.screen, LeaveDialog))
+        assert "The study goes on where it stopped." in screen_text(app)
+        await pilot.press("n")
+        await run_until(pilot, lambda: app.screen is page)
+        await pilot.press("q")
+        await run_until(pilot, lambda: isinstance(app.screen, LeaveDialog))
+        await pilot.press("y")
+        await run_until(pilot, lambda: not app.is_running)
+    app.settle()
+    person.close()
+    assert person.started and not person.finished
+
+
+@pytest.mark.parametrize(("protocol", "studies", "command"), [
+    ("pilot.toml", "studies", "tui-irl study run pilot.toml --participant p01"),
+    ("my study/pilot's.toml", "/data/studies", "tui-irl study run 'my study/pilot'\"'\"'s.toml' --participant p01 "
+                                               "--studies-dir /data/studies"),
+    ("a\x1b[2Jb\n.toml", "s\u202et", "tui-irl study run $'a\\x1b[2Jb\\n.toml' --participant p01 "
+                                     "--studies-dir $'s\\u202et'"),
+    ("back\\slash\x07'.toml", "studies", "tui-irl study run $'back\\\\slash\\x07\\'.toml' --participant p01"),
+])
+def test_the_way_back_is_the_command_quoted_for_a_shell_with_controls_escaped(protocol, studies, command):
+    from types import SimpleNamespace
+
+    study = SimpleNamespace(protocol=SimpleNamespace(path=Path(protocol)), folder=Path(studies) / "pilot")
+    assert resume_command(SimpleNamespace(study=study, id="p01")) == command
+
+
+def test_the_way_back_runs_in_bash_with_the_arguments_given(tmp_path):
+    import shutil
+    import subprocess
+    from types import SimpleNamespace
+
+    bash = shutil.which("bash")
+    assert bash
+    protocol, studies = "x \x1b]0;t\x07 'q'\\.toml", "dir\u202eé"
+    study = SimpleNamespace(protocol=SimpleNamespace(path=Path(protocol)), folder=Path(studies) / "pilot")
+    line = resume_command(SimpleNamespace(study=study, id="p01"))
+    assert "\x1b" not in line and "\u202e" not in line
+    words = subprocess.run([bash, "-c", f"printf '%s\\0' {line}"], capture_output=True, check=True).stdout
+    assert words.decode().split("\0")[:-1] == ["tui-irl", "study", "run", protocol, "--participant", "p01",
+                                                "--studies-dir", studies]
+
+
+# --- instructions and consent in Markdown -----------------------------------------------------------
+MARKDOWN = """# How it works
+
+A robot learns to reach the **goal**, with `a` to accept. A line
+broken in the source. [red]x[/] and \x1b[2J stay text; so does <b>html</b>.
+
+- [a link](https://example.com/x)
+- second item
+"""
+
+
+def text_protocol(tmp_path, suffix: str, text: str) -> Path:
+    (tmp_path / f"instructions{suffix}").write_text(text)
+    path = protocol_file(tmp_path, consent=False, practice=False)
+    path.write_text(path.read_text().replace('"Teach the robot [bold]to reach G[/]."', f'"instructions{suffix}"'))
+    return path
+
+
+@pytest.mark.asyncio
+async def test_md_instructions_are_rendered_as_markdown_safely_and_links_open_nothing(tmp_path, monkeypatch):
+    from textual.widgets import Markdown
+
+    opened = []
+    monkeypatch.setattr(StudyApp, "open_url", lambda self, url, **kw: opened.append(url))
+    study = Study(load_protocol(text_protocol(tmp_path, ".md", MARKDOWN)), tmp_path / "studies")
+    app = StudyApp(study.participant("p01"), lambda entry: 3)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen) and "second" in screen_text(app))
+        text = screen_text(app)
+        assert "How it works" in text and "# How" not in text
+        assert "reach the goal, with a to accept. A line broken in the source." in page_words(app)
+        assert "**" not in text and "`" not in text
+        assert "[red]x[/] and \\x1b[2J stay text; so does <b>html</b>." in page_words(app) and "\x1b" not in text
+        assert "• a link" in text and "https://example.com" not in text
+        link = next(p for p in app.screen.query("MarkdownBlock") if "a link" in str(p.content))
+        await pilot.click(link, offset=(1, 0))  # the link's first letter
+        await pilot.pause()
+        assert opened == [] and isinstance(app.screen, InstructionsScreen)
+        assert app.screen.query_one(Markdown)
+        assert "⏎ start" in text and "q leave" in text  # the footer's keys
+    app.person.close()
+
+
+@pytest.mark.asyncio
+async def test_txt_instructions_stay_text(tmp_path):
+    study = Study(load_protocol(text_protocol(tmp_path, ".txt", MARKDOWN)), tmp_path / "studies")
+    app = StudyApp(study.participant("p01"), lambda entry: 3)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
+        text = screen_text(app)
+        assert "# How it works" in text and "**goal**" in text and "`a`" in text
+    app.person.close()
+
+
+@pytest.mark.asyncio
+async def test_a_long_text_scrolls_and_its_keys_stay_in_sight(tmp_path):
+    long = "\n\n".join(f"Paragraph {i}: " + "words " * 30 for i in range(15)) + "\n\nThe last line."
+    study = Study(load_protocol(text_protocol(tmp_path, ".md", long)), tmp_path / "studies")
+    app = StudyApp(study.participant("p01"), lambda entry: 3)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen)
+                        and "↑↓ scroll" in screen_text(app))
+        text = screen_text(app)
+        assert "Paragraph 0" in text and "The last line." not in text
+        assert "enter start · q leave" in text and "⏎ start" in text
+        await pilot.press("end")
+        await run_until(pilot, lambda: "The last line." in screen_text(app))
+        text = screen_text(app)
+        assert "Paragraph 0" not in text and "enter start · q leave" in text and "⏎ start" in text
+        await pilot.press("enter")  # the keys still go on
+        await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
+        assert "scroll" not in screen_text(app)  # a text that fits has nothing to scroll
+    app.person.close()
+
+
+# --- the questionnaire: back to an answer ----------------------------------------------------------
+@pytest.mark.asyncio
+async def test_back_in_the_questionnaire_shows_the_earlier_answer_to_keep_or_change(tmp_path):
+    app, person = make_app(tmp_path, consent=False, practice=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await through_the_first_condition(pilot, app)
+        screen = app.screen
+        assert "Your answer was" not in screen_text(app) and "keep" not in screen_text(app)
+        await pilot.press("enter")  # nothing to keep yet: nothing happens
+        assert screen.answers == []
+        await pilot.press("3", "backspace")
+        text = screen_text(app)
+        assert "question 1 of 2" in text
+        assert "Your answer was 3 (key 3): enter or 3 keeps it, another key changes it" in page_words(app)
+        assert "1  2   3   4" in text  # the earlier answer marked on the scale
+        assert "⏎ keep the answer" in text  # the footer
+        await pilot.press("enter")  # kept
+        assert screen.answers == [3] and "question 2 of 2" in screen_text(app)
+        assert "Your answer was" not in screen_text(app)  # the second was never answered
+        await pilot.press("backspace")
+        assert "Your answer was 3 (key 3)" in screen_text(app)
+        await pilot.press("5")  # changed
+        assert screen.answers == [5]
+        await pilot.press("2", )
+        await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
+        await pilot.press("q")
+        await run_until(pilot, lambda: isinstance(app.screen, LeaveDialog))
+        await pilot.press("y")
+    app.settle()
+    person.close()
+    assert person.sessions[0]["answers"] == [5, 2]

@@ -7,6 +7,9 @@
     order = "latin"            # fixed | latin | random (seeded by the participant id)
     instructions = "instructions.md"   # text, or a path to a .md/.txt file
     consent = "consent.md"     # optional: shown first; nothing is recorded until accepted
+    [study.completion]         # optional: on the thank-you page, for a recruiting platform
+    url = "https://app.prolific.com/submissions/complete?cc=C1234"   # http(s); the page links to it
+    code = "C1234"             # shown for the participant to copy
     [study.practice]           # optional: kept but not analysed
     preset = "fast"
     episodes = 3
@@ -36,6 +39,7 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import numpy as np
 
@@ -43,6 +47,7 @@ from tui_irl.core.layout import Layout, LayoutError, load_layout, parse_cell, pa
 from tui_irl.errors import UserError
 from tui_irl.session.config import PRESETS, SessionConfig, preset_values
 from tui_irl.session.toml_lines import key_lines, line_of
+from tui_irl.textsafe import shown
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -59,8 +64,13 @@ SESSION_KEYS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "e
                 "step_reward", "cell_size")
 LAYOUT_KEYS = ("layout", "size", "goal", "hazards", "shelves", "start")
 CONDITION_KEYS = ("name", "preset", *SESSION_KEYS, *LAYOUT_KEYS)
-STUDY_KEYS = ("name", "order", "instructions", "consent", "practice")
+STUDY_KEYS = ("name", "order", "instructions", "consent", "practice", "completion")
 QUESTION_KEYS = ("text", "scale", "labels")
+COMPLETION_KEYS = ("url", "code")
+MAX_URL = 2000
+"""The longest completion URL (what every browser takes)."""
+MAX_CODE = 100
+"""The longest completion code."""
 """The keys of ``[study]``, of a condition (``[study.practice]`` has all but ``name``) and of a question."""
 
 
@@ -77,6 +87,16 @@ class Question:
     high: int = 7
     labels: tuple[str, str] = ("lowest", "highest")
     """What the two ends of the scale mean (``labels = ["not at all", "completely"]``)."""
+
+
+@dataclass(frozen=True)
+class Completion:
+    """What the thank-you page gives a participant recruited online: a link back, a code, or both."""
+
+    url: str | None = None
+    """Where the participant goes to mark their submission complete (http or https)."""
+    code: str | None = None
+    """The completion code the participant copies into the platform."""
 
 
 @dataclass(frozen=True)
@@ -111,6 +131,10 @@ class Protocol:
     """SHA-256 of the protocol file's bytes and those of the text files it names."""
     sources: tuple[Path, ...] = field(default=())
     """The files the hash covers (the protocol first)."""
+    completion: Completion | None = None
+    """``[study.completion]``: the link and code of the thank-you page (None without one)."""
+    markdown: frozenset[str] = frozenset()
+    """The texts (``instructions``, ``consent``) read from a ``.md`` file: shown as Markdown."""
 
     @property
     def condition_names(self) -> tuple[str, ...]:
@@ -141,11 +165,16 @@ class _Lines:
         return ProtocolError(f"{self.path}:{self.line(*where)}: {message}")
 
 
+def _names_file(value: str, *suffixes: str) -> bool:
+    """Whether a text of ``[study]`` is the name of a file (ending in one of ``suffixes``)."""
+    return "\n" not in value and value.lower().endswith(suffixes)
+
+
 def _read_text_file(base: Path, value: str, what: str, lines: _Lines, sources: list[Path]) -> str:
     """``[study]``'s ``what`` (its value): the text itself, or that of the .md/.txt file it names."""
     if not value.strip():
         raise lines.error(f"{what} must not be empty", "study", what)
-    if "\n" in value or not value.lower().endswith((".md", ".txt")):
+    if not _names_file(value, ".md", ".txt"):
         return value
     path = (base / value) if not Path(value).is_absolute() else Path(value)
     try:
@@ -158,6 +187,38 @@ def _read_text_file(base: Path, value: str, what: str, lines: _Lines, sources: l
         raise lines.error(f"{what} file {value!r} is empty", "study", what)
     sources.append(path)
     return text
+
+
+def _completion(raw: object, lines: _Lines) -> Completion:
+    """``[study.completion]``: a ``url`` (http or https) and/or a ``code``, each bounded."""
+    where = ("study", "completion")
+    if not isinstance(raw, dict):
+        raise lines.error("[study.completion] must be a table with url and/or code", *where)
+    for key in raw:
+        if key not in COMPLETION_KEYS:
+            raise lines.error(f"unknown key {key!r} in [study.completion] (allowed: url, code)", *where, key)
+    if not raw:
+        raise lines.error("[study.completion] needs a url, a code or both", *where)
+    values: dict[str, str] = {}
+    for key, most in (("url", MAX_URL), ("code", MAX_CODE)):
+        if key not in raw:
+            continue
+        value = raw[key]
+        if not isinstance(value, str) or not value.strip() or value != value.strip():
+            raise lines.error(f"completion {key} must be a text without spaces around it, not {value!r:.60}",
+                              *where, key)
+        if len(value) > most:
+            raise lines.error(f"completion {key} is {len(value):,} characters long; at most {most:,}", *where, key)
+        if not value.isprintable():
+            raise lines.error(f"completion {key} must not hold control characters: {shown(value)[:60]!r}", *where, key)
+        values[key] = value
+    url = values.get("url")
+    if url is not None:
+        parts = urlsplit(url) if not re.search(r"\s", url) else None
+        if parts is None or parts.scheme.lower() not in ("http", "https") or not parts.netloc:
+            raise lines.error(f"completion url must be an http:// or https:// address without spaces, not {url[:60]!r}",
+                              *where, "url")
+    return Completion(**values)
 
 
 def _cell_value(value: object, what: str) -> tuple[int, int]:
@@ -351,6 +412,7 @@ def load_protocol(path: str | Path) -> Protocol:
         if not isinstance(consent, str):
             raise lines.error("consent must be text or a .md file", "study", "consent")
         consent = _read_text_file(base, consent, "consent", lines, sources)
+    completion = _completion(study["completion"], lines) if "completion" in study else None
     practice = None
     if "practice" in study:
         practice = _condition(study["practice"], lines, ("study", "practice"), base, sources, name=PRACTICE)
@@ -391,7 +453,9 @@ def load_protocol(path: str | Path) -> Protocol:
     return Protocol(path=p, name=name, order=order, instructions=instructions.strip(),
                     consent=consent.strip() if consent else None, practice=practice,
                     conditions=tuple(conditions), questions=tuple(questions),
-                    sha256=digest.hexdigest(), sources=tuple(sources))
+                    sha256=digest.hexdigest(), sources=tuple(sources), completion=completion,
+                    markdown=frozenset(k for k in ("instructions", "consent")
+                                       if isinstance(study.get(k), str) and _names_file(study[k], ".md")))
 
 
 def balanced_latin_square(k: int) -> list[list[int]]:
@@ -439,6 +503,7 @@ __all__ = [
     "NAME_RE",
     "ORDERS",
     "PRACTICE",
+    "Completion",
     "Condition",
     "Protocol",
     "ProtocolError",
