@@ -44,10 +44,14 @@ from tui_irl.errors import UserError
 from tui_irl.session.log import read_log
 from tui_irl.session.study import (
     DONE,
+    FAILED,
     PRACTICE,
     PROGRESS_FORMAT,
     STUDY_FILE,
     STUDY_FORMAT,
+    UNPROTECTED,
+    VERIFIED,
+    answers_check,
     balanced_latin_square,
     cut_short,
     participant_files,
@@ -224,6 +228,12 @@ class StudyReport:
     orders: dict[str, list[str]] = field(default_factory=dict)
     """participant → the order of conditions assigned."""
     order_method: str | None = None
+    sessions: dict[str, dict[str, dict]] = field(default_factory=dict)
+    """participant → condition → ``{"log", "config"}`` of each session analysed: the log as
+    ``<participant>/<file>``, its header's :class:`~tui_irl.session.config.SessionConfig`."""
+    answer_checks: list[dict] = field(default_factory=list)
+    """Per condition analysed with answers: ``{"participant", "condition", "position", "check",
+    "why"}``, ``check`` one of ``verified``, ``unprotected`` and ``failed`` (left out)."""
     _analysis: Analysis | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
@@ -488,6 +498,15 @@ def _read_participant(rep: StudyReport, path: Path, data: dict) -> None:
             continue
         rep.values.setdefault(pid, {})[entry["condition"]] = {k: getattr(m, k) for k, _ in METRICS}
         rep.positions.setdefault(pid, {})[entry["condition"]] = entry["position"]
+        rep.sessions.setdefault(pid, {})[entry["condition"]] = {"log": f"{pid}/{entry['log']}",
+                                                                "config": log.config}
+        if entry["answers"]:
+            check, why = answers_check(data, entry, where)
+            rep.answer_checks.append({"participant": pid, "condition": entry["condition"],
+                                      "position": entry["position"], "check": check, "why": why})
+            if check == FAILED:  # as a log whose chain breaks: said, and left out
+                rep.warnings.append(f"{path}: the answers to {entry['condition']} fail their check ({why}); left out")
+                continue
         if entry["answers"] is not None:
             rep.answers.setdefault(pid, {})[entry["condition"]] = entry["answers"]
 
@@ -653,6 +672,44 @@ def _questionnaire_section(rep: StudyReport) -> Section:
     return title, ["question", "scale", "condition", "n", "mean", "sd", "median", "answers"], rows, notes
 
 
+def _answer_check_section(rep: StudyReport) -> Section:
+    """The answers that are not verified against their digests, a row per participant and finding."""
+    grouped: dict[tuple[str, str, str], list[str]] = {}
+    for a in rep.answer_checks:
+        if a["check"] != VERIFIED:
+            grouped.setdefault((a["participant"], a["check"], a["why"]), []).append(a["condition"])
+    rows = [[p, check, ", ".join(conditions), why] for (p, check, why), conditions in grouped.items()]
+    counts = {k: sum(a["check"] == k for a in rep.answer_checks) for k in (VERIFIED, UNPROTECTED, FAILED)}
+    notes = [f"Questionnaires: {len(rep.answer_checks)}; verified (they match their digest) {counts[VERIFIED]}, "
+             f"unprotected (recorded before answer digests) {counts[UNPROTECTED]}, failed (left out of the "
+             f"questionnaire's statistics) {counts[FAILED]}."]
+    return (f"Questionnaire answers not verified — {who(rep)}: each condition's answers against their digest",
+            ["participant", "check", "conditions", "why"], rows, notes)
+
+
+def _per_participant_section(rep: StudyReport) -> Section:
+    """Every session analysed, a row per participant and condition: its metrics and answers."""
+    measured = rep.measured()
+    checks = {(a["participant"], a["condition"]): a["check"] for a in rep.answer_checks}
+    rows = []
+    for p in rep.participants:
+        for c in rep.conditions:
+            values = rep.values.get(p, {}).get(c)
+            if values is None:
+                continue
+            answers = rep.answers.get(p, {}).get(c)
+            check = checks.get((p, c), "")
+            shown_answers = ("left out" if check == FAILED else "—" if not answers
+                             else " ".join("—" if a is None else str(a) for a in answers))
+            config = rep.sessions.get(p, {}).get(c, {}).get("config")
+            rows.append([p, rep.kinds.get(p, ""), c, str(rep.positions.get(p, {}).get(c, "—")),
+                         "—" if config is None else str(config.seed), *[_num(values.get(m), m) for m in measured],
+                         shown_answers, check or "—"])
+    headers = ["participant", "kind", "condition", "position", "seed", *[_label(m) for m in measured], "answers",
+               "answer check"]
+    return f"Per participant — {who(rep)}: each session analysed", headers, rows, []
+
+
 def sections(rep: StudyReport) -> list[Section]:
     """The report as titled tables of text, with notes: ``(title, headers, rows, notes)``."""
     measured = rep.measured()
@@ -662,6 +719,8 @@ def sections(rep: StudyReport) -> list[Section]:
     out += [_paired_section(rep, set(measured)), _order_section(rep, measured)]
     if rep.questions:
         out.append(_questionnaire_section(rep))
+    if rep.answer_checks:
+        out.append(_answer_check_section(rep))
     rows = [["interrupted", r["participant"], r["condition"] or "?", r["log"]] for r in rep.interrupted]
     rows += [["practice", r["participant"], PRACTICE, r["log"]] for r in rep.practice]
     out.append((f"Sessions listed, not analysed — {who(rep)} (logs in {rep.folder})",
@@ -672,7 +731,7 @@ def sections(rep: StudyReport) -> list[Section]:
 def to_markdown(rep: StudyReport) -> str:
     """The report as Markdown."""
     lines = [f"# Study report: {shown(rep.name)}", ""]
-    for title, headers, rows, notes in sections(rep):
+    for title, headers, rows, notes in [*sections(rep), _per_participant_section(rep)]:
         headers = [shown(h) for h in headers]
         rows = [[shown(cell) for cell in row] for row in rows]
         lines += [f"## {shown(title)}", ""]
@@ -710,7 +769,7 @@ def to_dict(rep: StudyReport) -> dict:
         "order_tests": [t.as_dict() for t in rep.order_tests()],
         "order_method": rep.order_method, "first_positions": rep.first_positions(), "order_balance": rep.balance(),
         "questionnaire": rep.questionnaire(),
-        "values": rep.values, "positions": rep.positions,
+        "values": rep.values, "positions": rep.positions, "answer_checks": rep.answer_checks,
         "interrupted": rep.interrupted, "practice": rep.practice, "warnings": rep.warnings,
     }
 
@@ -759,6 +818,11 @@ def to_csv(rep: StudyReport) -> str:
     for q in rep.questionnaire():
         for c, s in q["per_condition"].items():
             row("question", c, q["text"], Summary(s["n"], s["mean"], s["sd"], s["ci_low"], s["ci_high"]))
+    for check in (VERIFIED, UNPROTECTED, FAILED):
+        for c in rep.conditions:
+            n = sum(a["check"] == check and a["condition"] == c for a in rep.answer_checks)
+            if n:
+                row("answer_check", check, c, replace(empty, n=n))
     return buf.getvalue()
 
 

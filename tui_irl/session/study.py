@@ -56,6 +56,7 @@ from pathlib import Path
 
 from tui_irl.core.files import UnreadableFile, path_too_long, read_regular, shortened
 from tui_irl.errors import UserError
+from tui_irl.session.logline import digest, json_line, split_hash
 from tui_irl.session.protocol import (
     NAME_RE,
     PRACTICE,
@@ -383,6 +384,18 @@ def _last_line(f) -> bytes:
         chunk *= 4
 
 
+def _ends(log: Path) -> tuple[bytes, bytes] | None:
+    """The first and the last line of a log, or None if it is not a regular file that can be read."""
+    try:
+        fd = os.open(log, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO would block the open for ever
+        with os.fdopen(fd, "rb") as f:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                return None
+            return f.readline(MAX_END_BYTES), _last_line(f)
+    except OSError:
+        return None
+
+
 def cut_short(log: Path) -> str | None:
     """Why the log of a condition marked done is not a whole session, or None if it is one.
 
@@ -392,15 +405,13 @@ def cut_short(log: Path) -> str | None:
     :func:`study_status` and left out by the report. A log that cannot be read at all is not
     judged here (None): the report says why it leaves it out.
     """
+    ends = _ends(log)
+    if ends is None:
+        return None
+    first, last = ends
     try:
-        fd = os.open(log, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO would block the open for ever
-        with os.fdopen(fd, "rb") as f:
-            if not stat.S_ISREG(os.fstat(fd).st_mode):
-                return None
-            header = json.loads(f.readline(MAX_END_BYTES))
-            last = _last_line(f)
-        asked = header["config"]["episodes"]
-    except (OSError, ValueError, RecursionError, KeyError, TypeError):
+        asked = json.loads(first)["config"]["episodes"]
+    except (ValueError, RecursionError, KeyError, TypeError):
         return None
     if not last.endswith(b"\n"):
         return "cut short: its log ends in the middle of a line"
@@ -414,6 +425,48 @@ def cut_short(log: Path) -> str | None:
     if isinstance(asked, int) and isinstance(episodes, int) and episodes < asked:
         return f"cut short: its log holds {episodes} of {asked} episodes"
     return None
+
+
+VERIFIED, UNPROTECTED, FAILED = "verified", "unprotected", "failed"
+"""What :func:`answers_check` finds: answers that match their digest, answers recorded without one
+(by a version before digests), answers that do not match theirs (or lost it)."""
+
+
+def answers_digest(data: dict, entry: dict, folder: Path) -> str:
+    """The digest of ``entry``'s answers: the next link of its session log's hash chain.
+
+    It is the log chain's :func:`~tui_irl.session.logline.digest` over the log's last digest
+    (its ``end`` record's; nothing for a log without a chain) and the compact JSON of an
+    ``answers`` record: study, participant, protocol hash, condition, position, log file name,
+    the questions (text and scale) and the answers. So an answer changed in ``progress.json``, or
+    answers moved to another condition or log, or a log swapped under them, no longer match.
+    Like the log's chain it proves no author: anybody can compute it again (there is no key).
+    """
+    ends = _ends(folder / entry["log"]) if entry.get("log") else None
+    parts = split_hash(ends[1].rstrip(b"\n")) if ends is not None else None
+    previous = parts[1].encode() if parts is not None else b""
+    record = {"type": "answers", "study": data["study"], "participant": data["participant"],
+              "protocol_sha256": data["protocol_sha256"], "condition": entry["condition"],
+              "position": entry["position"], "log": entry["log"], "questions": data["questions"],
+              "answers": entry["answers"]}
+    return digest(previous, json_line(record).encode())
+
+
+def answers_check(data: dict, entry: dict, folder: Path) -> tuple[str, str]:
+    """Whether ``entry``'s answers are the ones given: ``(state, why)``.
+
+    ``state`` is :data:`VERIFIED`, :data:`UNPROTECTED` (no digest, in a file written before
+    answer digests) or :data:`FAILED` (no match, or no digest in a file that gives every answer
+    one). ``data`` is the participant's progress, ``folder`` the participant's folder (the log's).
+    """
+    carried = entry.get("answers_hash")
+    if carried is None:
+        if data.get("answers_hashed") is True:
+            return FAILED, "their digest (answers_hash) is missing"
+        return UNPROTECTED, "recorded without a digest (by a version before answer digests)"
+    if carried != answers_digest(data, entry, folder):
+        return FAILED, "they do not match their digest: changed after they were given, or moved to another log"
+    return VERIFIED, "they match their digest"
 
 
 class Study:
@@ -517,7 +570,8 @@ class Participant:
                     if short is not None:  # done, but its log is not a whole session: run again
                         self.recovered.append(entry["log"])
                         self._set_aside(entry, short)
-                        entry.update(done=None, answers=self._entry(entry["condition"], 0)["answers"])
+                        blank = self._entry(entry["condition"], 0)
+                        entry.update(done=None, answers=blank["answers"], answers_hash=None)
                         self.data["finished"] = None
             if self.recovered:
                 self.save()
@@ -571,14 +625,15 @@ class Participant:
             "created": _now(), "updated": _now(), "finished": None,
             "questions": [{"text": q.text, "low": q.low, "high": q.high, "labels": list(q.labels)}
                           for q in protocol.questions],
-            "sessions": sessions,
+            "sessions": sessions, "answers_hashed": True,
         }
         self.save()
 
     def _entry(self, condition: str, position: int) -> dict:
         return {"condition": condition, "position": position, "status": TODO, "log": None, "seed": None,
                 "started": None, "done": None, "interrupted": [],
-                "answers": None if condition != PRACTICE and self.study.protocol.questions else []}
+                "answers": None if condition != PRACTICE and self.study.protocol.questions else [],
+                "answers_hash": None}
 
     def save(self) -> None:
         """Write the progress file atomically."""
@@ -653,6 +708,7 @@ class Participant:
             if a is not None and (isinstance(a, bool) or not isinstance(a, int) or not q.low <= a <= q.high):
                 raise StudyError(f"answer {a!r} to {q.text!r} is not on its scale {q.low}-{q.high}")
         entry["answers"] = list(answers)
+        entry["answers_hash"] = answers_digest(self.data, entry, self.folder)
         self.save()
 
     def close(self) -> None:
@@ -733,6 +789,8 @@ __all__ = [
     "ProtocolError",
     "Study",
     "StudyError",
+    "answers_check",
+    "answers_digest",
     "balanced_latin_square",
     "check_folder",
     "condition_order",

@@ -236,16 +236,18 @@ INTERRUPTED = Record({"log": FILE_NAME, "reason": Text(), "at": WHEN})
 SESSION = Record({
     "condition": Text(), "position": Whole(0, MAX_COUNT), "status": Text(choices=STATUSES),
     "log": Maybe(FILE_NAME), "seed": Maybe(Whole(0, MAX_SEED)), "started": Maybe(WHEN), "done": Maybe(WHEN),
-    "interrupted": ListOf(INTERRUPTED), "answers": Maybe(ListOf(Maybe(SCALE))),
-}, rule=_session_rule)
+    "interrupted": ListOf(INTERRUPTED), "answers": Maybe(ListOf(Maybe(SCALE))), "answers_hash": Maybe(Text()),
+}, optional=("answers_hash",), rule=_session_rule)
 PROGRESS_FORMAT = "tui-irl-study-participant"
 PROGRESS = Record({
     "format": Exactly(PROGRESS_FORMAT), "version": Exactly(1), "study": Text(), "participant": NAME,
     "index": Whole(0, MAX_COUNT), "order_method": Text(choices=ORDERS), "order": ListOf(Text()),
     "protocol_sha256": SHA256, "simulated": Flag(), "consent": Maybe(WHEN), "created": WHEN, "updated": WHEN,
-    "finished": Maybe(WHEN), "questions": ListOf(QUESTION), "sessions": ListOf(SESSION),
-}, rule=_progress_rule)
-"""A participant's ``progress.json``."""
+    "finished": Maybe(WHEN), "questions": ListOf(QUESTION), "sessions": ListOf(SESSION), "answers_hashed": Flag(),
+}, optional=("answers_hashed",), rule=_progress_rule)
+"""A participant's ``progress.json``. ``answers_hash`` (each session's) and ``answers_hashed`` (the
+file gives every answer a digest) are written since answer digests
+(:func:`~tui_irl.session.study.answers_digest`); older files lack them."""
 
 STUDY_FORMAT = "tui-irl-study"
 REGISTRY = Record({
