@@ -313,6 +313,23 @@ class QuestionnaireScreen(StudyPage):
             self.refresh_bindings()
 
 
+def thanks(protocol) -> str:
+    """The thank-you page's text, with the protocol's completion code and link (``[study.completion]``).
+
+    The app opens no link: it shows the address; served, the page shows it as a link once the
+    app has ended.
+    """
+    text = "You have finished the study. Thank you for taking part!"
+    completion = protocol.completion
+    if completion is not None and completion.code:
+        text += f"\n\nYour completion code: {completion.code}"
+    if completion is not None and completion.url:
+        text += f"\n\nTo complete your submission, open this address:\n\n{completion.url}"
+        if served():
+            text += "\n\nPress enter, and this page shows it as a link."
+    return text
+
+
 class ThankYouScreen(StudyPage):
     """The end of the study."""
 
@@ -320,6 +337,10 @@ class ThankYouScreen(StudyPage):
 
     def __init__(self, text: str) -> None:
         super().__init__("Thank you", text, "[bold]enter[/] leave")
+
+    def action_leave(self) -> None:
+        """Leave at once: the study is done, there is nothing to lose or to come back to."""
+        self.dismiss(None)
 
 
 class StudyTrainScreen(TrainScreen):
@@ -394,7 +415,7 @@ class StudyApp(IRLApp):
             return
         item = self.person.next_item()
         if item is None:
-            self.push_screen(ThankYouScreen("You have finished the study. Thank you for taking part!"),
+            self.push_screen(ThankYouScreen(thanks(self.person.study.protocol)),
                              lambda _: self.exit(0))
             return
         kind, entry = item
