@@ -294,6 +294,30 @@ def test_a_study_visitor_is_a_participant_who_resumes_after_closing_the_tab(brow
     back.page.close()
 
 
+def test_a_study_visitor_who_leaves_is_asked_first_and_given_the_link_back(browser, study_serve):
+    server = study_serve()
+    visitor = Visitor(browser, server.url + "?participant=p1")
+    visitor.wait_for_app("Instructions")
+    visitor.press("q")
+    visitor.wait_for_app("Leave the study?")
+    comeback = "open this page again with participant id p1"  # how to come back, in the question
+    deadline = time.monotonic() + 20
+    words = lambda: " ".join(" ".join(visitor.terminal_lines()).replace("│", " ").split())  # noqa: E731
+    while comeback not in words() and time.monotonic() < deadline:
+        visitor.page.wait_for_timeout(50)  # the page's frames arrive while Playwright waits
+    assert comeback in words()
+    visitor.press("y")
+    visitor.page.wait_for_selector("#ended", state="visible")
+    link = visitor.page.locator("#resume a")
+    assert link.inner_text() == link.get_attribute("href") == server.url + "?participant=p1"
+    visitor.page.close()
+
+    back = Visitor(browser, server.url + "?participant=p1")  # the link brings the participant back
+    back.wait_for_app("Instructions")
+    back.page.close()
+    assert progress(server, "p1")["finished"] is None
+
+
 def test_the_first_page_asks_for_the_participant_id(browser, study_serve):
     server = study_serve()
     visitor = Visitor(browser, server.url)

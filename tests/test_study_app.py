@@ -422,20 +422,22 @@ async def test_back_in_the_questionnaire_shows_the_earlier_answer_to_keep_or_cha
     async with app.run_test(size=(80, 24)) as pilot:
         await through_the_first_condition(pilot, app)
         screen = app.screen
-        assert "Your answer was" not in screen_text(app) and "keep" not in screen_text(app)
+        assert "Your answer" not in screen_text(app) and "keep" not in screen_text(app)
         await pilot.press("enter")  # nothing to keep yet: nothing happens
         assert screen.answers == []
         await pilot.press("3", "backspace")
         text = screen_text(app)
         assert "question 1 of 2" in text
-        assert "Your answer was 3 (key 3): enter or 3 keeps it, another key changes it" in page_words(app)
+        assert "Your answer: 3 (key 3) · enter or 3 keeps it, others change it" in text  # on one line
         assert "1  2   3   4" in text  # the earlier answer marked on the scale
+        marked = screen.get_component_rich_style("questionnaire--earlier")
+        assert marked.reverse and marked.bold
         assert "⏎ keep the answer" in text  # the footer
         await pilot.press("enter")  # kept
         assert screen.answers == [3] and "question 2 of 2" in screen_text(app)
-        assert "Your answer was" not in screen_text(app)  # the second was never answered
+        assert "Your answer" not in screen_text(app)  # the second was never answered
         await pilot.press("backspace")
-        assert "Your answer was 3 (key 3)" in screen_text(app)
+        assert "Your answer: 3 (key 3)" in screen_text(app)
         await pilot.press("5")  # changed
         assert screen.answers == [5]
         await pilot.press("2", )

@@ -96,6 +96,7 @@ class StudyPage(Screen[object]):
     StudyPage #page-text { height: auto; max-height: 100%; }
     StudyPage #page-keys { margin-top: 1; dock: bottom; }
     StudyPage Markdown { padding: 0; margin: 0; }
+    StudyPage Markdown > *:last-child { margin-bottom: 0; }
     """
     BINDINGS = [Binding("down", "scroll_text('down')", "scroll", key_display="↑↓"),
                 *(Binding(key, f"scroll_text('{key}')", "scroll", show=False) for key in ("up", "pageup", "pagedown",
@@ -273,8 +274,7 @@ class QuestionnaireScreen(StudyPage):
             scale.append(f" {v} " if v == earlier else str(v), marked if v == earlier else "")
         keys = Text.assemble(scale, "\n", shown(f"{q.low} = {q.labels[0]} … {q.high} = {q.labels[1]}"), "\n")
         if earlier is not None:
-            keys.append(f"Your answer was {earlier} (key {earlier}): enter or {earlier} keeps it, another key "
-                        "changes it\n")
+            keys.append(f"Your answer: {earlier} (key {earlier}) · enter or {earlier} keeps it, others change it\n")
         keys.append(f"a key from {q.low} to {q.high} answers · backspace goes back · q leaves")
         self.query_one("#page-keys", Static).update(keys)
 
@@ -387,8 +387,8 @@ class StudyApp(IRLApp):
         """Ask "Leave the study?" (:class:`LeaveDialog`); ``leave()`` if the participant says yes."""
         if isinstance(self.screen, LeaveDialog):
             return
-        text = self.comeback + ("\nThis condition will start again from its first episode." if mid_condition
-                                else "\nThe study goes on where it stopped.")
+        text = self.comeback + ("\n\nThis session will start again from its first episode." if mid_condition
+                                else "\n\nThe study goes on where it stopped.")
         self.push_screen(LeaveDialog(text), lambda yes: leave() if yes else None)
 
     def on_mount(self) -> None:
