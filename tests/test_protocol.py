@@ -6,7 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.session.protocol import CONDITION_KEYS, QUESTION_KEYS, STUDY_KEYS, ProtocolError, load_protocol
+from tui_irl.session.protocol import (
+    COMPLETION_KEYS,
+    CONDITION_KEYS,
+    QUESTION_KEYS,
+    STUDY_KEYS,
+    ProtocolError,
+    load_protocol,
+)
 from tui_irl.session.toml_lines import key_lines
 
 GOOD = {
@@ -19,12 +26,14 @@ GOOD = {
         "hazards": "[[1, 2], [3, 2]]", "shelves": '["0,3"]', "start": "[0, 0]",
     },
     "question": {"text": '"How well?"', "scale": "[1, 7]", "labels": '["low", "high"]'},
+    "completion": {"url": '"https://example.org/done?cc=C1"', "code": '"C1"'},
 }
 """A valid value (as TOML) of every key a protocol accepts; the same in every table."""
 
 TABLES = [  # (header, the keys it holds, the kind of value it takes)
-    ("[study]", [k for k in STUDY_KEYS if k != "practice"], "study"),
+    ("[study]", [k for k in STUDY_KEYS if k not in ("practice", "completion")], "study"),
     ("[study.practice]", [k for k in CONDITION_KEYS if k != "name"], "condition"),
+    ("[study.completion]", list(COMPLETION_KEYS), "completion"),
     ("[[conditions]]", list(CONDITION_KEYS), "condition"),
     ("[[conditions]]", list(CONDITION_KEYS), "condition"),
     ("[[questions]]", list(QUESTION_KEYS), "question"),
@@ -65,7 +74,8 @@ def test_the_protocol_with_every_key_is_valid(tmp_path):
     p = load_protocol(path)
     assert p.condition_names == ("c1", "c2") and len(p.questions) == 2 and p.practice is not None
     assert set(GOOD["condition"]) == set(CONDITION_KEYS) and set(GOOD["question"]) == set(QUESTION_KEYS)
-    assert set(GOOD["study"]) | {"practice"} == set(STUDY_KEYS)
+    assert set(GOOD["study"]) | {"practice", "completion"} == set(STUDY_KEYS)
+    assert set(GOOD["completion"]) == set(COMPLETION_KEYS) and p.completion is not None
 
 
 @pytest.mark.parametrize("bad", BAD)

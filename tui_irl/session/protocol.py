@@ -210,7 +210,7 @@ def _completion(raw: object, lines: _Lines) -> Completion:
         if len(value) > most:
             raise lines.error(f"completion {key} is {len(value):,} characters long; at most {most:,}", *where, key)
         if not value.isprintable():
-            raise lines.error(f"completion {key} must not hold control characters: {shown(value)[:60]!r}", *where, key)
+            raise lines.error(f"completion {key} must not hold control characters: '{shown(value)[:60]}'", *where, key)
         values[key] = value
     url = values.get("url")
     if url is not None:
