@@ -74,6 +74,19 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
                         "bonferroni or none")
     report.add_argument("--force", action="store_true", help="replace output files that exist")
 
+    export = actions.add_parser(
+        "export", help="every session analysed as one long table (CSV) for R, statsmodels, JASP or SPSS",
+        description="A row per participant × condition × metric, and per questionnaire answer: participant, "
+        "simulated, condition, position, metric, value, the answer's check and question, the session's seed, "
+        "log and every configuration field. The sessions are those the report analyses; see the README's "
+        "'The report'.")
+    export.add_argument("folder", metavar="STUDY_DIR", help="a study's folder (STUDIES_DIR/<study name>)")
+    export.add_argument("-o", "--output", metavar="FILE", help="write the CSV to FILE (default: stdout)")
+    export.add_argument("--participants", choices=SELECTIONS,
+                        help="who is exported: people, simulated or all; default: as the report (the people, "
+                        "or the simulated participants of a study without any person)")
+    export.add_argument("--force", action="store_true", help="replace FILE if it exists")
+
     from tui_irl.study_serve import add_parser as add_serve_parser
 
     add_serve_parser(actions)
@@ -90,6 +103,8 @@ def study(args: argparse.Namespace) -> int:
         from tui_irl.study_serve import serve_study
 
         return serve_study(args)
+    if args.study_command == "export":
+        return export(args)
     return report(args)
 
 
@@ -299,14 +314,12 @@ def report_tables(rep) -> list:
 
 def report(args: argparse.Namespace) -> int:
     """``tui-irl study report``: the study's report as a table, CSV, JSON or Markdown."""
-    from tui_irl.analysis.export import write_atomic
     from tui_irl.analysis.study_report import build_report, to_csv, to_json, to_markdown
 
     if args.output and args.format == "table":
         raise UserError("-o needs --format csv, json or md")
     rep = build_report(args.folder, participants=args.participants, correction=args.correction)
-    for warning in rep.warnings:
-        print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
+    _warn(rep)
     if args.figures:
         from tui_irl.analysis.study_report import write_figures
 
@@ -319,10 +332,33 @@ def report(args: argparse.Namespace) -> int:
         for table in report_tables(rep):
             out.print(table)
         return 0
-    text = {"csv": to_csv, "json": to_json, "md": to_markdown}[args.format](rep)
+    _write(args, {"csv": to_csv, "json": to_json, "md": to_markdown}[args.format](rep))
+    return 0
+
+
+def _warn(rep) -> None:
+    """The report's warnings on stderr, one line each."""
+    for warning in rep.warnings:
+        print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
+
+
+def _write(args: argparse.Namespace, text: str) -> None:
+    """``text`` into ``-o FILE`` (atomically, not over a file without ``--force``), else to stdout."""
+    from tui_irl.analysis.export import write_atomic
+
     if args.output:
         write_atomic(Path(args.output), text.encode(), force=args.force)
         print(f"wrote {shown(args.output)}", file=sys.stderr)
     else:
         sys.stdout.write(text)
+
+
+def export(args: argparse.Namespace) -> int:
+    """``tui-irl study export``: the long table of every session analysed, as CSV."""
+    from tui_irl.analysis.study_export import to_long_csv
+    from tui_irl.analysis.study_report import build_report
+
+    rep = build_report(args.folder, participants=args.participants)
+    _warn(rep)
+    _write(args, to_long_csv(rep))
     return 0

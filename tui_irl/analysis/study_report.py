@@ -250,6 +250,15 @@ class StudyReport:
                 out[kind] = out.get(kind, 0) + 1
         return out
 
+    def analysed(self) -> list[tuple[str, str, dict]]:
+        """``(participant, condition, metric → value)`` of each session analysed, in order of arrival."""
+        return [(p, c, self.values[p][c]) for p in self.participants for c in self.conditions
+                if c in self.values.get(p, {})]
+
+    def checks(self) -> dict[tuple[str, str], str]:
+        """``(participant, condition) → check`` of the answers analysed (:attr:`answer_checks`)."""
+        return {(a["participant"], a["condition"]): a["check"] for a in self.answer_checks}
+
     def metric_values(self, condition: str, metric: str) -> list:
         return [self.values[p][condition][metric] for p in self.participants if condition in self.values.get(p, {})]
 
@@ -690,21 +699,17 @@ def _answer_check_section(rep: StudyReport) -> Section:
 def _per_participant_section(rep: StudyReport) -> Section:
     """Every session analysed, a row per participant and condition: its metrics and answers."""
     measured = rep.measured()
-    checks = {(a["participant"], a["condition"]): a["check"] for a in rep.answer_checks}
+    checks = rep.checks()
     rows = []
-    for p in rep.participants:
-        for c in rep.conditions:
-            values = rep.values.get(p, {}).get(c)
-            if values is None:
-                continue
-            answers = rep.answers.get(p, {}).get(c)
-            check = checks.get((p, c), "")
-            shown_answers = ("left out" if check == FAILED else "—" if not answers
-                             else " ".join("—" if a is None else str(a) for a in answers))
-            config = rep.sessions.get(p, {}).get(c, {}).get("config")
-            rows.append([p, rep.kinds.get(p, ""), c, str(rep.positions.get(p, {}).get(c, "—")),
-                         "—" if config is None else str(config.seed), *[_num(values.get(m), m) for m in measured],
-                         shown_answers, check or "—"])
+    for p, c, values in rep.analysed():
+        answers = rep.answers.get(p, {}).get(c)
+        check = checks.get((p, c), "")
+        shown_answers = ("left out" if check == FAILED else "—" if not answers
+                         else " ".join("—" if a is None else str(a) for a in answers))
+        config = rep.sessions.get(p, {}).get(c, {}).get("config")
+        rows.append([p, rep.kinds.get(p, ""), c, str(rep.positions.get(p, {}).get(c, "—")),
+                     "—" if config is None else str(config.seed), *[_num(values.get(m), m) for m in measured],
+                     shown_answers, check or "—"])
     headers = ["participant", "kind", "condition", "position", "seed", *[_label(m) for m in measured], "answers",
                "answer check"]
     return f"Per participant — {who(rep)}: each session analysed", headers, rows, []
