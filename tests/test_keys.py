@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import pytest
 from textual import events
+from textual.actions import parse
 from textual.command import CommandPalette
+from textual.widgets import Input
 
 from tui_irl.session import SessionConfig
 from tui_irl.ui.app import make_app
+from tui_irl.ui.screens import Palette
 
 from conftest import run_until
 
@@ -61,6 +64,140 @@ async def test_a_search_in_a_palette_being_taken_down_does_not_end_the_app(sessi
         await run_until(pilot, lambda: app.controller.session.step_count == 1)
 
 
+async def until(pilot, app, condition) -> None:
+    """Let the app run until ``condition()`` holds; a crash of the app fails at once, with its error."""
+    await run_until(pilot, lambda: app.crash is not None or condition())
+    assert app.crash is None, app.crash_traceback
+
+
+def press_now(screen, key: str) -> None:
+    """Run at once what ``key`` does on ``screen``: its binding's action, called as Textual's
+    dispatch calls it (no frame can be drawn in between), or the key itself if unbound."""
+    bound = [b for b in screen.BINDINGS if key in b.key.replace(" ", "").split(",")]
+    if not bound:
+        type_ahead(screen.app, key)
+        return
+    _, name, params = parse(bound[0].action)
+    action = getattr(screen, f"_action_{name}", None) or getattr(screen, f"action_{name}")
+    action(*params)
+
+
+def keys_after_each_fill(monkeypatch, *keys: str) -> list[int]:
+    """Press ``keys`` each time a palette fills its list, before the list is laid out again (keys
+    typed just as the commands come in); returns how many options each fill left."""
+    fill = CommandPalette._refresh_command_list
+    fills: list[int] = []
+
+    def filled(palette, command_list, *args) -> None:
+        fill(palette, command_list, *args)
+        fills.append(command_list.option_count)
+        for key in keys:
+            press_now(palette, key)
+
+    monkeypatch.setattr(CommandPalette, "_refresh_command_list", filled)
+    return fills
+
+
+async def usable(app, pilot) -> None:
+    """The palette still runs a command, and the board takes a key once it is closed."""
+    palette = app.screen
+    assert isinstance(palette, CommandPalette) and app.is_running and app.crash is None
+    palette.query_one(Input).value = ""
+    await pilot.press(*"accept the")
+    await until(pilot, app, lambda: palette.query_one("CommandList").option_count == 1)
+    await pilot.press("enter")
+    await until(pilot, app, lambda: not isinstance(app.screen, CommandPalette))
+    await until(pilot, app, lambda: app.controller.session.step_count == 1)
+    await pilot.press("a")
+    assert app.controller.session.step_count == 2 and app.is_running and app.crash is None
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("page", ["pagedown", "pageup"])
+async def test_page_keys_in_the_palette_do_not_end_the_app(sessions, monkeypatch, page):
+    """``ctrl+p`` then ``pagedown`` ended the app with ``KeyError: 0``: the page move came between
+    the list's filling and its first layout, when Textual's list has counted none of its lines.
+    The keys come at every filling: when the palette opens, with a search that matches some
+    commands, and with one that matches none."""
+    app = make_app(config(), sessions_dir=sessions)
+    fills = keys_after_each_fill(monkeypatch, page, "pageup" if page == "pagedown" else "pagedown",
+                                 "home", "end", "ctrl+end", "ctrl+home")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("ctrl+p")
+        palette = app.screen
+        assert isinstance(palette, CommandPalette)
+        commands = palette.query_one("CommandList")
+        await until(pilot, app, lambda: fills and commands.option_count > 1)
+        await pilot.press(page, "ctrl+end", "end", "ctrl+home", "home")
+        await pilot.press(*"reward")  # some matches
+        await until(pilot, app, lambda: 0 < commands.option_count < fills[0])
+        await pilot.press(page, "ctrl+end", "end", "ctrl+home", "home")
+        await pilot.press(*"xqzv")  # none
+        await until(pilot, app, lambda: commands.option_count == 1
+                        and commands.get_option_at_index(0).id == palette._NO_MATCHES)
+        await pilot.press(page, "ctrl+home", "home", "ctrl+end", "end")
+        assert len(fills) >= 3 and app.screen is palette
+        await usable(app, pilot)
+
+
+@pytest.mark.asyncio
+async def test_page_keys_in_the_theme_picker_do_not_end_the_app(sessions, monkeypatch):
+    """The palette's "Theme" command opens Textual's theme picker, a palette of its own."""
+    app = make_app(config(), sessions_dir=sessions)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("ctrl+p", *"theme")
+        palette = app.screen
+        commands = palette.query_one("CommandList")
+
+        def theme() -> int | None:
+            titles = [str(commands.get_option_at_index(i).hit.text) for i in range(commands.option_count)]
+            return titles.index("Theme") if "Theme" in titles else None
+
+        await until(pilot, app, lambda: theme() is not None)
+        await pilot.pause(0.3)  # every match is in
+        commands.highlighted = theme()
+        fills = keys_after_each_fill(monkeypatch, "pagedown", "pageup")
+        await pilot.press("enter")
+        await until(pilot, app, lambda: app.screen is not palette and isinstance(app.screen, CommandPalette))
+        themes = app.screen
+        await until(pilot, app, lambda: fills and themes.query_one("CommandList").option_count > 1)
+        await pilot.press("pagedown", "end", "pageup", "home", "escape")
+        await until(pilot, app, lambda: app.screen is not themes)
+        assert app.is_running and app.crash is None
+        await pilot.press("ctrl+p")
+        await usable(app, pilot)
+
+
+@pytest.mark.asyncio
+async def test_ctrl_p_twice_and_right_after_escape_opens_one_palette(sessions, monkeypatch):
+    """``ctrl+p`` typed twice opens one palette. ``ctrl+p`` right after a palette was closed
+    (escape, or a command that opens a dialog) reached the app while the closed palette was still
+    being removed, and Textual's palette id made the new one fail: ``DuplicateIds
+    '--command-palette'``, which ended the app."""
+    app = make_app(config(), sessions_dir=sessions)
+    dismiss = Palette.dismiss
+
+    def dismissed(palette, result=None):
+        done = dismiss(palette, result)
+        app.action_command_palette()  # ctrl+p's action, while the closed palette is on its way out
+        return done
+
+    monkeypatch.setattr(Palette, "dismiss", dismissed)
+    async with app.run_test(size=(80, 24)) as pilot:
+        type_ahead(app, "ctrl+p", "ctrl+p")
+        await until(pilot, app, lambda: isinstance(app.screen, Palette))
+        await pilot.press("ctrl+p")
+        await pilot.pause(0.2)
+        assert [type(s) for s in app.screen_stack].count(Palette) == 1
+        first = app.screen
+        await pilot.press("escape")
+        await until(pilot, app, lambda: isinstance(app.screen, Palette) and app.screen is not first)
+        await pilot.pause(0.2)
+        assert app.is_running and app.crash is None
+        monkeypatch.setattr(Palette, "dismiss", dismiss)
+        await usable(app, pilot)
+
+
 @pytest.mark.asyncio
 async def test_the_mean_q_chart_at_ten_columns_does_not_end_the_app(sessions):
     """Replay at 80x24, end, v v v, resize until the chart has 10 columns: plotext's bar chart
@@ -92,11 +229,12 @@ async def test_the_mean_q_chart_at_ten_columns_does_not_end_the_app(sessions):
 
 STORM_KEYS = (
     "a enter r plus minus left_square_bracket right_square_bracket space full_stop less_than_sign "
-    "greater_than_sign u s c h v question_mark escape ctrl+p tab up down left right home end g b "
-    "comma l j x 1 3 backspace"
+    "greater_than_sign u s c h v question_mark escape ctrl+p ctrl+p tab up down left right home end "
+    "pageup pagedown ctrl+home ctrl+end g b comma l j x 1 3 backspace"
 ).split()
-"""Every key of the train, replay, summary, help, jump, compare screens and the palette, but
-``q``, ``ctrl+c`` (they end the app) and ``w`` (the pygame window)."""
+"""Every key of the train, replay, summary, help, jump, compare screens and the palette (its
+page keys too), but ``q``, ``ctrl+c`` (they end the app) and ``w`` (the pygame window);
+``ctrl+p`` twice, so that it often comes while a palette opens or closes."""
 STORM_SIZES = ((80, 24), (120, 40), (100, 30), (46, 24), (44, 24), (60, 18), (30, 10), (110, 32))
 
 

@@ -232,11 +232,24 @@ class IRLApp(App[int]):
             self.close_quietly(c, self.end_reason)
 
     def action_command_palette(self) -> None:
-        """The command palette (one that typed-ahead keys cannot pop twice)."""
+        """The command palette (one that typed-ahead keys cannot pop twice).
+
+        Unlike Textual's, it has no id: ``ctrl+p`` can come while the last palette, already
+        dismissed, is still being taken down, and a second screen with its id would end the app
+        (``DuplicateIds``).
+        """
         from tui_irl.ui.screens import Palette
 
         if self.use_command_palette and not Palette.is_open(self):
-            self.push_screen(Palette(id="--command-palette"))
+            self.push_screen(Palette())
+
+    def search_themes(self) -> None:
+        """Textual's theme picker (its palette command "Theme"), in the app's own palette."""
+        from textual.theme import ThemeProvider
+
+        from tui_irl.ui.screens import Palette
+
+        self.push_screen(Palette(providers=[ThemeProvider], placeholder="Search for themes…"))
 
     def get_system_commands(self, screen: Screen):
         # One help and one quit: the screens' own (with the session's keys and a clean close)

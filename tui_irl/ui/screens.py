@@ -10,7 +10,7 @@ from textual import on, work
 from textual.app import ComposeResult
 from textual.await_complete import AwaitComplete
 from textual.binding import Binding
-from textual.command import CommandPalette
+from textual.command import CommandList, CommandPalette
 from textual.containers import VerticalScroll
 from textual.css.query import NoMatches
 from textual.message import Message
@@ -65,6 +65,9 @@ class Dialog(DismissedOnce, ModalScreen):
     """The app's dialogs."""
 
 
+PAGE_ENDS = {"page_down": "last", "page_up": "first"}
+"""Where a page move goes in a list of commands that has no size yet."""
+
 _TEXTUAL_GATHER = CommandPalette._gather_commands.__wrapped__
 """Textual's own search coroutine, without its worker decorator (:class:`Palette` runs it in one)."""
 
@@ -97,6 +100,22 @@ class Palette(DismissedOnce, CommandPalette):
             await _TEXTUAL_GATHER(self, search_value)
         except NoMatches:
             return
+
+    def _action_command_list(self, action: str) -> None:
+        """A move in the list of commands: Textual's ``pagedown``, ``pageup``, ``ctrl+home``….
+
+        The list is filled a frame before it is first laid out; Textual's page move on it then
+        looks up lines it has not counted yet (``KeyError: 0``, which ended the app). Until the
+        list has a size, a page move goes to the last or the first command, as Textual's own page
+        move does when nothing is highlighted. A list already taken down takes no move.
+        """
+        try:
+            commands = self.query_one(CommandList)
+        except NoMatches:
+            return
+        if action in PAGE_ENDS and not commands.scrollable_content_region:
+            action = PAGE_ENDS[action]
+        super()._action_command_list(action)
 
 
 class HelpScreen(Dialog):
