@@ -127,3 +127,32 @@ def test_a_condition_run_again_is_answered_and_digested_afresh(tmp_path):
 
     run_participants(tmp_path / "demo.toml", tmp_path / "studies", {"p1": False}, lambda i, pid, e: [2])
     assert set(checks(folder, tmp_path).values()) == {"verified"}
+
+
+@pytest.mark.asyncio
+async def test_answers_given_in_the_app_match_their_digests(tmp_path):
+    """In the app the questionnaire follows the session's closed log: the digest is of its end."""
+    from test_study_app import finish_session, into_the_first_session, make_app
+
+    from tui_irl.analysis.study_report import build_report
+    from tui_irl.ui.study import BreakScreen, QuestionnaireScreen, ThankYouScreen
+
+    from conftest import run_until
+
+    app, person = make_app(tmp_path, practice=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await into_the_first_session(pilot, app)
+        for position in (1, 2):
+            if position == 2:
+                await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
+                await pilot.press("enter")
+            await finish_session(pilot, app)
+            await run_until(pilot, lambda: isinstance(app.screen, QuestionnaireScreen))
+            await pilot.press("4", str(position))
+        await run_until(pilot, lambda: isinstance(app.screen, ThankYouScreen))
+        await pilot.press("enter")
+    app.settle()
+    person.close()
+    rep = build_report(person.study.folder)
+    assert [(a["participant"], a["check"]) for a in rep.answer_checks] == [("p01", "verified")] * 2
+    assert rep.answers["p01"] == {c: [4, i] for i, c in enumerate(person.order, start=1)}
