@@ -448,3 +448,39 @@ async def test_back_in_the_questionnaire_shows_the_earlier_answer_to_keep_or_cha
     app.settle()
     person.close()
     assert person.sessions[0]["answers"] == [5, 2]
+
+
+def test_a_crash_inside_a_study_says_so_and_sets_the_condition_aside_as_an_error(tmp_path, monkeypatch, capsys):
+    """An exception in a condition ends the study with one line and status 1, never quietly as a quit."""
+    from textual.app import App
+
+    from tui_irl.ui import study as study_ui
+
+    protocol = load_protocol(protocol_file(tmp_path, consent=False, practice=False))
+    person = Study(protocol, tmp_path / "studies").participant("p01")
+
+    def fail(self, decision):
+        raise RuntimeError("planted fault")
+
+    async def keys(pilot):
+        app = pilot.app
+        await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
+        await pilot.press("enter")
+        await run_until(pilot, lambda: isinstance(app.screen, BreakScreen))
+        await pilot.press("enter")
+        await run_until(pilot, lambda: isinstance(app.screen, StudyTrainScreen))
+        await pilot.press("a")
+
+    monkeypatch.setattr(StudyTrainScreen, "action_decide", fail)
+    monkeypatch.setattr(study_ui.StudyApp, "run", lambda self: App.run(self, headless=True, size=(80, 24),
+                                                                        auto_pilot=keys))
+    status = study_ui.run_study_app(person, lambda entry: 7)
+    out, err = capsys.readouterr()
+    assert status == 1
+    lines = [line for line in err.splitlines() if line]
+    assert len(lines) == 1 and lines[0].startswith("tui-irl: error: the app crashed (RuntimeError: planted fault)")
+    assert "to go on later" not in out  # a crash is not a participant's leaving
+    person.close()
+    first = person.sessions[0]
+    assert first["status"] == "todo" and [g["reason"] for g in first["interrupted"]] == ["error"]
+    assert read_log(person.folder / first["interrupted"][0]["log"]).end["reason"] == "error"

@@ -13,6 +13,7 @@ from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig, default_preset, preset_values
 from tui_irl.textsafe import shown, shown_lines
+from tui_irl.ui.crash import report_crash
 
 _AGENT_OPTIONS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
                   "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
@@ -90,10 +91,6 @@ def train(args: argparse.Namespace) -> int:
     return _run_app(make_app(config, sessions_dir=args.sessions_dir, log=not args.no_log, window=args.window))
 
 
-CRASH_STATUS = 1
-"""The exit status after an exception inside the app (2 is a user error, 130 an interruption)."""
-
-
 def _interactive() -> bool:
     """Whether the app can run: in a terminal, or served to a browser (``tui-irl serve``)."""
     from tui_irl.ui.served import served
@@ -112,7 +109,7 @@ def _run_app(app) -> int:
     status = app.run()
     app.exit_guard.cancel()
     if app.crash is not None:
-        return _report_crash(app)
+        return report_crash(app)
     failed = [c.failure for c in app.controllers if c.failure]
     for failure in failed:
         print(f"tui-irl: error: {shown(failure)}", file=sys.stderr)
@@ -120,46 +117,6 @@ def _run_app(app) -> int:
         if c.log_path is not None:
             print(f"session log: {shown(c.log_path)}", file=sys.stderr if served() else sys.stdout)
     return 2 if failed else (status or 0)
-
-
-def _save_traceback(text: str, log_path: Path | None) -> Path | None:
-    """Write a crash's traceback beside the log (``<log>.traceback.txt``), else to the temp folder."""
-    import tempfile
-
-    if log_path is not None:
-        path = Path(f"{log_path}.traceback.txt")
-        try:
-            with open(path, "x", encoding="utf-8") as out:
-                out.write(text)
-            return path
-        except OSError:
-            pass
-    try:
-        fd, name = tempfile.mkstemp(prefix="tui-irl-", suffix=".traceback.txt")
-        with open(fd, "w", encoding="utf-8") as out:
-            out.write(text)
-        return Path(name)
-    except OSError:
-        return None
-
-
-def _report_crash(app) -> int:
-    """One line on stderr for an app an exception ended: the error, the log, the traceback file."""
-    error = app.crash
-    c = app.controller
-    log_path = c.log_path if c is not None else None
-    saved = _save_traceback(app.crash_traceback, log_path)
-    lines = str(error).strip().splitlines()
-    what = f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
-    if log_path is None:
-        log = "no session log"
-    elif c.session.cut_mid_step:
-        log = f"session log {log_path} kept up to its last complete step (the crash came half-way through one)"
-    else:
-        log = f"session log {log_path} closed with end reason error"
-    where = f"traceback in {saved}" if saved is not None else "the traceback could not be saved"
-    print(f"tui-irl: error: the app crashed ({what}); {log}; {where}", file=sys.stderr)
-    return CRASH_STATUS
 
 
 BIG_LOG_BYTES = 8 << 20

@@ -34,6 +34,7 @@ from tui_irl.term import plain
 from tui_irl.textsafe import shown, shown_lines
 from tui_irl.ui.app import IRLApp
 from tui_irl.ui.controller import Controller
+from tui_irl.ui.crash import report_crash
 from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.screens import Dialog
 from tui_irl.ui.served import served
@@ -480,13 +481,18 @@ def run_study_app(person: Participant, seed_for: Callable[[dict], int]) -> int:
 
     Raises:
         UserError: if a session's log could not be made or written (after the app has ended).
+
+    An exception inside the app ends it with one line on stderr (the error, the log, the
+    traceback file) and exit status 1, the session set aside with the end reason ``error``.
     """
     app = StudyApp(person, seed_for)
     try:
         app.run()
     finally:
         app.exit_guard.cancel()
-        app.settle()
+        app.settle("error" if app.crash is not None else None)
+    if app.crash is not None:  # the condition is set aside as an error; one line says what happened
+        return report_crash(app)
     failures = [app.failure, *(c.failure for c in app.controllers)]
     failure = next((f for f in failures if f), None)
     if failure is not None:
