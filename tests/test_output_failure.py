@@ -46,12 +46,15 @@ def commands(sessions: Path) -> dict[str, list[str]]:
         "compare csv": ["compare", str(sessions), "--format", "csv"],
         "compare json": ["compare", str(sessions), "--format", "json"],
         "sessions": ["sessions", "--sessions-dir", str(sessions)],
+        "sessions json": ["sessions", "--sessions-dir", str(sessions), "--format", "json"],
+        "replay verify json": ["replay", "--verify", log, "--format", "json"],
+        "replay headless json": ["replay", "--headless", log, "--format", "json"],
         "sweep": ["sweep", "--seeds", "2", "--episodes", "5", "--no-progress"],
     }
 
 
 NAMES = ["help", "version", "train help", "replay headless", "replay verify", "compare", "compare csv",
-         "compare json", "sessions", "sweep"]
+         "compare json", "sessions", "sweep", "sessions json", "replay verify json", "replay headless json"]
 
 
 def errors(err: str) -> list[str]:

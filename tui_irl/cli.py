@@ -65,6 +65,8 @@ def _parser() -> _Parser:
     g.add_argument("--no-log", action="store_true", help="keep no session log")
     g.add_argument("--headless", action="store_true", help="no app: run the teacher to the end and print a summary")
     g.add_argument("--no-progress", action="store_true", help="with --headless: no progress bar")
+    g.add_argument("--format", choices=("text", "json"), default="text",
+                   help="with --headless: the summary as text (default) or as one JSON document for scripts")
     g.add_argument("--window", action="store_true", help="open the pygame window beside the app (w toggles it)")
 
     replay = sub.add_parser(
@@ -77,6 +79,8 @@ def _parser() -> _Parser:
     replay.add_argument("--verify", action="store_true", help="rebuild the session and check every record")
     replay.add_argument("--headless", action="store_true",
                         help="print the session's summary (no app; also what happens without a terminal)")
+    replay.add_argument("--format", choices=("text", "json"), default="text",
+                        help="with --verify or --headless: text (default) or one JSON document for scripts")
     replay.add_argument("--sessions-dir", metavar="DIR", help="where a branch's log goes (default: as train)")
     replay.add_argument("--window", action="store_true", help="open the pygame window beside the replay")
 
@@ -137,6 +141,8 @@ def _parser() -> _Parser:
     sessions = sub.add_parser("sessions", help="list the recorded sessions",
                               description="List the session logs in the sessions folder.")
     sessions.add_argument("--sessions-dir", metavar="DIR", help="the folder (default: $TUI_IRL_SESSIONS or ./sessions)")
+    sessions.add_argument("--format", choices=("table", "json"), default="table",
+                          help="table (default; one line per log when not on a terminal) or json for scripts")
 
     from tui_irl.study_cli import add_study_parser
 

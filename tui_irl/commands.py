@@ -79,11 +79,14 @@ def train(args: argparse.Namespace) -> int:
         raise UserError("--no-progress goes with --headless")
     if args.window and args.headless:
         raise UserError("--window goes with the app, not with --headless")
+    if args.format == "json" and not args.headless:
+        raise UserError("--format json goes with --headless (the app has no summary to print)")
     warn_unreachable(config.layout)
     if args.headless:
         from tui_irl.headless import train_headless
 
-        return train_headless(config, args.sessions_dir, log=not args.no_log, progress=not args.no_progress)
+        return train_headless(config, args.sessions_dir, log=not args.no_log, progress=not args.no_progress,
+                              as_json=args.format == "json")
     if not _interactive():
         raise UserError("the app needs a terminal; use --headless in scripts")
     from tui_irl.ui.app import make_app
@@ -142,14 +145,23 @@ def _load(path: str):
 
 
 def replay(args: argparse.Namespace) -> int:
-    """``tui-irl replay``: ``--verify`` checks a log bit for bit; otherwise print its summary."""
+    """``tui-irl replay``: ``--verify`` checks a log bit for bit; otherwise print its summary.
+
+    With ``--format json`` either is one JSON document, and the app never opens.
+    """
     log = _load(args.log)
+    as_json = args.format == "json"
     if args.verify:
         from tui_irl.session.replay import verify
         from tui_irl.term import spinner
 
         with spinner(f"replaying {len(log.steps):,} steps…", enabled=len(log.steps) >= LONG_REPLAY_STEPS):
             report = verify(log)
+        if as_json:
+            from tui_irl.jsonout import write_json
+
+            write_json(verify_document(log.path, report))
+            return 0 if report.ok else 1
         notes = "".join(f"; {note}" for note in report.notes)
         if report.ok:
             print(f"{shown(log.path)}: identical — {report.steps} steps, {report.episodes} episode "
@@ -158,35 +170,71 @@ def replay(args: argparse.Namespace) -> int:
         where = f"{log.path}:{report.line}" if report.line else str(log.path)
         print(f"{shown(where)}: differs at {shown(report.message)}{notes}")
         return 1
-    if args.headless or not _interactive():
+    if args.headless or as_json or not _interactive():
         from tui_irl.analysis.metrics import session_metrics
         from tui_irl.term import console, session_title, summary_table
 
-        console().print(summary_table(session_metrics(log), f"{log.path.name}: {session_title(log.config)}"))
+        metrics = session_metrics(log)
+        title = f"{log.path.name}: {session_title(log.config)}"
+        if as_json:
+            from tui_irl.jsonout import summary_document, write_json
+
+            write_json(summary_document(metrics, log.config, title=title, log=log.path,
+                                        end=log.end["reason"] if log.end else None))
+        else:
+            console().print(summary_table(metrics, title))
         return 0
     from tui_irl.ui.app import make_replay_app
 
     return _run_app(make_replay_app(log, sessions_dir=args.sessions_dir, window=args.window))
 
 
-def list_sessions(args: argparse.Namespace) -> int:
-    """``tui-irl sessions``: a table of the logs in the sessions folder."""
-    from rich import box
-    from rich.table import Table
-    from rich.text import Text
+def verify_document(path: Path, report) -> dict:
+    """``replay --verify --format json``: what the check found.
 
-    from tui_irl.errors import LogFormatError
+    Keys: ``log``, ``identical``, ``steps``, ``episodes`` and ``undos`` (the records checked),
+    ``notes`` (what the check could not cover), ``line`` and ``difference`` (the first
+    difference's log line and what it is; None when identical).
+    """
+    return {"log": str(path), "identical": report.ok, "steps": report.steps, "episodes": report.episodes,
+            "undos": report.undos, "notes": list(report.notes), "line": None if report.ok else report.line,
+            "difference": None if report.ok else report.message}
+
+
+def list_sessions(args: argparse.Namespace) -> int:
+    """``tui-irl sessions``: a table of the logs in the sessions folder (or ``--format json``).
+
+    The exit status is 2 if a log could not be read (each is named on stderr), else 0.
+    """
     from tui_irl.session.writer import sessions_dir
-    from tui_irl.term import console, plain
 
     folder = sessions_dir(args.sessions_dir)
     if not folder.is_dir():
         raise UserError(f"no sessions folder {folder}")
+    files = folder_logs(folder)
+    rows, broken = _session_rows(files)
+    if args.format == "json":
+        from tui_irl.jsonout import write_json
+
+        write_json({"folder": str(folder), "sessions": rows, "broken": [str(p) for p in broken]})
+    else:
+        _print_sessions(folder, rows, any_files=bool(files))
+    return 2 if broken else 0
+
+
+def _session_rows(files: list[Path]) -> tuple[list[dict], list[Path]]:
+    """What ``sessions`` shows of each log, and the logs that could not be read.
+
+    Each row: ``log`` (the file's name without ``.jsonl``), ``file`` (its path), ``algo``,
+    ``mode``, ``teacher``, ``episodes`` (finished), ``success_rate`` (a fraction; None without
+    an episode) and ``end`` (the end reason, ``cut off`` for a log cut short, ``open`` for one
+    being written). A file that is not a session log is skipped with a warning.
+    """
+    from tui_irl.errors import LogFormatError
     from tui_irl.session.log import NotASessionLog, read_log
 
-    files = folder_logs(folder)
-    rows: list[tuple[str, ...]] = []
-    broken = 0
+    rows: list[dict] = []
+    broken: list[Path] = []
     for path in files:
         try:
             log = read_log(path)
@@ -195,33 +243,51 @@ def list_sessions(args: argparse.Namespace) -> int:
             continue
         except LogFormatError as exc:
             print(f"tui-irl: error: {shown(exc)}", file=sys.stderr)
-            broken += 1
+            broken.append(path)
             continue
         episodes = log.episodes
         goals = sum(e["outcome"] == "goal" for e in episodes)
         end = log.end
-        state = end["reason"] if end else ("cut off" if log.warnings else "open")
         cfg = log.config
-        rows.append((shown(path.stem), cfg.algo, cfg.mode, shown(cfg.teacher), str(len(episodes)),
-                     f"{100 * goals / len(episodes):.0f}%" if episodes else "—", shown(state)))
+        rows.append({"log": path.stem, "file": str(path), "algo": cfg.algo, "mode": cfg.mode, "teacher": cfg.teacher,
+                     "episodes": len(episodes), "success_rate": goals / len(episodes) if episodes else None,
+                     "end": end["reason"] if end else ("cut off" if log.warnings else "open")})
+    return rows, broken
+
+
+def _print_sessions(folder: Path, rows: list[dict], *, any_files: bool) -> None:
+    """The table of ``sessions``: on a terminal the names fold to its width; elsewhere one line per log."""
+    from rich import box
+    from rich.table import Table
+    from rich.text import Text
+
+    from tui_irl.term import console, natural_width, plain
+
+    out = console()
+    if not any_files:
+        out.print(plain(f"no session logs in {folder}"))
+        return
     headers = ("log", "algo", "mode", "teacher", "episodes", "success", "end")
-    table = Table(title=plain(f"Sessions in {folder} (.jsonl files)"), title_justify="left",
+    cells = [tuple(shown(c) for c in (r["log"], r["algo"], r["mode"], r["teacher"], r["episodes"],
+                                      "—" if r["success_rate"] is None else f"{100 * r['success_rate']:.0f}%",
+                                      r["end"]))
+             for r in rows]
+    title = f"Sessions in {folder} (.jsonl files)"
+    table = Table(title=plain(title) if out.is_terminal else None, title_justify="left",
                   header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
     for i, name in enumerate(headers):
-        width = max([len(name)] + [len(r[i]) for r in rows])
+        width = max([len(name)] + [len(r[i]) for r in cells])
         if i == 0:  # the name folds if the terminal is narrow; the short columns stay whole
             table.add_column(name, overflow="fold", ratio=1)
         else:
             table.add_column(name, justify="right" if i in (4, 5) else "left", no_wrap=True,
                              min_width=width)
-    for row in rows:
+    for row in cells:
         table.add_row(*(Text(cell) for cell in row))  # already shown(): text, never markup
-    out = console()
-    if files:
-        out.print(table)
-    else:
-        out.print(plain(f"no session logs in {folder}"))
-    return 2 if broken else 0
+    if not out.is_terminal:  # a pipe or a file: one line per log, however long its name
+        out.print(plain(title), soft_wrap=True)
+        out.width = max(out.width, natural_width(out, table))
+    out.print(table)
 
 
 def folder_logs(folder: Path) -> list[Path]:

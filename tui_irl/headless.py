@@ -74,11 +74,12 @@ def teach_to_end(session: Session, stop: list[int], on_episode: Callable[[int], 
 
 
 def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, log: bool = True,
-                   progress: bool = True) -> int:
+                   progress: bool = True, as_json: bool = False) -> int:
     """Train with the configured teacher until the episode budget is used up.
 
     Prints a progress bar while it runs (on stderr, if that is a terminal), then the summary
-    table and the log path.
+    table and the log path, or (``as_json``) the summary as one JSON document
+    (:func:`~tui_irl.jsonout.summary_document`, its ``end`` ``completed`` or ``interrupted``).
 
     Returns:
         The exit status: 0, or :data:`INTERRUPTED` (130) after a stop signal (the log is closed
@@ -111,6 +112,12 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
         err.print(f"interrupted after {session.step_count} steps and {len(session.episodes)} "
                   "episodes; the log is closed")
     metrics = session_metrics(memory.log() if memory is not None else read_log(writer.path))
+    if as_json:
+        from tui_irl.jsonout import summary_document, write_json
+
+        write_json(summary_document(metrics, config, title=session_title(config),
+                                    log=None if writer is None else writer.path, end=reason))
+        return status
     out.print(summary_table(metrics, session_title(config)))
     if writer is not None:
         out.print(plain(f"session log: {writer.path}"))

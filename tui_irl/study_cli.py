@@ -50,8 +50,13 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
     run.add_argument("--no-progress", action="store_true", help="with --headless: no progress bar")
 
     status = actions.add_parser("status", help="who has done which condition",
-                                description="Per participant: which conditions are done, interrupted, to do.")
+                                description="Per participant: which conditions are done, interrupted, to do. "
+                                "The table fits the terminal's width: where the full names do not fit, conditions "
+                                "are lettered with a key below, and past that each participant's conditions are "
+                                "listed one per line.")
     status.add_argument("folder", metavar="STUDY_DIR", help="a study's folder (STUDIES_DIR/<study name>)")
+    status.add_argument("--format", choices=("table", "json"), default="table",
+                        help="table (the terminal; default) or json (one document for scripts)")
 
     report = actions.add_parser(
         "report", help="the study's report: conditions compared within participants",
@@ -249,45 +254,161 @@ def _set_aside(person, entry: dict, session) -> str:
 
 
 def status(args: argparse.Namespace) -> int:
-    """``tui-irl study status``: per participant, done / interrupted / to do."""
-    from rich import box
-    from rich.table import Table
-
+    """``tui-irl study status``: per participant, done / interrupted / to do, as a table or JSON."""
     from tui_irl.session.study import study_status
-    from tui_irl.term import console, plain
 
     rows = study_status(args.folder)
+    if args.format == "json":
+        from tui_irl.jsonout import write_json
+
+        write_json(status_document(args.folder, rows))
+        return 0
+    from tui_irl.term import console, plain
+
     out = console()
     if not rows:
         out.print(plain(f"no participants in {args.folder} yet"))
         return 0
-    names: list[str] = []
-    for r in rows:
-        names += [c for c in r["conditions"] if c not in names]
-    practice = any(r["practice"] is not None for r in rows)
+    names = _condition_names(rows)
     plural = "s" if len(rows) != 1 else ""
-    table = Table(title=plain(f"Study {Path(args.folder).name}: {len(rows)} participant{plural}"), title_justify="left",
-                  header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
-    for col in ("#", "participant", "kind", "order", *(["practice"] if practice else []), *names, "interrupted",
-                "state"):
-        table.add_column(plain(col), no_wrap=col != "order", overflow="fold",
-                         min_width=len(col) if col != "order" else None)
-    for r in rows:
-        state = "running now" if r["running"] else ("finished" if r["finished"] else "unfinished")
-        cells = [str(r["index"] + 1), r["participant"], "simulated" if r["simulated"] else "person",
-                 " → ".join(r["order"])]
-        if practice:
-            cells.append(r["practice"] or "—")
-        cells += [r["conditions"].get(n, "—") for n in names]
-        cells += [str(r["interrupted"]), state]
-        table.add_row(*(plain(cell) for cell in cells))
-    out.print(table)
+    title = f"Study {Path(args.folder).name}: {len(rows)} participant{plural}"
+    if _fits(out, table := _status_table(rows, names, title)):
+        out.print(table)
+    elif _fits(out, _status_table(rows, names, title, short=True, participant_width=_NARROWEST_ID)):
+        out.print(_status_table(rows, names, title, short=True))
+        for line in _status_key(rows, names):
+            out.print(plain(line))
+    else:
+        out.print(plain(title))
+        for r in rows:
+            out.print(plain(f"{r['index'] + 1}. {r['participant']} ({_kind(r)}): {_state(r)}, "
+                            f"{r['interrupted']} interrupted"))
+            if r["practice"] is not None:
+                out.print(plain(f"   practice: {r['practice']}"))
+            for position, (name, state) in enumerate(r["conditions"].items(), start=1):
+                out.print(plain(f"   {position}. {name}: {state}"))
     done = sum(1 for r in rows if r["finished"])
     simulated = sum(1 for r in rows if r["simulated"])
     people = len(rows) - simulated
     out.print(f"{done} of {len(rows)} finished; {people} {'person' if people == 1 else 'people'}, {simulated} "
               "simulated (study run --headless)")
     return 0
+
+
+_SHORT_STATES = {"interrupted": "intr", "running": "run", "questionnaire": "quest"}
+"""How the lettered table writes the states longer than ``to do`` (the key below says it)."""
+_NARROWEST_ID = 12
+"""The lettered table is used while it leaves the participant's id this many columns (it wraps)."""
+
+
+def _condition_names(rows: list[dict]) -> list[str]:
+    """Every condition of the study, in the order the participants first list them."""
+    names: list[str] = []
+    for r in rows:
+        names += [c for c in r["conditions"] if c not in names]
+    return names
+
+
+def _kind(row: dict) -> str:
+    return "simulated" if row["simulated"] else "person"
+
+
+def _state(row: dict) -> str:
+    return "running now" if row["running"] else ("finished" if row["finished"] else "unfinished")
+
+
+def _letter(i: int) -> str:
+    """The ``i``-th condition's letter: A to Z, then AA, AB and so on."""
+    text = ""
+    i += 1
+    while i:
+        i, rest = divmod(i - 1, 26)
+        text = chr(ord("A") + rest) + text
+    return text
+
+
+def _fits(out, table) -> bool:
+    """Whether the table, nothing in it folded, fits the console's width."""
+    from tui_irl.term import natural_width
+
+    return natural_width(out, table) <= out.width
+
+
+def _status_table(rows: list[dict], names: list[str], title: str, *, short: bool = False,
+                  participant_width: int | None = None):
+    """The status as a table: full names, or (``short``) conditions lettered and long states cut.
+
+    In the short table the participant's id wraps (at ``participant_width`` columns, if given);
+    every other column keeps its text whole.
+    """
+    from rich import box
+    from rich.table import Table
+
+    from tui_irl.term import plain
+
+    letters = {n: _letter(i) if short else n for i, n in enumerate(names)}
+    short_state = (lambda s: _SHORT_STATES.get(s, s)) if short else (lambda s: s)
+    practice = any(r["practice"] is not None for r in rows)
+    table = Table(title=plain(title), title_justify="left", header_style="bold", box=box.SIMPLE_HEAD,
+                  pad_edge=False)
+    headers = ["#", "participant", "kind", "order", *(["prac" if short else "practice"] if practice else []),
+               *letters.values(), "intr" if short else "interrupted", "state"]
+    for col in headers:
+        if col == "participant":
+            table.add_column(plain(col), overflow="fold", max_width=participant_width)
+        else:
+            table.add_column(plain(col), no_wrap=col != "order" or short, overflow="fold",
+                             min_width=len(col) if col != "order" else None)
+    for r in rows:
+        cells = [str(r["index"] + 1), r["participant"], "sim" if short and r["simulated"] else _kind(r),
+                 (" " if short else " → ").join(letters.get(n, n) for n in r["order"])]
+        if practice:
+            cells.append(short_state(r["practice"] or "—"))
+        cells += [short_state(r["conditions"].get(n, "—")) for n in names]
+        cells += [str(r["interrupted"]), _state(r)]
+        table.add_row(*(plain(cell) for cell in cells))
+    return table
+
+
+def _status_key(rows: list[dict], names: list[str]) -> tuple[str, str]:
+    """What the short table's letters and abbreviations stand for: the conditions, the rest."""
+    key = "Conditions: " + ", ".join(f"{_letter(i)} = {n}" for i, n in enumerate(names)) + "."
+    states = {s for r in rows for s in (r["practice"], *r["conditions"].values())}
+    meanings = {"interrupted": "intr = interrupted (under intr: how many times)", "running": "run = running",
+                "questionnaire": "quest = done, questionnaire to answer"}
+    used = [meanings[s] for s in meanings if s in states]
+    if not any(s in states for s in meanings):
+        used.append("intr = times interrupted")
+    if any(r["simulated"] for r in rows):
+        used.append("sim = simulated")
+    if any(r["practice"] is not None for r in rows):
+        used.append("prac = practice")
+    return key, f"{'; '.join(used)}."
+
+
+def status_document(folder: str, rows: list[dict]) -> dict:
+    """``study status --format json``: the study and, per participant in order of arrival, its state.
+
+    Keys: ``study`` (the folder's name), ``folder``, ``conditions`` (every condition, as the
+    table's columns), ``participants`` (each with ``participant``, ``index`` (the table's # less
+    one), ``simulated``, ``order``, ``practice`` (its state, or None without practice),
+    ``conditions`` (condition: ``done``, ``interrupted``, ``to do``, ``running`` or
+    ``questionnaire``), ``interrupted`` (how many sessions were) and ``state`` (``finished``,
+    ``unfinished`` or ``running``)), and the counts ``finished``, ``people`` and ``simulated``.
+    """
+    simulated = sum(1 for r in rows if r["simulated"])
+    return {
+        "study": Path(folder).name,
+        "folder": str(folder),
+        "conditions": _condition_names(rows),
+        "participants": [{"participant": r["participant"], "index": r["index"], "simulated": r["simulated"],
+                          "order": list(r["order"]), "practice": r["practice"], "conditions": dict(r["conditions"]),
+                          "interrupted": r["interrupted"], "state": "running" if r["running"] else _state(r)}
+                         for r in rows],
+        "finished": sum(1 for r in rows if r["finished"]),
+        "people": len(rows) - simulated,
+        "simulated": simulated,
+    }
 
 
 def report_tables(rep) -> list:
