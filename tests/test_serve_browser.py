@@ -375,3 +375,101 @@ def test_the_first_served_screen_shows_its_keys_before_any_key_is_pressed(browse
     assert footer_shows(visitor, keys), f"the footer is {visitor.terminal_lines()[-1].strip()!r} with no key pressed"
     assert visitor.size is not None and visitor.size[0] >= 80  # the page's own size, not the 80x24 default
     visitor.page.close()
+
+
+# --- online recruitment, and the console of a served study ----------------------------------------------
+ONLINE = """
+[study]
+name = "online"
+order = "fixed"
+instructions = "Teach the robot to reach the goal."
+
+[study.completion]
+url = "https://app.prolific.com/submissions/complete?cc=C0DE42"
+code = "C0DE42"
+
+[[conditions]]
+name = "first"
+preset = "fast"
+episodes = 1
+max_steps = 2
+
+[[conditions]]
+name = "second"
+preset = "fast"
+episodes = 1
+max_steps = 2
+"""
+
+
+def through_a_condition(visitor: Visitor, then: str) -> None:
+    """Accept the robot's moves until the condition's single short episode is over and ``then`` shows."""
+    visitor.wait_for_app()
+    deadline = time.monotonic() + 60
+    while then.encode() not in visitor.screen[visitor.seen:] and time.monotonic() < deadline:
+        visitor.press("a")
+        visitor.page.wait_for_timeout(200)
+    visitor.wait_for_app(then)
+
+
+def test_an_online_participant_is_recorded_with_the_platforms_parameters_resumes_and_gets_the_completion_link(
+        browser, tmp_path):
+    protocol = tmp_path / "online.toml"
+    protocol.write_text(ONLINE)
+    studies = tmp_path / "studies"
+    server = Server(studies / "online", "--id-param", "PROLIFIC_PID",
+                    command=("study", "serve", str(protocol), "--studies-dir", str(studies)))
+    try:
+        address = server.url + "?PROLIFIC_PID=abc123&STUDY_ID=s1&SESSION_ID=x"
+        visitor = Visitor(browser, address)
+        visitor.wait_for_app("Instructions")
+        visitor.press("Enter")
+        visitor.wait_for_app("Condition 1 of 2")
+        visitor.press("Enter")
+        through_a_condition(visitor, "Condition 2 of 2")
+        data = progress(server, "abc123")
+        assert data["participant"] == "abc123"
+        assert [v["query"] for v in data["visits"]] == [{"STUDY_ID": "s1", "SESSION_ID": "x"}]
+        assert [s["status"] for s in data["sessions"]] == ["done", "todo"]
+
+        # The researcher looks at the study while the participant runs: no wait, no failure.
+        status = subprocess.run([sys.executable, "-m", "tui_irl", "study", "status", str(studies / "online")],
+                                capture_output=True, text=True, timeout=60, env={**os.environ, "COLUMNS": "200"})
+        assert status.returncode == 0, status.stderr
+        assert "abc123" in status.stdout and "running now" in status.stdout
+
+        visitor.page.close()  # the participant leaves before the second condition
+        wait_until(lambda: fetch(address)[0] == 200, what="the participant was not let go")
+        back = Visitor(browser, address.replace("SESSION_ID=x", "SESSION_ID=y"))  # the same id: resumes
+        back.wait_for_app("Instructions")
+        back.press("Enter")
+        back.wait_for_app("Welcome back")
+        assert b"Condition 2 of 2" in back.screen
+        back.press("Enter")
+        through_a_condition(back, "Thank you")
+        back.wait_for_app("C0DE42")  # the thank-you page in the terminal gives the code and the address
+        assert b"https://app.prolific.com/submissions/complete?cc=C0DE42" in back.screen
+        back.press("Enter")  # the app ends; the page then links to the platform
+        link = back.page.wait_for_selector("a#completion", timeout=30_000)
+        assert link.get_attribute("href") == "https://app.prolific.com/submissions/complete?cc=C0DE42"
+        assert back.page.inner_text("#code") == "C0DE42"
+        data = progress(server, "abc123")
+        assert data["finished"] is not None
+        assert [v["query"]["SESSION_ID"] for v in data["visits"]] == ["x", "y"]
+
+        status_code, text = fetch(server.url + "?PROLIFIC_PID=..%2Fx&STUDY_ID=s1")
+        assert status_code == 400 and "cannot be a participant id" in text
+        back.page.close()
+    finally:
+        _, console = server.stop()
+    events = [line.split(" ", 3)[3] for line in console.splitlines() if line.startswith("tui-irl serve: ")
+              and line[15:17].isdigit()]
+    assert events == [
+        "abc123 arrived (STUDY_ID=s1; SESSION_ID=x): a new participant",
+        "abc123 started the study (order: first → second)",
+        "abc123 finished condition 1 of 2 (first)",
+        "abc123 left at condition 2 of 2 (second); the same id resumes there",
+        "abc123 came back (STUDY_ID=s1; SESSION_ID=y), at condition 2 of 2 (second)",
+        "abc123 finished condition 2 of 2 (second)",
+        "abc123 finished the study",
+    ], console

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from string import Template
+from typing import Protocol
 
 from tui_irl.errors import UserError
 from tui_irl.options import number
@@ -25,6 +26,16 @@ SERVER_OPTIONS = ("host", "port", "max_sessions")
 PAGES = Path(__file__).resolve().parent / "web"
 
 
+class Watch(Protocol):
+    """What the server's console says about one session while it runs (``study serve``'s events)."""
+
+    def poll(self) -> list[str]:
+        """The lines to print for what happened since the last call (the first: on start)."""
+
+    def end(self) -> list[str]:
+        """The lines to print once the session's process has ended."""
+
+
 @dataclass(frozen=True)
 class Visit:
     """What a visitor of the server gets: a session (its command line), or a page instead."""
@@ -32,6 +43,10 @@ class Visit:
     argv: list[str] | None = None
     page: tuple[int, str] | None = None
     """The HTTP status and the HTML of the page."""
+    kind: str = "message"
+    """What the page is, for the session page's script (``finished``: the participant is done)."""
+    watch: Watch | None = None
+    """What the console says while the session runs, if anything."""
 
 
 def page(name: str, **values) -> str:
@@ -126,7 +141,7 @@ def serve(args: argparse.Namespace) -> int:
     command = [sys.executable, "-m", "tui_irl", "train", *train_argv(args)]
     from tui_irl.server import SessionServer
 
-    server = SessionServer(lambda _participant, _running: Visit(argv=command), host=args.host, port=args.port,
+    server = SessionServer(lambda _participant, _query, _running: Visit(argv=command), host=args.host, port=args.port,
                            max_sessions=args.max_sessions,
                            about=f"each visitor trains their own session; logs go to {folder}")
     return run_server(server)

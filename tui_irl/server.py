@@ -6,6 +6,11 @@ web driver. :class:`SessionServer` adds what a shared server needs: the session'
 without a shell, a page (``tui_irl/web``) that gives the keyboard focus to the app at once and
 fetches nothing from other sites, a cap on concurrent sessions with a page that says the server
 is full, the URL to open on start, and a clean stop in which every open session closes its log.
+A visitor's address may carry a participant id (``?participant=ID``, or the parameter named by
+``id_param``) and other parameters; the session page passes both on to its websocket in the path
+(``/ws/ID/QUERY``, the parameters base64-encoded), since textual.js adds its own query to it. A
+session may come with a :class:`~tui_irl.serve.Watch`, which the server asks every
+:data:`WATCH_SECONDS` for lines to print on the console while the session runs, and once after.
 A message from a browser that is not one textual-serve's page sends (not JSON, not a list, a
 payload of the wrong kind, a terminal size out of bounds) is dropped without a word: neither
 the console nor the session hears of it.
@@ -14,18 +19,20 @@ the console nor the session hears of it.
 from __future__ import annotations
 
 import asyncio
+import base64
+import binascii
 import contextlib
 import ipaddress
 import signal
 import socket
 from collections.abc import Callable, Sequence
-from urllib.parse import quote
+from urllib.parse import parse_qsl, quote, urlencode
 
 from aiohttp import WSMsgType, web
 from textual_serve.app_service import AppService
 from textual_serve.server import Server, to_int
 
-from tui_irl.serve import Visit, page
+from tui_irl.serve import Visit, Watch, page
 from tui_irl.web_messages import browser_message, terminal_size
 
 STOP_SECONDS = 5.0
@@ -37,6 +44,12 @@ HEARTBEAT_SECONDS = 60.0
 Generous, because a browser busy drawing answers late (at 15 s, 24 sessions on 2 cores lost
 some): a closed tab is noticed at once anyway, only a silent network drop waits for this."""
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+WATCH_SECONDS = 0.5
+"""How often a session's :class:`~tui_irl.serve.Watch` is asked what has happened."""
+MAX_QUERY_BYTES = 64 << 10
+"""The longest parameters a session's websocket path carries (encoded); a longer path is refused."""
+Query = list[tuple[str, str]]
+"""The parameters of a visitor's address (the participant id aside), in order."""
 """What stops the server: Ctrl-C, ``kill``, and a hang-up (its terminal or SSH session closed)."""
 
 
@@ -49,6 +62,22 @@ def page_url(host: str, port: int) -> str:
     if address.is_unspecified:  # every interface: this machine's name reaches it from elsewhere
         return f"http://{socket.gethostname()}:{port}/"
     return f"http://[{host}]:{port}/" if address.version == 6 else f"http://{host}:{port}/"
+
+
+def encode_query(query: Query) -> str:
+    """The parameters as one segment of a websocket path (URL-safe base64 of the query string)."""
+    return base64.urlsafe_b64encode(urlencode(query).encode("utf-8", "surrogatepass")).decode().rstrip("=")
+
+
+def decode_query(segment: str) -> Query | None:
+    """The parameters :func:`encode_query` encoded; None if ``segment`` is not such an encoding."""
+    if len(segment) > MAX_QUERY_BYTES:
+        return None
+    try:
+        text = base64.b64decode(segment + "=" * (-len(segment) % 4), altchars=b"-_", validate=True).decode("ascii")
+    except (binascii.Error, ValueError):
+        return None
+    return parse_qsl(text, keep_blank_values=True, errors="surrogateescape")
 
 
 def local_only(host: str) -> bool:
@@ -122,25 +151,28 @@ class SessionServer(Server):
     """textual-serve's server with visitors, a session cap, its own pages and a clean stop.
 
     Args:
-        visitor: what a visitor gets, given the ``participant`` of the page's address (or None)
-            and the participants whose sessions run now: a :class:`~tui_irl.serve.Visit` with the
-            session's command, or with a page to show instead.
+        visitor: what a visitor gets, given the participant id of the page's address (or None),
+            its other parameters and the participants whose sessions run now: a
+            :class:`~tui_irl.serve.Visit` with the session's command, or with a page to show instead.
         host: the address to listen on.
         port: the port (0: any free one; :attr:`port` is the one bound once started).
         max_sessions: sessions at once; the next visitor gets the server-full page.
         title: the page's title.
         about: a line for the console on start.
         ended: what the page says when the session has ended.
+        id_param: the parameter of the address that holds the participant id.
     """
 
-    def __init__(self, visitor: Callable[[str | None, set[str]], Visit], *, host: str, port: int,
+    def __init__(self, visitor: Callable[[str | None, Query, set[str]], Visit], *, host: str, port: int,
                  max_sessions: int, title: str = "tui-irl", about: str = "",
-                 ended: str = "The session has ended; its log is kept on the server.") -> None:
+                 ended: str = "The session has ended; its log is kept on the server.",
+                 id_param: str = "participant") -> None:
         super().__init__("tui-irl", host=host, port=port, title=title)
         self.visitor = visitor
         self.max_sessions = max_sessions
         self.about = about
         self.ended = ended
+        self.id_param = id_param
         self.services: dict[SessionService, str | None] = {}
         """The running sessions and the participant each is for (None: not a participant)."""
         self.url = ""
@@ -160,6 +192,7 @@ class SessionServer(Server):
             web.get("/", self.handle_index, name="index"),
             web.get("/ws", self.handle_websocket, name="websocket"),
             web.get("/ws/{participant}", self.handle_websocket),
+            web.get("/ws/{participant}/{query}", self.handle_websocket),
             web.get("/favicon.ico", self.handle_no_icon),
             web.static("/static", self.statics_path, name="static"),
         ])
@@ -174,12 +207,16 @@ class SessionServer(Server):
             text = page("full.html", title=self.title, max_sessions=self.max_sessions, retry=RETRY_SECONDS)
             return web.Response(text=text, content_type="text/html", status=503,
                                 headers={**headers, "Retry-After": str(RETRY_SECONDS)})
-        participant = request.query.get("participant")
-        visit = self.visitor(participant, self.running())
+        participant = request.query.get(self.id_param)
+        query = [(k, v) for k, v in request.query.items() if k != self.id_param]
+        visit = self.visitor(participant, query, self.running())
         if visit.page is not None:
             status, text = visit.page
-            return web.Response(text=text, content_type="text/html", status=status, headers=headers)
+            return web.Response(text=text, content_type="text/html", status=status,
+                                headers={**headers, "X-Tui-Irl-Page": visit.kind})
         path = "/ws" if participant is None else f"/ws/{quote(participant, safe='')}"
+        if participant is not None and query:
+            path += f"/{encode_query(query)}"
         text = page("index.html", title=self.title, font_size=to_int(request.query.get("fontsize", "16"), 16),
                     websocket_path=path, ended=self.ended)
         # The page's script asks for this header to tell the session's page from the others.
@@ -189,10 +226,11 @@ class SessionServer(Server):
         websocket = web.WebSocketResponse(heartbeat=HEARTBEAT_SECONDS)
         await websocket.prepare(request)
         participant = request.match_info.get("participant")
-        visit = None if self.full else self.visitor(participant, self.running())
+        query = decode_query(request.match_info.get("query", ""))
+        visit = None if self.full or query is None else self.visitor(participant, query, self.running())
         if visit is None or visit.argv is None:
-            # Full, or the participant runs elsewhere now: closed at once; the page reloads into
-            # the page that says so.
+            # Full, or the participant runs elsewhere now (or a path no page asks for): closed at
+            # once; the page reloads into the page that says so.
             await websocket.close()
             return websocket
         service = SessionService(visit.argv, write_bytes=websocket.send_bytes, write_str=websocket.send_str,
@@ -200,17 +238,35 @@ class SessionServer(Server):
         self.services[service] = participant
         size = terminal_size(to_int(request.query.get("width", "80"), 80),
                              to_int(request.query.get("height", "24"), 24)) or (80, 24)
+        watching = None
         try:
             await service.start(*size)
+            if visit.watch is not None:
+                watching = asyncio.create_task(self._watch(visit.watch))
             await self._process_messages(websocket, service)
         except (asyncio.CancelledError, ConnectionError):
             pass
         finally:
             await service.stop()
+            if watching is not None:
+                watching.cancel()
+                self.say(visit.watch.end())
             del self.services[service]
             with contextlib.suppress(Exception):
                 await websocket.close()
         return websocket
+
+    async def _watch(self, watch: Watch) -> None:
+        """Print what ``watch`` has to say, every :data:`WATCH_SECONDS`, until cancelled."""
+        while True:
+            self.say(watch.poll())
+            await asyncio.sleep(WATCH_SECONDS)
+
+    def say(self, lines: list[str]) -> None:
+        """Print ``lines`` on the console (which may be gone: its terminal closed)."""
+        if lines:
+            with contextlib.suppress(OSError):
+                print("\n".join(lines), flush=True)
 
     async def _process_messages(self, websocket: web.WebSocketResponse, app_service: AppService) -> None:
         """Pass the browser's messages on to the session (those :func:`browser_message` accepts)."""

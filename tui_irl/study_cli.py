@@ -48,6 +48,9 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
     run.add_argument("--force", action="store_true",
                      help="go on although the protocol changed after participants started")
     run.add_argument("--no-progress", action="store_true", help="with --headless: no progress bar")
+    run.add_argument("--query", action="append", default=[], metavar="NAME=VALUE",
+                     help="a parameter of the address the participant came with (study serve passes them on), "
+                     "recorded with the time in the participant's progress file; may be repeated")
 
     status = actions.add_parser("status", help="who has done which condition",
                                 description="Per participant: which conditions are done, interrupted, to do. "
@@ -153,6 +156,7 @@ def seed_for(args: argparse.Namespace, entry: dict) -> int:
 def run(args: argparse.Namespace) -> int:
     """``tui-irl study run``: one participant, headless or in the app."""
     protocol, study_ = _open(args)
+    query = _query(args.query)  # before the participant is locked: a bad parameter records nothing
     if not args.headless and not (sys.stdout.isatty() and sys.stdin.isatty()) and not _served():
         raise UserError("a participant needs a terminal; use --headless for a simulated participant")
     with study_.participant(args.participant) as person:
@@ -163,11 +167,32 @@ def run(args: argparse.Namespace) -> int:
             print(f"participant {args.participant} has finished study {protocol.name} already; nothing new "
                   f"is recorded (see tui-irl study status {shown(study_.folder)})")
             return 0
+        person.visited(query)
         if args.headless:
             return _run_headless(args, person)
         from tui_irl.ui.study import run_study_app
 
         return run_study_app(person, lambda entry: seed_for(args, entry))
+
+
+def _query(given: list[str]) -> dict[str, str]:
+    """``--query NAME=VALUE`` options as the parameters to record.
+
+    Raises:
+        StudyError: for one without ``=``, or parameters that :func:`~tui_irl.session.study.check_query` refuses.
+    """
+    from tui_irl.session.study import StudyError, check_query
+
+    pairs = []
+    for item in given:
+        name, equals, value = item.partition("=")
+        if not equals:
+            raise StudyError(f"--query must be NAME=VALUE, not {shown(item[:80])!r}")
+        pairs.append((name, value))
+    try:
+        return check_query(pairs)
+    except StudyError as exc:
+        raise StudyError(f"--query: {exc}") from None
 
 
 def _served() -> bool:

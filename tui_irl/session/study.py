@@ -48,6 +48,7 @@ import errno
 import fcntl
 import json
 import os
+import re
 import socket
 import stat
 import time
@@ -68,6 +69,10 @@ from tui_irl.session.protocol import (
 )
 from tui_irl.session.study_files import (
     DONE,
+    MAX_QUERY,
+    MAX_QUERY_NAME,
+    MAX_QUERY_VALUE,
+    MAX_VISITS,
     PROGRESS_FORMAT,
     RUNNING,
     SHAPES,
@@ -77,6 +82,7 @@ from tui_irl.session.study_files import (
     check,
 )
 from tui_irl.session.writer import describe
+from tui_irl.textsafe import shown
 
 STUDY_FILE = "study.json"
 PROGRESS_FILE = "progress.json"
@@ -202,6 +208,34 @@ def write_json_atomic(path: Path, data: dict) -> None:
         except OSError:
             pass
         raise StudyError(f"cannot write {_abridged(path)}: {describe(exc)}") from None
+
+
+def check_query(pairs: Sequence[tuple[str, str]]) -> dict[str, str]:
+    """The parameters of the address a participant came with, as data to record (not to act on).
+
+    At most :data:`MAX_QUERY` of them, each name given once, names of 1 to :data:`MAX_QUERY_NAME`
+    characters, values of up to :data:`MAX_QUERY_VALUE`. Any character is kept as it is (shown
+    escaped) but NUL, which no command line carries, and a lone surrogate, which is no text.
+
+    Raises:
+        StudyError: naming the parameter at fault.
+    """
+    if len(pairs) > MAX_QUERY:
+        raise StudyError(f"the address has {len(pairs):,} parameters; at most {MAX_QUERY} are taken")
+    query: dict[str, str] = {}
+    for name, value in pairs:
+        what = f"parameter '{shown(name[:MAX_QUERY_NAME])}'"
+        if not 1 <= len(name) <= MAX_QUERY_NAME:
+            raise StudyError(f"a parameter's name must be 1 to {MAX_QUERY_NAME} characters long, not {len(name):,}")
+        if len(value) > MAX_QUERY_VALUE:
+            raise StudyError(f"{what} is {len(value):,} characters long; at most {MAX_QUERY_VALUE:,}")
+        if name in query:
+            raise StudyError(f"{what} is given twice")
+        for text in (name, value):
+            if "\x00" in text or re.search("[\ud800-\udfff]", text):
+                raise StudyError(f"{what} holds a NUL or a lone surrogate, which is no text")
+        query[name] = value
+    return query
 
 
 def read_json(path: Path, kind: str) -> dict:
@@ -558,6 +592,8 @@ class Participant:
         self.folder = study.folder / participant
         self.file = self.folder / PROGRESS_FILE
         self.recovered: list[str] = []
+        self._visit: dict | None = None
+        """A visit recorded before the participant began (:meth:`visited`): written by :meth:`begin`."""
         """Logs this call found interrupted (a kill, a dropped connection, a log cut short) and set aside."""
         self.data: dict | None = read_json(self.file, PROGRESS_FORMAT) if _exists(self.file) else None
         if self.data is not None:
@@ -627,6 +663,24 @@ class Participant:
                           for q in protocol.questions],
             "sessions": sessions, "answers_hashed": True,
         }
+        if self._visit is not None:
+            self.data["visits"] = [self._visit]
+        self.save()
+
+    def visited(self, query: dict[str, str]) -> None:
+        """Record the parameters of the address the participant came with (``study serve``).
+
+        Kept with the time under ``visits`` (the latest :data:`MAX_VISITS`); before the
+        participant has begun, :meth:`begin` writes it (one who declines consent leaves nothing).
+        Does nothing for an address without parameters.
+        """
+        if not query:
+            return
+        visit = {"at": _now(), "query": dict(query)}
+        if self.data is None:
+            self._visit = visit
+            return
+        self.data["visits"] = [*self.data.get("visits", []), visit][-MAX_VISITS:]
         self.save()
 
     def _entry(self, condition: str, position: int) -> dict:
@@ -793,6 +847,7 @@ __all__ = [
     "answers_digest",
     "balanced_latin_square",
     "check_folder",
+    "check_query",
     "condition_order",
     "cut_short",
     "load_protocol",

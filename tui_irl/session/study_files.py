@@ -26,6 +26,13 @@ TODO, RUNNING, DONE = "todo", "running", "done"
 STATUSES = (TODO, RUNNING, DONE)
 MAX_ITEMS = 100_000
 """The most items of any list in a study file (participants, sessions, interrupted logs)."""
+MAX_QUERY = 20
+"""The most parameters of a participant's address recorded (a recruiting platform adds three or four)."""
+MAX_QUERY_NAME = 64
+MAX_QUERY_VALUE = 1000
+"""The longest name and value of a parameter of a participant's address, in characters."""
+MAX_VISITS = 100
+"""The most visits of a participant (with the parameters of their address) kept: the latest."""
 
 
 class ShapeError(ValueError):
@@ -166,6 +173,31 @@ class ListOf(Shape):
 
 
 @dataclass(frozen=True)
+class Texts(Shape):
+    """An object of texts by name: at most ``most``, names of 1 to ``name_most`` characters each.
+
+    Each value is a text of at most ``value_most`` characters.
+    """
+
+    most: int
+    name_most: int
+    value_most: int
+
+    @property
+    def want(self) -> str:
+        return f"an object of at most {self.most} texts"
+
+    def check(self, value: object, where: str) -> None:
+        if not isinstance(value, dict) or len(value) > self.most:
+            raise _wrong(where, self.want, value)
+        for name, text in value.items():
+            if not 1 <= len(name) <= self.name_most:
+                raise ShapeError(f"{where} must have names of 1 to {self.name_most} characters, not {_show(name)}")
+            if not isinstance(text, str) or len(text) > self.value_most:
+                raise _wrong(_at(where, name), f"a text of at most {self.value_most:,} characters", text)
+
+
+@dataclass(frozen=True)
 class Record(Shape):
     """An object with ``fields`` (all present unless ``optional``); ``rule`` checks them together."""
 
@@ -232,6 +264,8 @@ def _progress_rule(data: dict, where: str) -> None:
 
 QUESTION = Record({"text": Text(), "low": SCALE, "high": SCALE, "labels": ListOf(Text(), most=2)},
                   optional=("labels",), rule=_question_rule)
+VISIT = Record({"at": WHEN, "query": Texts(MAX_QUERY, MAX_QUERY_NAME, MAX_QUERY_VALUE)})
+"""A visit of a served participant: when, and the parameters of its address (``?STUDY_ID=…``)."""
 INTERRUPTED = Record({"log": FILE_NAME, "reason": Text(), "at": WHEN})
 SESSION = Record({
     "condition": Text(), "position": Whole(0, MAX_COUNT), "status": Text(choices=STATUSES),
@@ -244,7 +278,8 @@ PROGRESS = Record({
     "index": Whole(0, MAX_COUNT), "order_method": Text(choices=ORDERS), "order": ListOf(Text()),
     "protocol_sha256": SHA256, "simulated": Flag(), "consent": Maybe(WHEN), "created": WHEN, "updated": WHEN,
     "finished": Maybe(WHEN), "questions": ListOf(QUESTION), "sessions": ListOf(SESSION), "answers_hashed": Flag(),
-}, optional=("answers_hashed",), rule=_progress_rule)
+    "visits": ListOf(VISIT, most=MAX_VISITS),
+}, optional=("answers_hashed", "visits"), rule=_progress_rule)
 """A participant's ``progress.json``. ``answers_hash`` (each session's) and ``answers_hashed`` (the
 file gives every answer a digest) are written since answer digests
 (:func:`~tui_irl.session.study.answers_digest`); older files lack them."""
