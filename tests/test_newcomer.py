@@ -100,9 +100,12 @@ async def test_learning_at_alpha_0001_is_readable_in_table_proposal_heat_map_and
             app.controller.run(500, budget_s=1.0)
         await pilot.press("h")
         app.main_screen.refresh_charts()
-        await run_until(pilot, lambda: "Mean Q per action (×10" in chart_text(app.main_screen.query_one(MeanQChart)))
+        chart = app.main_screen.query_one(MeanQChart)
+        await run_until(pilot, lambda: "┤" in chart_text(chart))
         q = app.controller.session.q
         scale = scale_for(q.ravel().tolist())
+        # The chart reads in the table's unit: one unit of Q on the screen.
+        assert ("Mean Q per action" + (f" ({scale.note})" if scale.note else "")) in chart_text(chart)
         values = q.max(axis=1)
         best = int(values.argmax())
         label = scale.fit(float(values[best]), 9)

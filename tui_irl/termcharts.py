@@ -11,6 +11,7 @@ from tui_irl.analysis.figures import curve
 from tui_irl.analysis.metrics import running_mean
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.textsafe import shown
+from tui_irl.ui.numbers import MIN_EPISODES, episode_ticks, round_ticks, scale_for
 
 
 def render_charts(groups: list[Group], width: int = 100, height: int = 15, color: bool = True) -> str:
@@ -33,15 +34,26 @@ def render_charts(groups: list[Group], width: int = 100, height: int = 15, color
          lambda r: running_mean(r.metrics.reward_per_episode).tolist()),
     ):
         start(title)
+        longest = 0
         for g, label in zip(groups, labels, strict=True):
             x, mean, _ = curve([series_of(r) for r in g.runs])
             if len(x):
                 plt.plot(x.tolist(), mean.tolist(), label=label, marker="braille")
+                longest = max(longest, len(x))
+        ticks = episode_ticks(longest, width)  # whole episodes
+        plt.xlim(1, max(longest, MIN_EPISODES))
+        plt.xticks(ticks, [str(t) for t in ticks])
         plt.xlabel("episode")
         out.append(plt.build())
-    start("Mean Q-value per action")
     means = [np.mean([r.metrics.mean_q for r in g.runs], axis=0).tolist() for g in groups]
-    plt.multiple_bar([a.title() for a in ACTION_NAMES], means, labels=labels)
+    scale = scale_for(v for m in means for v in m)  # α = 0.001 reads -1.04, not -0.00
+    start("Mean Q-value per action" + (f" ({scale.note})" if scale.note else ""))
+    scaled = [[scale.scaled(v) for v in m] for m in means]
+    plt.multiple_bar([a.title() for a in ACTION_NAMES], scaled, labels=labels)
+    flat = [v for m in scaled for v in m]
+    yticks, ylabels = round_ticks(min(min(flat, default=0.0), 0.0), max(max(flat, default=0.0), 0.0), height // 3)
+    if yticks:
+        plt.yticks(yticks, ylabels)
     out.append(plt.build())
     for name, label, kind in TABLE2_ROWS:
         start(label + (" (%)" if kind == "share" else ""))

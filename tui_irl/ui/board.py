@@ -155,6 +155,7 @@ class BoardScreen(Screen):
         self._guide = self.query_one("#guide", DiffLines)
         self._fitted: tuple | None = None
         self._heat_range = (0.0, 0.0, scale_for(()))
+        self._q_scale = scale_for(())
         self.set_interval(CHART_SECONDS, self._update_charts)
         self._apply_size(self.app.size.width, self.app.size.height)
         # The charts get their data now, not at the first tick: each draws as soon as it has a
@@ -238,6 +239,7 @@ class BoardScreen(Screen):
         self._fit(layout)
         table = tuple(map(tuple, q.tolist()))
         scale = scale_for(v for row in table for v in row)
+        self._q_scale = scale  # the mean-Q chart's unit: one unit of Q on the screen
         values = tuple(q.max(axis=1).tolist()) if self.heat else None
         policy = greedy_sets(q) if self.heat else None
         if values is not None:
@@ -313,7 +315,8 @@ class BoardScreen(Screen):
         if wide or self.view == "reward":
             self.query_one(RewardChart).show((tuple(rewards), tuple(mean)))
         if wide or self.view == "meanq":
-            self.query_one(MeanQChart).show((tuple(round(v, 6) for v in mean_q),))
+            digits = 6 - self._q_scale.exponent  # six decimals of the unit the chart shows
+            self.query_one(MeanQChart).show((tuple(round(v, digits) for v in mean_q), self._q_scale))
 
     # --- shared actions -------------------------------------------------------------------------------
     def action_heat(self) -> None:

@@ -27,12 +27,9 @@ from textual.widget import Widget
 
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.ui.grid import POLICY_ARROWS
-from tui_irl.ui.numbers import scale_for
+from tui_irl.ui.numbers import MIN_EPISODES, Scale, episode_ticks, nice_step, round_ticks
 
 NO_EPISODE = "no finished episode yet"
-MIN_EPISODES = 10
-"""The episode axis spans at least this many episodes, so that one episode is a dot at its
-start rather than the middle of an axis from 0.5 to 1.5."""
 
 if TYPE_CHECKING:
     from textual_plotext.plot import Plot
@@ -66,26 +63,20 @@ def _plotext_theme(name: str, surface: tuple, foreground: tuple):
     return Plot
 
 
-def nice_step(span: float, count: int) -> int:
-    """A round whole step (1, 2, 5, 10, 20, 50, …) that cuts ``span`` into at most ``count``."""
-    k = 0
-    step = 1
-    while span / step > max(1, count):
-        k += 1
-        step = (1, 2, 5)[k % 3] * 10 ** (k // 3)
-    return step
-
-
 def episode_axis(plt: Plot, episodes: int, width: int) -> None:
     """An x axis of whole episodes from 1, with round ticks that fit ``width``."""
-    right = max(episodes, MIN_EPISODES)
-    step = nice_step(right, max(2, width // 10))
-    ticks = [1] + list(range(step, right + 1, step))
-    if ticks[-1] != right and right - ticks[-1] > step / 2:
-        ticks.append(right)
-    plt.xlim(1, right)
+    ticks = episode_ticks(episodes, width)
+    plt.xlim(1, max(episodes, MIN_EPISODES))
     plt.xticks(ticks, [str(t) for t in ticks])
     plt.xlabel("episode")
+
+
+def value_axis(plt: Plot, low: float, high: float, height: int) -> None:
+    """A y axis from ``low`` to ``high`` with round ticks, about one every other line."""
+    plt.ylim(low, high)
+    ticks, labels = round_ticks(low, high, max(2, height // 2))
+    if ticks:
+        plt.yticks(ticks, labels)
 
 
 def value_range(values) -> tuple[float, float]:
@@ -224,24 +215,27 @@ class RewardChart(Chart):
         x, y = binned(mean, 2 * width)
         plt.plot(x, y, marker="braille", color="yellow")
         episode_axis(plt, len(rewards), width)
-        plt.ylim(*value_range(rewards))
+        value_axis(plt, *value_range(rewards), self.size.height)
 
 
 class MeanQChart(Chart):
-    """Mean Q-value of each action over all states (Fig. 7)."""
+    """Mean Q-value of each action over all states (Fig. 7): ``data = (means, scale)``.
+
+    The scale is the Q-table's, so the chart's values read in the unit of the table beside it.
+    """
 
     TITLE = "Mean Q per action"
 
-    def empty(self, means: tuple) -> str | None:
+    def empty(self, means: tuple, scale: Scale) -> str | None:
         return None if any(means) else "no Q-value learned yet"
 
-    def draw(self, plt: Plot, width: int, means: tuple) -> None:
+    def draw(self, plt: Plot, width: int, means: tuple, scale: Scale) -> None:
         # One shared factor in the title keeps the axis readable at α = 0.001 (not -0.000104).
-        scale = scale_for(means)
         if scale.note:
             plt.title(f"{self.TITLE} ({scale.note})")
         # Arrows fit under the bars of a narrow chart, where "Right" was cut.
         labels = [f"{POLICY_ARROWS[a]} {name.lower()}" if width >= 50 else POLICY_ARROWS[a]
                   for a, name in enumerate(ACTION_NAMES)]
-        plt.bar(labels, [scale.scaled(v) for v in means], color="green", width=0.4)
-        plt.ylim(*value_range([scale.scaled(v) for v in means]))
+        scaled = [scale.scaled(v) for v in means]
+        plt.bar(labels, scaled, color="green", width=0.4)
+        value_axis(plt, *value_range(scaled), self.size.height)
