@@ -51,6 +51,21 @@ def test_goal_hazards_shelves_and_borders():
     assert lines[11][28] == "●"
 
 
+@pytest.mark.parametrize("room", [(33, 13), (41, 17), (17, 5), (33, 9)], ids=["7x2", "9x3", "3x1", "7x1"])
+@pytest.mark.parametrize(("cell", "words"), [((2, 2), ("G", "goal")), ((1, 2), ("H", "hazard"))],
+                         ids=["goal", "hazard"])
+def test_the_robot_on_the_goal_or_a_hazard_covers_none_of_its_letters(room, cell, words):
+    cw, ch = cell_size(LAYOUT, *room)
+    top, left = cell[0] * (ch + 1) + 1, cell[1] * (cw + 1) + 1
+    rows = lambda robot: [line[left:left + cw] for line in  # noqa: E731
+                          text(render_grid(GridState(LAYOUT, robot), *room))[top:top + ch]]
+    without, with_robot = rows(None), rows(cell)
+    assert "".join(with_robot).count("●") == 1
+    for shown, alone in zip(with_robot, without, strict=True):
+        assert shown.replace("●", "").split() == alone.split()  # every word there, whole
+    assert words[0] in "".join(with_robot)
+
+
 def test_heat_map_shows_values_and_greedy_arrows():
     values = tuple(float(s) for s in range(16))
     policy = tuple([(3,)] * 16)

@@ -126,7 +126,6 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
     low, high = min(values, default=0.0), max(values, default=0.0)
     scale = state.scale or scale_for(values)
     mid = ch // 2
-    centre = cw // 2
     for r in range(lay.rows):
         for c in range(lay.cols):
             top, left = r * (ch + 1) + 1, c * (cw + 1) + 1
@@ -144,6 +143,7 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
                 v = state.values[lay.index(cell)]
                 fill = heat(v, low, high)
                 label = scale.fit(v, cw) if ch > 1 else ""
+            texts = ["", ""]
             if kind == "X":
                 for y in range(top, top + ch):
                     put(y, left, "▒" * cw, SHELF)
@@ -155,7 +155,8 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
                     put(y, left, (texts[i] if i < 2 else "").center(cw), fill)
             if cell == state.robot:
                 # On a coloured cell the robot is white: blue on a blue heat cell would vanish.
-                put(top + mid, left + centre, "●", ROBOT if fill is PLAIN else ROBOT_ON + Style(bgcolor=fill.bgcolor))
+                robot = ROBOT if fill is PLAIN else ROBOT_ON + Style(bgcolor=fill.bgcolor)
+                _put_robot(put, top + mid, left, cw, texts[mid] if mid < 2 else "", fill, robot)
             elif state.policy is not None and kind in (".", "S"):
                 best = state.policy[lay.index(cell)]
                 if best and (ch > 1 or not label):  # a tie shows every tied arrow
@@ -165,6 +166,21 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
     if state.robot is not None and state.action is not None:
         _arrow(state, put, cw, ch)
     return [merge(list(zip(chars[y], styles[y], strict=True))) for y in range(h)]
+
+
+def _put_robot(put, y: int, left: int, cw: int, text: str, fill: Style, robot: Style) -> None:
+    """The robot in the middle of its cell's line ``y``, or beside the line's text.
+
+    On the goal or a hazard the line reads ``● goal`` (or ``●G`` where the cell is narrow): no
+    letter of the word is covered.
+    """
+    for line in ((f"● {text}", f"●{text}") if text else ()):
+        if len(line) <= cw:
+            start = left + (cw - len(line)) // 2
+            put(y, start, line, fill)
+            put(y, start, "●", robot)
+            return
+    put(y, left + cw // 2, "●", robot)
 
 
 def _arrow(state: GridState, put, cw: int, ch: int) -> None:
