@@ -169,3 +169,44 @@ async def test_replay_help_lists_its_keys(recorded):
         text = "\n".join(strip.text for strip in app.screen._compositor.render_strips())
         for key, _ in REPLAY_KEYS:
             assert key in text
+
+
+async def test_replay_counts_steps_and_epsilon_as_training_showed_them(sessions):
+    """At every moment of a session — a proposal waiting, an episode just ended, a step undone,
+    the end — the replay's status says the step and ε the training screen said."""
+    import re
+
+    from tui_irl.ui.app import make_app
+
+    moment = re.compile(r"step \d+ · ε [0-9.]+")
+    said = lambda app: moment.search(app.main_screen.query_one(StatusBar).state.line1).group()  # noqa: E731
+    app = make_app(SessionConfig(teacher="oracle", alpha=0.5, episodes=3, seed=4, epsilon=0.9,
+                                 epsilon_decay=0.5), sessions_dir=sessions)
+    seen = []  # (frames, what the training screen said)
+    async with app.run_test(size=(120, 40)) as pilot:
+        session = app.controller.session
+        frames = 0
+        seen.append((frames, said(app)))
+        undone = False
+        while not session.finished:
+            episodes = len(session.episodes)
+            await pilot.press("full_stop")
+            frames += 1
+            seen.append((frames, said(app)))
+            if len(session.episodes) > episodes and not undone and not session.finished:
+                await pilot.press("u")  # the episode's last step taken back, then taken again
+                frames += 1
+                undone = True
+                seen.append((frames, said(app)))
+        await pilot.pause()
+        seen.append((frames, said(app)))  # the end: the last ε decay done
+        await pilot.press("escape", "q")
+    assert undone and len({text for _, text in seen}) > 3
+    (path,) = sessions.glob("*.jsonl")
+    replay = make_replay_app(read_log(path))
+    async with replay.run_test(size=(120, 40)):
+        screen = replay.main_screen
+        assert len(screen.timeline) == frames
+        for position, text in seen:
+            screen.move_to(position)
+            assert said(replay) == text, position

@@ -192,9 +192,9 @@ class ReplayScreen(BoardScreen):
         algo = "Q-learning" if cfg.algo == "q" else "SARSA"
         play = f"▶ {self.speed}/s" if self.playing else f"⏸ {self.speed}/s"
         tl = self.timeline
-        rec = tl.waiting(self.position) or (tl.last(self.position).rec if tl.last(self.position) else None)
-        where = "" if rec is None else (f" · ep {tl.episode(self.position) + 1} · step {rec['step']}"
-                                        f" · ε {rec['epsilon']:.4f}")
+        moment = self.moment()
+        where = "" if moment is None else (f" · ep {tl.episode(self.position) + 1} · step {moment[0]}"
+                                           f" · ε {moment[1]:.3f}")
         name = str(self.session_log.path) if self.has_class("-wide") else self.session_log.path.name
         line1 = f"replay · {algo} · {cfg.mode} · {cfg.teacher}{where} · {play}"
         last = tl.last(self.position)
@@ -212,6 +212,29 @@ class ReplayScreen(BoardScreen):
             if r["response_ms"] is not None:
                 effect += f" in {r['response_ms']:.0f} ms"
         return StatusState(line1, f"last: {effect} · {name}")
+
+    def moment(self) -> tuple[int, float] | None:
+        """The steps taken and the ε in force at this position, as the training screen counts them.
+
+        ``step N`` is the number of steps taken so far (the waiting proposal is step N's, counted
+        from 0), and ε the one the next proposal is drawn with: after an episode's last step it
+        has decayed once. None before the first record.
+        """
+        tl = self.timeline
+        waiting = tl.waiting(self.position)
+        if waiting is not None:
+            return waiting["step"], waiting["epsilon"]
+        last = tl.last(self.position)
+        if last is None:
+            return None
+        rec = last.rec
+        if last.kind == "undo":  # back to the moment before the step it took back
+            return rec["step"], rec["epsilon"]
+        epsilon = rec["epsilon"]
+        if rec["terminated"] or rec["truncated"]:
+            cfg = self.session_log.config
+            epsilon = max(cfg.epsilon_min, epsilon * cfg.epsilon_decay)  # the agent's end_episode
+        return rec["step"] + 1, epsilon
 
     def help_keys(self) -> tuple[tuple[str, str], ...]:
         return REPLAY_KEYS
