@@ -290,3 +290,90 @@ def test_a_log_with_no_finished_episode_is_left_out(runs, tmp_path):
     assert writer.path.stem not in done.stdout
     alone = cli("compare", str(writer.path), cwd=tmp_path)
     assert alone.returncode == 2 and "none of the logs has a finished episode" in alone.stderr
+
+
+@pytest.fixture(scope="module")
+def two_alphas(tmp_path_factory):
+    """Two seeds each of α = 0.001 and α = 0.5, named apart, and a preset named on one."""
+    folder = tmp_path_factory.mktemp("alphas")
+    for seed in range(2):
+        run_logged(SessionConfig(alpha=0.001, episodes=6, seed=seed, name=f"slow{seed}", preset="paper-q"), folder)
+        run_logged(SessionConfig(alpha=0.5, episodes=6, seed=seed, name=f"fast{seed}"), folder)
+    return folder, [run_from_log(read_log(p)) for p in sorted(folder.glob("*.jsonl"))]
+
+
+def test_the_default_grouping_splits_on_every_setting_that_differs(two_alphas):
+    from tui_irl.analysis.compare import default_group_by
+
+    _, runs = two_alphas
+    group_by = default_group_by(runs)
+    assert group_by == ("algo", "mode", "teacher", "alpha")  # not on seed, name or preset
+    groups = compare(runs, group_by)
+    assert sorted(g.label for g in groups) == ["Q-learning · replace · none · alpha 0.001",
+                                               "Q-learning · replace · none · alpha 0.5"]
+    for g in groups:
+        assert g.n == 2 and len({r.config.alpha for r in g.runs}) == 1
+    alike = [r for r in runs if r.config.alpha == 0.5]
+    assert default_group_by(alike) == ("algo", "mode", "teacher") and len(compare(alike, default_group_by(alike))) == 1
+
+
+def test_settings_that_differ_only_in_how_they_are_written_are_one_setting(two_alphas):
+    import dataclasses
+
+    from tui_irl.analysis.compare import default_group_by
+
+    _, runs = two_alphas
+    base = [r for r in runs if r.config.alpha == 0.5]
+    zero = dataclasses.replace(base[0], config=base[0].config.replace(step_reward=-0.0, alpha=1))
+    one = dataclasses.replace(base[1], config=base[1].config.replace(step_reward=0.0, alpha=1.0))
+    assert default_group_by([zero, one]) == ("algo", "mode", "teacher")
+
+
+def test_the_compare_command_groups_by_every_setting_that_differs(two_alphas, tmp_path):
+    folder, _ = two_alphas
+    done = cli("compare", str(folder), "--format", "json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    doc = json.loads(done.stdout)
+    assert doc["group_by"] == ["algo", "mode", "teacher", "alpha"]
+    assert {g["label"]: g["n"] for g in doc["groups"]} == {"Q-learning · replace · none · alpha 0.001": 2,
+                                                            "Q-learning · replace · none · alpha 0.5": 2}
+    pooled = json.loads(cli("compare", str(folder), "--group-by", "algo,mode,teacher", "--format", "json",
+                            cwd=tmp_path).stdout)
+    assert [g["n"] for g in pooled["groups"]] == [4]  # asked for: pooled
+
+
+@pytest.fixture
+def branched(tmp_path):
+    """A finished session and a branch of it from its step 20, finished too, in one folder."""
+    from tui_irl.session.replay import branch
+
+    folder = tmp_path / "logs"
+    parent = read_log(run_logged(SessionConfig(teacher="oracle", alpha=0.5, episodes=5, seed=1), folder))
+    session, writer = branch(parent, 20, folder)
+    while not session.finished:
+        session.teacher_step()
+    session.close()
+    return folder, parent.path, writer.path
+
+
+def test_a_branch_compared_with_its_parent_is_warned_about(branched, tmp_path):
+    from tui_irl.analysis.compare import branch_warnings
+
+    folder, parent, child = branched
+    runs = [run_from_log(read_log(p)) for p in (parent, child)]
+    (warning,) = branch_warnings(runs)
+    assert warning == (f"{child.stem} is a branch of {parent.stem} from its step 20: the episodes before "
+                       "that are in both logs and count twice")
+    assert branch_warnings(runs[1:]) == [] and branch_warnings(runs[:1]) == []  # no parent, no warning
+    done = cli("compare", str(folder), "--format", "csv", cwd=tmp_path)
+    assert done.returncode == 0 and f"tui-irl: warning: {warning}\n" == done.stderr
+
+
+def test_the_branch_warning_finds_a_parent_moved_with_it(branched, tmp_path):
+    folder, parent, child = branched
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    for p in (parent, child):
+        (moved / p.name).write_bytes(p.read_bytes())
+    done = cli("compare", "elsewhere", "--format", "md", cwd=tmp_path)
+    assert done.returncode == 0 and f"{child.stem} is a branch of {parent.stem}" in done.stderr

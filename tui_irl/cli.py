@@ -100,9 +100,9 @@ def _parser() -> _Parser:
 
     compare = sub.add_parser(
         "compare", aliases=["export"], help="compare sessions: the study's Table 2 with statistics, files, figures",
-        description="Compare recorded sessions. Sessions that share algorithm, mode and teacher form a "
-        "group (--group-by chooses); each group is a column with mean ± std, a seeded 95 %% bootstrap "
-        "interval and, from 5 runs, the interquartile mean.",
+        description="Compare recorded sessions. Sessions that share every setting but the seed form a "
+        "group (--group-by chooses); each group is a column with mean ± std, a 95 %% interval and, "
+        "from 5 runs, the interquartile mean.",
     )
     compare.add_argument("logs", nargs="+", metavar="LOG", help="session logs, or folders of them")
     compare.add_argument("--format", choices=("table", "csv", "json", "md"), default="table",
@@ -110,7 +110,8 @@ def _parser() -> _Parser:
     compare.add_argument("-o", "--output", metavar="FILE", help="write csv/json/md to FILE (default: stdout)")
     compare.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
     compare.add_argument("--group-by", metavar="FIELDS",
-                         help="comma-separated configuration fields (default algo,mode,teacher), or session")
+                         help="comma-separated configuration fields (default: algo, mode, teacher and every "
+                         "other setting in which the sessions differ), or session")
     compare.add_argument("--seed", type=number("bootstrap_seed"), metavar="N", default=0,
                          help="seed of the bootstrap (default 0)")
     compare.add_argument("--no-charts", action="store_true", help="with --format table: the table only")

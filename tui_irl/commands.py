@@ -328,8 +328,8 @@ def log_paths(items: list[str]) -> list[tuple[Path, bool]]:
 
 def compare(args: argparse.Namespace) -> int:
     """``tui-irl compare``: the comparison as a table (with charts), CSV, JSON or Markdown."""
+    from tui_irl.analysis.compare import branch_warnings, default_group_by, parse_group_by, run_from_log
     from tui_irl.analysis.compare import compare as make_groups
-    from tui_irl.analysis.compare import parse_group_by, run_from_log
     from tui_irl.session.log import NotASessionLog
 
     group_by = parse_group_by(args.group_by)
@@ -351,6 +351,10 @@ def compare(args: argparse.Namespace) -> int:
         runs.append(run)
     if not runs:
         raise UserError("none of the logs has a finished episode to compare")
+    if args.group_by is None:  # every setting in which the runs differ splits them
+        group_by = default_group_by(runs)
+    for warning in branch_warnings(runs):
+        print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
     groups = make_groups(runs, group_by, seed=args.seed)
     return _emit(groups, args, group_by, f"Comparison of {len(runs)} sessions", seed=args.seed)
 

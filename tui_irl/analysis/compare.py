@@ -1,13 +1,19 @@
 """Comparing sessions: runs, groups of runs, and the rows of the comparison table.
 
 A *run* is one session's metrics with its configuration (from a log, or one agent of a sweep).
-Runs that share the values of the ``group_by`` fields — by default algorithm, feedback mode and
-teacher — form a *group*; each group is a column of the comparison, with the mean, standard
+Runs that share the values of the ``group_by`` fields — by default algorithm, feedback mode,
+teacher and every other setting in which the runs differ (:func:`default_group_by`: runs of
+α = 0.001 and α = 0.5 are two columns, labelled ``… · alpha 0.001`` and ``… · alpha 0.5``) —
+form a *group*; each group is a column of the comparison, with the mean, standard
 deviation, 95 % confidence interval of the mean (none for one run, the t-interval below 30 runs,
 a seeded percentile bootstrap from 30: :func:`~tui_irl.analysis.stats.interval`) and (from 5
 runs) interquartile mean of every metric. Grouping by ``session`` gives one column per run,
 labelled with what the run is (:func:`run_name`: algorithm, mode, teacher, seed), plus its file
 name where two are alike.
+
+A branch (a log whose header names a parent log) begins with its parent's records up to the
+branch point: compared with its parent, those episodes count twice. :func:`branch_warnings` says
+so for every branch whose parent is among the runs.
 """
 
 from __future__ import annotations
@@ -28,6 +34,9 @@ from tui_irl.session.log import SessionLog
 DEFAULT_GROUP_BY = ("algo", "mode", "teacher")
 GROUP_FIELDS = tuple(f.name for f in dataclasses.fields(SessionConfig) if f.name not in ("seed", "cell_size"))
 """Configuration fields a comparison can group by (``session`` gives one column per run)."""
+_FLOAT_FIELDS = frozenset(f.name for f in dataclasses.fields(SessionConfig) if isinstance(f.default, float))
+LABEL_FIELDS = ("preset", "name")
+"""Fields that name a run rather than set it up: the default grouping does not split on them."""
 
 ROWS: tuple[tuple[str, str, str], ...] = (
     ("avg_total_reward", "Average total reward per episode", "number"),
@@ -72,12 +81,16 @@ def layout_name(layout: Layout) -> str:
     The hash (the first 8 hex digits of the SHA-256 of the layout's JSON) tells different custom
     layouts of the same size apart.
     """
-    data = layout.to_dict()
+    return _layout_dict_name(layout.to_dict())
+
+
+def _layout_dict_name(data: dict) -> str:
+    """:func:`layout_name` of a layout's ``to_dict()``."""
     for name, known in _builtin_layouts().items():
         if known == data:
             return name
     digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:8]
-    return f"custom-{layout.rows}x{layout.cols}-{digest}"
+    return f"custom-{data['rows']}x{data['cols']}-{digest}"
 
 
 @functools.cache
@@ -118,6 +131,8 @@ class Run:
     metrics: SessionMetrics
     source: str | None = None
     """The log it was read from, or None (a sweep's run)."""
+    parent: dict | None = None
+    """For a branch, its log header's ``parent``: ``{"log": path, "step": n, "frame": f}``."""
 
 
 @dataclass
@@ -138,17 +153,72 @@ class Group:
 
 def run_from_log(log: SessionLog) -> Run:
     """A run from a session log."""
-    return Run(label=log.path.stem, config=log.config, metrics=session_metrics(log), source=str(log.path))
+    return Run(label=log.path.stem, config=log.config, metrics=session_metrics(log), source=str(log.path),
+               parent=log.parent)
 
 
 def _key_value(config: SessionConfig, name: str):
     value = getattr(config, name)
-    return value.to_dict() if name == "layout" else value
+    if name == "layout":
+        return value.to_dict()
+    if name in _FLOAT_FIELDS and isinstance(value, (int, float)):
+        return float(value) + 0.0  # 1 and 1.0, -0.0 and 0.0: one setting, one label
+    return value
+
+
+def default_group_by(runs: list[Run]) -> tuple[str, ...]:
+    """Algorithm, mode and teacher, then every other setting whose value differs among ``runs``.
+
+    Runs pooled into a column share every setting but the seed (and the names of
+    :data:`LABEL_FIELDS`, and the window's cell size, which no metric depends on).
+    """
+    differing = tuple(
+        name for name in GROUP_FIELDS
+        if name not in DEFAULT_GROUP_BY and name not in LABEL_FIELDS
+        and len({repr(_key_value(r.config, name)) for r in runs}) > 1
+    )
+    return DEFAULT_GROUP_BY + differing
+
+
+def branch_warnings(runs: list[Run]) -> list[str]:
+    """One sentence per run that is a branch of another of ``runs``.
+
+    A branch's header names its parent's log as it was given when the branch was made (perhaps
+    relative to another folder): the parent is the run read from that path, or else from a file
+    of that name.
+    """
+    from pathlib import Path
+
+    def resolved(path: str) -> Path:
+        try:
+            return Path(path).resolve()
+        except (OSError, RuntimeError, ValueError):
+            return Path(path)
+
+    sources = [(r, resolved(r.source)) for r in runs if r.source]
+    out = []
+    for branch in runs:
+        if not branch.parent:
+            continue
+        named = branch.parent["log"]
+        target = resolved(named)
+        parent = (next((r for r, path in sources if path == target), None)
+                  or next((r for r, path in sources if path.name == Path(named).name), None))
+        if parent is None or parent is branch:
+            continue
+        out.append(f"{branch.label} is a branch of {parent.label} from its step {branch.parent['step']}: "
+                   "the episodes before that are in both logs and count twice")
+    return out
+
+
+def setting_label(config: SessionConfig, name: str) -> str:
+    """How a column's title names setting ``name`` of ``config`` (``alpha 0.5``, ``SARSA``)."""
+    return _key_label(name, _key_value(config, name))
 
 
 def _key_label(name: str, value) -> str:
     if name == "layout":
-        return f"{value['rows']}x{value['cols']} layout"
+        return f"layout {_layout_dict_name(value)}"
     if name in ("algo", "mode", "teacher"):
         return {"q": "Q-learning", "sarsa": "SARSA"}.get(value, str(value))
     return f"{name} {value}"
