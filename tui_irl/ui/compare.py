@@ -4,19 +4,46 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rich.console import Group as Lines
+from rich.segment import Segment
+from rich.style import Style
+from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.screen import Screen
-from textual.widgets import SelectionList, Static
+from textual.strip import Strip
+from textual.widgets import OptionList, SelectionList, Static
+from textual.widgets.option_list import OptionDoesNotExist
 from textual.widgets.selection_list import Selection
 
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.errors import UserError
-from tui_irl.ui.charts import Chart, binned, episode_axis
+from tui_irl.ui.charts import Chart, binned, episode_axis, value_axis, value_range
 from tui_irl.ui.footer import KeysFooter
+from tui_irl.ui.numbers import scale_for
 from tui_irl.ui.text import plain, printable
+
+PICKED, NOT_PICKED = "[x] ", "[ ] "
+"""What a session's row starts with: picked or not, told apart by the glyph, not by colour."""
+
+
+class Picks(SelectionList[str]):
+    """The sessions to pick from: ``[x]`` before a picked one, ``[ ]`` before the others."""
+
+    def render_line(self, y: int) -> Strip:
+        line = OptionList.render_line(self, y)  # the prompt, without SelectionList's coloured button
+        index = self.scroll_offset.y + y
+        try:
+            selection = self.get_option_at_index(index)
+        except OptionDoesNotExist:
+            return line
+        picked = selection.value in self.selected
+        style = next(iter(line)).style or self.rich_style
+        if picked:  # the colour too, where there is colour
+            style += Style(color=self.get_component_rich_style("selection-list--button-selected").color, bold=True)
+        return Strip([Segment(PICKED if picked else NOT_PICKED, style + Style(meta={"option": index})), *line])
 
 
 class GroupsChart(Chart):
@@ -29,17 +56,28 @@ class GroupsChart(Chart):
                 x, y = binned(values, 2 * width)
                 plt.plot(x, y, marker="braille", label=printable(label))
         episode_axis(plt, max((len(v) for _, v in series), default=0), width)
+        values = [v for _, vs in series for v in vs]
+        if values:
+            value_axis(plt, *value_range(values), self.size.height)
 
 
 class GroupsBars(Chart):
-    """Mean Q per action, one bar per group: ``data = ([labels], [[4 means], ...])``."""
+    """Mean Q per action, one bar per group: ``data = ([labels], [[4 means], ...])``.
+
+    The means share one factor, named in the title (``×10⁻³`` at α = 0.001, not ``-0.00``).
+    """
 
     TITLE = "Mean Q per action"
 
     def draw(self, plt, width: int, labels: tuple, means: tuple) -> None:
         if labels:
-            plt.multiple_bar([a.title() for a in ACTION_NAMES], [list(m) for m in means],
+            scale = scale_for(v for m in means for v in m)
+            if scale.note:
+                plt.title(f"{self.TITLE} ({scale.note})")
+            scaled = [[scale.scaled(v) for v in m] for m in means]
+            plt.multiple_bar([a.title() for a in ACTION_NAMES], scaled,
                              labels=[printable(label) for label in labels])
+            value_axis(plt, *value_range([v for m in scaled for v in m]), self.size.height)
 
 
 NARROW = 110
@@ -55,7 +93,7 @@ def narrow_table(groups, title: str):
     from tui_irl.analysis.compare import TABLE2_ROWS
 
     table = Table(title=title, title_justify="left", header_style="bold", expand=True)
-    table.add_column("group", ratio=1, no_wrap=True, overflow="ellipsis")  # one line per group
+    table.add_column("group", ratio=1, overflow="fold")  # whole: the settings that differ end it
     table.add_column("n", justify="right", no_wrap=True)
     for name, _, _ in TABLE2_ROWS:
         table.add_column(SHORT_NAMES[name], justify="right", no_wrap=True)
@@ -94,8 +132,8 @@ class CompareScreen(Screen):
     def compose(self) -> ComposeResult:
         with Vertical(id="compare"):
             yield Static(plain(f"Sessions in {self.folder} — space picks, c compares, g groups by session or "
-                               "by algorithm · mode · teacher"), id="compare-help")
-            yield SelectionList[str](id="picks")
+                               "by every setting that differs"), id="compare-help")
+            yield Picks(id="picks")
             with Horizontal(id="compare-body"):
                 with VerticalScroll(id="compare-table"):
                     yield Static("Pick two or more sessions and press c.", id="comparison")
@@ -132,10 +170,10 @@ class CompareScreen(Screen):
     @work(thread=True, exclusive=True)
     def load(self) -> None:
         """Read every log of the folder in a worker; the list arrives as a message."""
-        from tui_irl.analysis.compare import run_from_log
+        from tui_irl.analysis.compare import DEFAULT_GROUP_BY, default_group_by, run_from_log, setting_label
         from tui_irl.session.log import read_log
 
-        items, problems = [], []
+        runs, problems = [], []
         for path in sorted(self.folder.glob("*.jsonl")):
             try:
                 run = run_from_log(read_log(path))
@@ -144,8 +182,14 @@ class CompareScreen(Screen):
                 continue
             if run.metrics.episodes == 0:  # a session just begun (this one, say): nothing to compare
                 continue
+            runs.append((path, run))
+        # Each row names the settings in which the folder's sessions differ (alpha 0.5, …).
+        extra = [n for n in default_group_by([r for _, r in runs]) if n not in DEFAULT_GROUP_BY]
+        items = []
+        for path, run in runs:
             m, c = run.metrics, run.config
-            label = (f"{path.stem}  {c.algo} · {c.mode} · {c.teacher} · {m.episodes} ep · "
+            settings = "".join(f" · {setting_label(c, n)}" for n in extra)
+            label = (f"{path.stem}  {c.algo} · {c.mode} · {c.teacher}{settings} · {m.episodes} ep · "
                      f"{100 * m.success_rate:.0f}% success")
             items.append((str(path), label, run))
         self.app.call_from_thread(self._loaded, items, problems)
@@ -155,7 +199,9 @@ class CompareScreen(Screen):
         self._runs = {key: run for key, _, run in items}
         picks.clear_options()
         picks.add_options([Selection(plain(label), key) for key, label, _ in items])
-        if not items:
+        if items:
+            picks.highlighted = 0  # space picks the first row before any arrow key
+        else:
             self.query_one("#comparison", Static).update(plain(f"No session logs in {self.folder}."))
         for problem in problems[:3]:
             self.notify(problem, severity="warning", timeout=8)
@@ -168,7 +214,7 @@ class CompareScreen(Screen):
         self.action_compare()
 
     def action_compare(self) -> None:
-        from tui_irl.analysis.compare import DEFAULT_GROUP_BY, compare
+        from tui_irl.analysis.compare import branch_warnings, compare, default_group_by
         from tui_irl.analysis.metrics import running_mean
         from tui_irl.term import comparison_table
 
@@ -176,10 +222,14 @@ class CompareScreen(Screen):
         if not chosen:
             self.notify("pick sessions first (space)", severity="warning")
             return
-        groups = compare(chosen, () if self.by_session else DEFAULT_GROUP_BY)
+        groups = compare(chosen, () if self.by_session else default_group_by(chosen))
         title = f"{len(chosen)} sessions"
         table = narrow_table(groups, title) if self.app.size.width < NARROW else comparison_table(groups, title)
-        self.query_one("#comparison", Static).update(table)
+        warnings = branch_warnings(chosen)
+        for warning in warnings[:3]:
+            self.notify(warning, title="branch and parent compared", severity="warning", timeout=10)
+        notes = [Text("warning: " + printable(w), style="bold") for w in warnings]
+        self.query_one("#comparison", Static).update(Lines(*notes, table) if notes else table)
 
         def mean_series(values_of):
             from tui_irl.analysis.figures import curve
