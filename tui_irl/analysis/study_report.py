@@ -5,18 +5,21 @@ progress file names the log of every condition they completed; those logs are me
 ``compare`` measures a session (the reference study's Table 2 and the human effort). Practice
 sessions and interrupted sessions are listed, never analysed.
 
-Statistics (scipy):
+Statistics:
 
 * per condition, across participants: n, mean, sd and the 95 % **t-interval** of the mean
   (``mean ± t₀.₉₇₅,ₙ₋₁ · sd / √n``), which keeps its coverage at small n far better than the
   percentile bootstrap (``benchmarks/bench_study_coverage.py`` measures both; the README has
   the figures);
+* with more than two conditions, the Friedman test per metric;
 * every pair of conditions, within participants (those who completed both): the mean
-  difference with its paired t-interval, the Wilcoxon signed-rank p-value
-  (``scipy.stats.wilcoxon``, two-sided, zero differences dropped), the paired t-test p-value
-  (``scipy.stats.ttest_rel``) and Cohen's d_z (mean difference / sd of the differences). The
-  p-values are not corrected for multiple comparisons;
-* order effects: each metric by the position at which a condition was done;
+  difference with its paired t-interval, the Wilcoxon signed-rank p-value (two-sided, zero
+  differences dropped, exact up to 300 non-zero differences), the paired t-test p-value and
+  Cohen's d_z (mean difference / sd of the differences) with its interval — all from
+  :mod:`tui_irl.analysis.inference`, so they do not change with scipy's version. With more than
+  two conditions the p-values are corrected (Holm by default, Bonferroni or none);
+* order effects: each metric by the position at which a condition was done, with the Friedman
+  test across positions;
 * the questionnaire: per condition and question, n, mean, sd, median and the count of each
   answer.
 
@@ -35,11 +38,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from tui_irl.analysis import inference
 from tui_irl.analysis.export import write_atomic
 from tui_irl.analysis.metrics import session_metrics
+from tui_irl.analysis.stats import t_ci
 from tui_irl.errors import UserError
 from tui_irl.session.log import read_log
 from tui_irl.session.study import (
@@ -74,13 +77,9 @@ _SHARES = {"success_rate", "exploration_rate", "reject_share"}
 
 
 def t_interval(values, level: float = LEVEL) -> tuple[float, float] | None:
-    """The t-interval of the mean of ``values`` (None for fewer than two values)."""
+    """The t-interval of the mean of ``values`` (None for fewer than two values), as ``compare``'s."""
     x = np.asarray(values, dtype=float)
-    if x.size < 2:
-        return None
-    mean, sd = float(x.mean()), float(x.std(ddof=1))
-    half = float(stats.t.ppf(0.5 + level / 2, x.size - 1)) * sd / math.sqrt(x.size)
-    return mean - half, mean + half
+    return t_ci(x, level) if x.size >= 2 else None
 
 
 @dataclass(frozen=True)

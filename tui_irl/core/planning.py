@@ -96,12 +96,3 @@ def value_iteration(
     optimal = q >= v[:, None] - atol
     return Plan(q=q, v=v, optimal=optimal, gamma=float(gamma), iterations=iterations)
 
-
-def walk_limit(max_steps: int, n_states: int) -> int:
-    """The steps worth walking a deterministic policy: ``min(max_steps, n_states)``.
-
-    A walk through a deterministic model that has not ended within ``n_states`` steps has visited
-    some state twice, so it loops for ever: walking further cannot change where it ends. This
-    keeps the greedy-policy grade quick whatever the step limit (a log may say ``10**9``).
-    """
-    return min(int(max_steps), int(n_states))
