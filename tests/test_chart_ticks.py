@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
@@ -100,3 +101,20 @@ async def test_the_board_charts_have_round_value_ticks_and_the_tables_unit(sessi
         for chart in (meanq, reward):
             ys, _ = axis_labels(text(chart))
             assert len(ys) >= 2 and is_round_axis(ys), ys
+
+
+def test_the_headless_summary_names_the_factor_of_its_mean_q(tmp_path):
+    from test_output_formats import cli, summary_cells
+
+    args = ["train", "--headless", "--preset", "paper-q", "--teacher", "oracle", "--episodes", "5", "--seed", "2",
+            "--no-log"]
+    table, done = cli(*args, cwd=tmp_path), cli(*args, "--format", "json", cwd=tmp_path)
+    assert table.returncode == done.returncode == 0, table.stderr
+    means = json.loads(done.stdout)["mean_q"]
+    scale = scale_for(means)
+    assert scale.note  # α = 0.001: a thousandth or less
+    (label, value), = [(k, v) for k, v in summary_cells(table.stdout).items() if k.startswith("Mean Q")]
+    assert label == f"Mean Q (up, down, left, right), {scale.note}"  # not four decimals of the raw value
+    shown = [float(v) for v in value.split(", ")]
+    assert shown == pytest.approx([scale.scaled(v) for v in means], abs=0.005)
+    assert all(len(line) <= 80 for line in table.stdout.splitlines())

@@ -259,7 +259,10 @@ def test_train_headless_json_holds_the_summarys_metrics_under_the_csv_names(tmp_
         assert written(doc["metrics"][name]) == cells[label]
     assert doc["units"]["success_rate"] == "fraction" and doc["metrics"]["episodes"] == 12
     assert cells["Undone steps"] == str(doc["counts"]["undos"])
-    assert cells["Mean Q (up, down, left, right)"] == ", ".join(f"{v:.4f}" for v in doc["mean_q"])
+    from tui_irl.term import mean_q_row
+
+    label, values = mean_q_row(doc["mean_q"])  # one factor, named in the label
+    assert cells[label] == values
     csv = cli("compare", doc["log"], "--format", "csv", cwd=tmp_path).stdout.splitlines()
     exported = {row.split(",")[-6] for row in csv[1:]}  # the metric column
     assert set(doc["metrics"]) - {"episodes"} == exported

@@ -42,12 +42,25 @@ def metric_rows(m: SessionMetrics) -> list[tuple[str, str]]:
         ("Decisions by a person", str(m.human_decisions)),
         ("Mean response time", "—" if m.mean_response_ms is None else f"{m.mean_response_ms:.0f} ms"),
         ("Undone steps", str(m.undos)),
-        ("Mean Q (up, down, left, right)", ", ".join(f"{v:.4f}" for v in m.mean_q)),
+        mean_q_row(m.mean_q),
     ]
     if m.policy is not None:
         rows.append(("Greedy: success, ties at random", pct(m.policy.expected_success)))
         rows.append(("Greedy: optimal cells", pct(m.policy.optimal_share)))
     return rows
+
+
+def mean_q_row(means) -> tuple[str, str]:
+    """The summary's mean Q per action, with one factor named in the label (``×10⁻³``).
+
+    As the app's table and charts write Q: at α = 0.001 four fixed decimals read ``-0.0001`` or
+    ``-0.0000``. Two decimals of the factor keep the row within 80 columns.
+    """
+    from tui_irl.ui.numbers import scale_for
+
+    scale = scale_for(means)
+    label = "Mean Q (up, down, left, right)" + (f", {scale.note}" if scale.note else "")
+    return label, ", ".join(scale.text(v, 0, 2).strip() for v in means)
 
 
 def summary_table(m: SessionMetrics, title: str) -> Table:
