@@ -87,6 +87,7 @@ class BoardScreen(Screen):
         self._charts_dirty = True
         self._board_mounted = False
         self._chart_episodes = -1
+        self._chart_table: tuple | None = None
         self._charts_drawn = 0.0
         self._keys: tuple | None = None
 
@@ -257,9 +258,12 @@ class BoardScreen(Screen):
         self._table.state = TableState(layout, table, proposal.state if proposal else None, changed, scale)
         self.refresh_guide()
         self.refresh_status()
+        # The steps and reward charts change with each finished episode, the mean-Q chart with
+        # each step's Q-values: either makes the charts draw at the next tick (a chart whose
+        # data are the same is not drawn again).
         done = self.episodes_done()
-        if done != self._chart_episodes:
-            self._chart_episodes = done
+        if done != self._chart_episodes or table != self._chart_table:
+            self._chart_episodes, self._chart_table = done, table
             self._charts_dirty = True
 
     def status_state(self) -> StatusState:
