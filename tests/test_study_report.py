@@ -53,7 +53,7 @@ def test_identical_conditions_give_no_p_values_and_no_effect_size():
     assert (single.diff.n, single.diff.ci_low, single.t_p) == (1, None, None)
 
 
-def run_participants(proto: Path, studies: Path, people: dict[str, bool], answer) -> Path:
+def run_participants(proto: Path, studies: Path, people: dict[str, bool], answer, teacher: str = "noisy:0.3") -> Path:
     """Run each participant (``id → simulated``) through the protocol with a teacher, by the study API.
 
     ``answer(i, pid, entry)`` gives the ``i``-th participant's answers after ``entry``'s condition.
@@ -67,7 +67,7 @@ def run_participants(proto: Path, studies: Path, people: dict[str, bool], answer
                 if kind == "questions":
                     person.answer(entry, answer(i, pid, entry))
                     continue
-                config, header = person.start(entry, seed=i * 10 + entry["position"], teacher="noisy:0.3")
+                config, header = person.start(entry, seed=i * 10 + entry["position"], teacher=teacher)
                 writer = open_log(config, person.folder, study=header)
                 person.running(entry, writer.path)
                 session = Session(config, sink=writer, undo_depth=0)
@@ -279,3 +279,17 @@ def test_study_report_and_status_show_protocol_texts_and_folder_names_as_text(tm
     assert_shown_as_text("figures (stderr)", capsys.readouterr().err, f"s{SHOWN}")
     assert_shown_as_text("figure", (tmp_path / "figs" / "study_metrics.svg").read_text(encoding="utf-8"),
                          f"demo{SHOWN}")
+
+
+def test_the_report_names_its_reject_shares_for_what_they_count(tmp_path):
+    """A teacher that speaks only to reject: 100 % of its feedback, a smaller share of all decisions."""
+    proto = write_protocol(tmp_path, BASE.format(episodes=4))
+    folder = run_participants(proto, tmp_path / "studies", {"p0": False, "p1": False}, lambda i, pid, entry: [4],
+                              teacher="mistake:2")
+    rep = build_report(folder)
+    for condition, summaries in rep.per_condition().items():
+        assert summaries["reject_share_of_feedback"].mean == 1.0, condition
+        assert 0 < summaries["reject_share_of_decisions"].mean < 1, condition
+    md = to_markdown(rep)
+    assert "| rejected, of decisions |" in md and "| rejected, of feedback | 100.0 %" in md
+    assert "reject share" not in md

@@ -147,7 +147,8 @@ def small_report(k: int = 3, n: int = 8, *, correction: str = "holm") -> StudyRe
             rep.values[p][c] = {m: None for m, _ in METRICS}
             rep.values[p][c].update(success_rate=goals / 30, avg_total_reward=10 * goals / 30,
                                     avg_steps=5 + (i * j) % 4 / 3, exploration_rate=(i + 2 * j) % 7 / 21,
-                                    feedback=float(10 + (i + j) % 5), reject_share=((i * 3 + j) % 11) / 22)
+                                    feedback=float(10 + (i + j) % 5), reject_share_of_decisions=((i * 3 + j) % 11) / 22,
+                                    reject_share_of_feedback=((i * 5 + j) % 11) / 11)
         rep.answers[p] = {c: [1 + (i + j) % 7] for j, c in enumerate(conds)}
     return rep
 

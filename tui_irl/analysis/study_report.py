@@ -69,11 +69,12 @@ METRICS: tuple[tuple[str, str], ...] = (
     ("avg_steps", "avg steps / episode"),
     ("exploration_rate", "exploration rate"),
     ("feedback", "feedback given"),
-    ("reject_share", "reject share"),
+    ("reject_share_of_decisions", "rejected, of decisions"),
+    ("reject_share_of_feedback", "rejected, of feedback"),
     ("mean_response_ms", "mean response (ms)"),
 )
 """The Table 2 metrics, then the human effort, as (SessionMetrics field, label)."""
-_SHARES = {"success_rate", "exploration_rate", "reject_share"}
+_SHARES = {"success_rate", "exploration_rate", "reject_share_of_decisions", "reject_share_of_feedback"}
 
 
 def t_interval(values, level: float = LEVEL) -> tuple[float, float] | None:
@@ -832,7 +833,8 @@ def to_csv(rep: StudyReport) -> str:
 
 UNITS = {"success_rate": "per cent of episodes", "avg_total_reward": "reward per episode",
          "avg_steps": "steps per episode", "exploration_rate": "per cent of actions",
-         "feedback": "decisions with feedback", "reject_share": "per cent of decisions", "mean_response_ms": "ms"}
+         "feedback": "decisions with feedback", "reject_share_of_decisions": "per cent of decisions",
+         "reject_share_of_feedback": "per cent of feedback", "mean_response_ms": "ms"}
 """The y-axis label of each metric's panel (shares in per cent, as the tables give them)."""
 
 
