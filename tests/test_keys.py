@@ -129,8 +129,12 @@ async def test_page_keys_in_the_palette_do_not_end_the_app(sessions, monkeypatch
         commands = palette.query_one("CommandList")
         await until(pilot, app, lambda: fills and commands.option_count > 1)
         await pilot.press(page, "ctrl+end", "end", "ctrl+home", "home")
+        before = len(fills)
         await pilot.press(*"reward")  # some matches
-        await until(pilot, app, lambda: 0 < commands.option_count < fills[0])
+        # A fill after the search began that shows commands: how many depends on how far the
+        # palette had gathered its commands, which a loaded machine slows down.
+        await until(pilot, app, lambda: len(fills) > before and commands.option_count > 0
+                    and commands.get_option_at_index(0).id != palette._NO_MATCHES)
         await pilot.press(page, "ctrl+end", "end", "ctrl+home", "home")
         await pilot.press(*"xqzv")  # none
         await until(pilot, app, lambda: commands.option_count == 1
