@@ -19,6 +19,7 @@ from tui_irl.errors import UserError
 from tui_irl.options import Parser as _Parser
 from tui_irl.options import check_text_options, number
 from tui_irl.serve import add_parser as add_serve_parser
+from tui_irl.session import config
 
 _COMMANDS = {
     "train": ("tui_irl.commands", "train"),
@@ -33,13 +34,6 @@ _COMMANDS = {
 }
 """Each subcommand's front end, as (module, function): imported only when that command runs."""
 SUBCOMMANDS = tuple(_COMMANDS)
-MODES = ("replace", "shape", "veto")
-PRESETS = ("paper-q", "paper-sarsa", "fast")
-TEACHER_HELP = (
-    "simulated teacher NAME[:PARAM][@BUDGET]: none (plain RL), oracle, noisy:P, probabilistic:P, "
-    "early:N, importance:T, mistake:T, model:PATH (a person fitted to the logs PATH names); @BUDGET caps "
-    "the feedback it gives (default: none): a whole number after the last @ (a PATH may hold @)"
-)
 
 
 def _parser() -> _Parser:
@@ -147,44 +141,35 @@ def _parser() -> _Parser:
 
     from tui_irl.study_cli import add_study_parser
 
-    add_study_parser(sub, _Parser, TEACHER_HELP)
+    add_study_parser(sub, _Parser, config.TEACHER_HELP)
     return check_text_options(top)
 
 
 def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
-    """The options of a session's configuration (``many``: algo, mode and teacher take lists)."""
-    g = parser.add_argument_group("agent")
-    if many:
-        g.add_argument("--algo", nargs="+", choices=("q", "sarsa"), default=["q"],
-                       help="learning rules to sweep (default q)")
-    else:
-        g.add_argument("--algo", choices=("q", "sarsa"), help="learning rule (default: the preset's)")
-    g.add_argument("--preset", choices=PRESETS,
-                   help="paper-q / paper-sarsa: the reference study's Table 1; fast: learns in a few dozen episodes")
-    g.add_argument("--episodes", type=number("episodes"), metavar="N", help="training episodes (Table 1: 100)")
-    g.add_argument("--max-steps", type=number("max_steps"), metavar="N",
-                   help="steps before an episode times out (Table 1: 120)")
-    g.add_argument("--alpha", "--learning-rate", dest="alpha", type=number("alpha"), metavar="A",
-                   help="learning rate (Table 1: 0.001)")
-    g.add_argument("--gamma", "--discount", dest="gamma", type=number("gamma"), metavar="G",
-                   help="discount factor (Table 1: 0.89)")
-    g.add_argument("--epsilon", type=number("epsilon"), metavar="E",
-                   help="initial exploration rate (Table 1: 0.97 Q, 0.99 SARSA)")
-    g.add_argument("--epsilon-decay", type=number("epsilon_decay"), metavar="D",
-                   help="ε factor per episode (Table 1: 0.99 Q, 0.98 SARSA)")
-    g.add_argument("--epsilon-min", type=number("epsilon_min"), metavar="E", help="floor of ε (default 0)")
-    g = parser.add_argument_group("feedback")
-    if many:
-        g.add_argument("--mode", nargs="+", choices=MODES, default=["replace"],
-                       help="modes to sweep (default replace)")
-        g.add_argument("--teacher", nargs="+", metavar="SPEC", default=["none"],
-                       help="teachers to sweep (default none); " + TEACHER_HELP)
-    else:
-        g.add_argument("--mode", choices=MODES, help="how a decision enters learning (default: replace)")
-        g.add_argument("--teacher", metavar="SPEC", help=TEACHER_HELP)
-    g.add_argument("--reward-size", type=number("reward_size"), metavar="H",
-                   help="size of a human reward: accept +H, reject -H (default 1)")
-    g = parser.add_argument_group("warehouse")
+    """The options of a session's configuration, and the layout's.
+
+    One option per tunable field of the configuration's declaration
+    (:class:`~tui_irl.session.config.SessionConfig`); with ``many``, the fields a sweep takes
+    several values of take lists.
+    """
+    groups = {name: parser.add_argument_group(name) for name in ("agent", "feedback", "warehouse")}
+    groups["agent"].add_argument("--preset", choices=tuple(config.PRESETS),
+                                 help="paper-q / paper-sarsa: the reference study's Table 1; fast: learns in a "
+                                 "few dozen episodes")
+    for f, s in config.declared():
+        if not s.tunable:
+            continue
+        flags = ("--" + f.name.replace("_", "-"), *s.aliases)
+        kind: dict = {"choices": s.choices} if s.choices else {"metavar": s.metavar}
+        if s.bounds is not None:
+            kind["type"] = number(f.name)
+        if many and s.many:
+            groups[s.group].add_argument(*flags, dest=f.name, nargs="+", default=[f.default], **kind,
+                                         help=f"{s.help}; several make a run each (default {f.default})")
+        else:
+            told = "" if "default" in s.help else f" ({_default(f.name, f.default)})"
+            groups[s.group].add_argument(*flags, dest=f.name, **kind, help=s.help + told)
+    g = groups["warehouse"]
     g.add_argument("--layout", metavar="NAME|FILE",
                    help="a built-in layout (paper, shelves-6x6, aisle-5x8) or a layout file")
     g.add_argument("--size", metavar="N|RxC", help="grid size (Table 1: 4)")
@@ -193,13 +178,17 @@ def _agent_options(parser: argparse.ArgumentParser, *, many: bool) -> None:
                    help="hazard cells (Table 1: 1,2 3,2); give none for no hazards")
     g.add_argument("--shelves", nargs="*", metavar="R,C", help="shelf cells that block movement")
     g.add_argument("--start", metavar="R,C|random", help="a fixed start cell (default: random each episode)")
-    g.add_argument("--goal-reward", type=number("goal_reward"), metavar="R", help="reward for the goal (Table 1: 10)")
-    g.add_argument("--hazard-reward", type=number("hazard_reward"), metavar="R",
-                   help="reward for a hazard (Table 1: -10)")
-    g.add_argument("--step-reward", type=number("step_reward"), metavar="R",
-                   help="reward for any other move (default 0)")
-    g.add_argument("--cell-size", type=number("cell_size"), metavar="PX",
-                   help="pixels per cell in pictures (Table 1: 100)")
+
+
+def _default(name: str, default: object) -> str:
+    """Where an option left out takes its value from, for its help."""
+    paper = [config.PRESETS[p].get(name) for p in ("paper-q", "paper-sarsa")]
+    if None in paper:
+        return f"default {default}"
+    if isinstance(default, str):
+        return "default: the preset's"
+    q, sarsa = paper
+    return f"Table 1: {q}" if q == sarsa else f"Table 1: {q} Q, {sarsa} SARSA"
 
 
 def _with_default_command(argv: list[str]) -> list[str]:

@@ -11,13 +11,12 @@ from pathlib import Path
 
 from tui_irl.core.layout import Layout, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
-from tui_irl.session.config import SessionConfig, default_preset, preset_values
+from tui_irl.session.config import SessionConfig, default_preset, preset_values, tunable
 from tui_irl.textsafe import shown, shown_lines
 from tui_irl.ui.crash import report_crash
 
-_AGENT_OPTIONS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
-                  "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
-                  "step_reward", "cell_size", "name")
+_AGENT_OPTIONS = (*tunable(), "name")
+"""The configuration fields the options of ``train``, ``sweep`` and ``serve`` set (``--seed`` aside)."""
 
 
 def layout_from_args(args: argparse.Namespace) -> Layout:

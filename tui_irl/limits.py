@@ -2,8 +2,10 @@
 
 Every numeric option of every subcommand (through :mod:`tui_irl.options`) and every field of a
 session's configuration (through :class:`~tui_irl.session.config.SessionConfig`, so also a log's
-header) is checked here, so that the commands agree and a value that passes cannot overflow an
-int64 counter or a float total later on. The bounds are listed in the README ("Reliability").
+header) is checked by the rules here (:class:`Whole`, :class:`Number`), so that the commands agree
+and a value that passes cannot overflow an int64 counter or a float total later on. The bounds of
+the configuration's fields are declared with those fields; :data:`OPTION_BOUNDS` holds the other
+options'. The bounds are listed in the README ("Reliability").
 
 Standard library only: the command line imports it before anything heavy.
 """
@@ -146,50 +148,13 @@ def _num(x: float) -> str:
     return str(int(x)) if float(x).is_integer() else str(x)
 
 
-UNIT = Number(0.0, 1.0)
-REWARD = Number(-MAX_REWARD, MAX_REWARD)
-SEED = Whole(0, MAX_SEED)
-
-BOUNDS: dict[str, Whole | Number] = {
-    "episodes": Whole(1, MAX_COUNT),
-    "max_steps": Whole(1, MAX_COUNT),
-    "seed": SEED,
-    "cell_size": Whole(MIN_CELL_SIZE, MAX_CELL_SIZE),
-    "alpha": Number(0.0, 1.0, low_open=True),
-    "gamma": UNIT,
-    "epsilon": UNIT,
-    "epsilon_decay": Number(0.0, 1.0, low_open=True),
-    "epsilon_min": UNIT,
-    "reward_size": Number(0.0, MAX_REWARD),
-    "goal_reward": REWARD,
-    "hazard_reward": REWARD,
-    "step_reward": REWARD,
-    # Options that are not configuration fields:
+OPTION_BOUNDS: dict[str, Whole | Number] = {
     "seeds": Whole(1, MAX_SWEEP_SEEDS),
-    "seed_start": SEED,
+    "seed_start": Whole(0, MAX_SEED),
     "frame": Whole(0, MAX_SEED),
-    "bootstrap_seed": SEED,
+    "bootstrap_seed": Whole(0, MAX_SEED),
     "port": Whole(0, 65535),
     "max_sessions": Whole(1, 1000),
 }
-"""The bounds of every number, by configuration field or option name."""
-
-
-def check(name: str, value: object) -> object:
-    """``value`` if it is within the bounds of ``name``.
-
-    Raises:
-        BoundsError: ``"<name> must be ..., not ..."``.
-    """
-    try:
-        return BOUNDS[name].check(value)
-    except BoundsError as exc:
-        raise BoundsError(f"{name} {exc}") from None
-
-
-def describe(name: str) -> str:
-    """The bounds of ``name`` as text, for help and documentation."""
-    b = BOUNDS[name]
-    if isinstance(b, Whole):
-        return f"a whole number from {b.low} to {b.high}"
-    return f"a number in {'(' if b.low_open else '['}{_num(b.low)}, {_num(b.high)}]"
+"""The bounds of the options that are not configuration fields (those of a session's
+configuration are declared with its fields: :func:`tui_irl.session.config.bounds`)."""

@@ -19,14 +19,20 @@ import sys
 from collections.abc import Callable
 
 from tui_irl import limits
+from tui_irl.session import config
 
 NEGATIVE_NUMBER = re.compile(r"^-(\d|\.\d|inf$|infinity$|nan$)", re.IGNORECASE)
 """What a negative number looks like on the command line: no option of tui-irl starts so."""
 
 
+def bounds() -> dict[str, limits.Whole | limits.Number]:
+    """The bounds of every number an option takes: the configuration's fields, then the other options'."""
+    return {**config.bounds(), **limits.OPTION_BOUNDS}
+
+
 def number(name: str) -> Callable[[str], int | float]:
-    """An argparse ``type`` for the number ``name`` of :data:`tui_irl.limits.BOUNDS`."""
-    bound = limits.BOUNDS[name]
+    """An argparse ``type`` for the number ``name`` of :func:`bounds`."""
+    bound = bounds()[name]
 
     def parse(text: str) -> int | float:
         try:

@@ -1,16 +1,17 @@
 """Writing a comparison: CSV, JSON and Markdown files, atomically and never over another file.
 
-* **CSV** — tidy and self-contained: one row per run × metric, with the run's group and every
-  hyperparameter of its configuration: ``group, run, source, algo, mode, teacher, seed, preset,
-  alpha, gamma, epsilon, epsilon_decay, epsilon_min, max_steps, reward_size, layout, episodes,
-  metric, unit, value`` (:data:`CSV_COLUMNS`). ``layout`` is the built-in layout's name or
-  ``custom-RxC-<hash>``; ``preset`` is empty when none was used. ``unit`` says what ``value``
-  is measured in: ``fraction`` for every rate and share (0 to 1), ``reward``, ``steps``,
-  ``decisions`` or ``ms`` otherwise (:data:`~tui_irl.analysis.compare.UNITS`). ``value`` is
-  empty where a metric does not apply, such as response time without a person. Then the
-  group's 95 % interval of the metric's mean, the same on each of the group's rows:
-  ``interval`` (its method: ``t`` below 30 runs, ``bootstrap`` from 30, empty for one run and
-  no interval), ``ci_low``, ``ci_high``. Other statistics are left to the reader's tools.
+* **CSV** — tidy and self-contained: one row per run × metric, with the run's group and the
+  hyperparameters of its configuration: ``group, run, source``, the configuration's exported
+  fields (:data:`CONFIG_COLUMNS`, from its declaration: ``algo, mode, teacher, seed, preset``,
+  the agent's numbers, ``layout``), then ``episodes, metric, unit, value``
+  (:data:`CSV_COLUMNS`). ``layout`` is the built-in layout's name or ``custom-RxC-<hash>``;
+  ``preset`` is empty when none was used. ``unit`` says what ``value`` is measured in:
+  ``fraction`` for every rate and share (0 to 1), ``reward``, ``steps``, ``decisions`` or ``ms``
+  otherwise (:data:`~tui_irl.analysis.compare.UNITS`). ``value`` is empty where a metric does
+  not apply, such as response time without a person. Then the group's 95 % interval of the
+  metric's mean, the same on each of the group's rows: ``interval`` (its method: ``t`` below 30
+  runs, ``bootstrap`` from 30, empty for one run and no interval), ``ci_low``, ``ci_high``.
+  Other statistics are left to the reader's tools.
 * **JSON** — the tool and version, how runs were grouped, the interval rule and the bootstrap's
   seed and resamples, the row names and their units, and per group its label and key, the
   statistics of every metric (``n``, ``mean``, ``std``, ``interval``, ``ci_low``, ``ci_high``,
@@ -35,6 +36,7 @@ from tui_irl import __version__
 from tui_irl.analysis.compare import ROWS, UNITS, Group, layout_name, metric_value
 from tui_irl.analysis.stats import BOOTSTRAP_MIN_RUNS, BOOTSTRAP_RESAMPLES, LEVEL, METHOD_LABELS, Stat, method
 from tui_irl.errors import UserError
+from tui_irl.session.config import SessionConfig, exported
 
 
 def _umask() -> int:
@@ -151,10 +153,21 @@ def iqm_cell(stat: Stat | None, kind: str) -> str:
     return f"{100 * stat.iqm:.1f} %" if kind == "share" else f"{stat.iqm:.2f}"
 
 
-CSV_COLUMNS = ("group", "run", "source", "algo", "mode", "teacher", "seed", "preset", "alpha", "gamma", "epsilon",
-               "epsilon_decay", "epsilon_min", "max_steps", "reward_size", "layout", "episodes", "metric", "unit",
-               "value", "interval", "ci_low", "ci_high")
+CONFIG_COLUMNS = exported()
+"""The configuration's columns: the fields its declaration exports (:func:`~tui_irl.session.config.exported`)."""
+CSV_COLUMNS = ("group", "run", "source", *CONFIG_COLUMNS, "episodes", "metric", "unit", "value", "interval",
+               "ci_low", "ci_high")
 """The CSV's header (see the module docstring)."""
+
+
+def config_cell(config: SessionConfig, name: str) -> object:
+    """A configuration field as its CSV cell: numbers as Python writes them, the layout by name."""
+    value = getattr(config, name)
+    if name == "layout":
+        return layout_name(value)
+    if value is None:
+        return ""
+    return repr(value) if isinstance(value, float) else value
 
 
 def to_csv(groups: list[Group]) -> str:
@@ -164,10 +177,8 @@ def to_csv(groups: list[Group]) -> str:
     writer.writerow(CSV_COLUMNS)
     for g in groups:
         for r in g.runs:
-            c = r.config
-            run = [g.label, r.label, r.source or "", c.algo, c.mode, c.teacher, c.seed, c.preset or "", repr(c.alpha),
-                   repr(c.gamma), repr(c.epsilon), repr(c.epsilon_decay), repr(c.epsilon_min), c.max_steps,
-                   repr(c.reward_size), layout_name(c.layout), r.metrics.episodes]
+            run = [g.label, r.label, r.source or "", *(config_cell(r.config, name) for name in CONFIG_COLUMNS),
+                   r.metrics.episodes]
             for name, _, _ in ROWS:
                 value = metric_value(r.metrics, name)
                 st = g.stats.get(name)

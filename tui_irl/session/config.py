@@ -1,28 +1,46 @@
-"""The one configuration of a session, its presets, and its validation.
+"""The one configuration of a session, declared once: its fields, presets and validation.
 
 :class:`SessionConfig` holds everything that defines a session — layout, rewards, agent
 hyperparameters, feedback mode, teacher, seed — and is written whole into the header of every
 session log, so a log alone is enough to rebuild (replay) its session.
+
+Each field is declared here once, with its type, default, bounds or choices and help text
+(:class:`Setting`, in the field's metadata). Everything else is derived from that declaration:
+the command line's options (:mod:`tui_irl.cli`), the bounds every option and value is checked
+against (:func:`bounds`), the keys of a study protocol's condition, the columns of the CSV export,
+the log reader's check of a header's configuration and the published JSON Schema of the log
+(:mod:`tui_irl.session.records`). Adding a hyperparameter is one field below (and the code that
+uses it).
+
+Standard library only (numpy is not imported): the command line builds its options from it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from tui_irl.core.agents import AGENTS
 from tui_irl.core.layout import Layout, LayoutError
 from tui_irl.errors import UserError
-from tui_irl.limits import BoundsError, check
+from tui_irl.limits import MAX_CELL_SIZE, MAX_COUNT, MAX_REWARD, MAX_SEED, MIN_CELL_SIZE, BoundsError, Number, Whole
 
+ALGORITHMS = ("q", "sarsa")
+"""Learning rules (:data:`tui_irl.core.agents.AGENTS` implements each)."""
 MODES = ("replace", "shape", "veto")
 """Feedback modes: how an accept or reject enters learning (see the README's "Feedback modes")."""
+TEACHER_HELP = (
+    "simulated teacher NAME[:PARAM][@BUDGET]: none (plain RL), oracle, noisy:P, probabilistic:P, "
+    "early:N, importance:T, mistake:T, model:PATH (a person fitted to the logs PATH names); @BUDGET caps "
+    "the feedback it gives (default: none): a whole number after the last @ (a PATH may hold @)"
+)
+NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
+"""A session's name (it becomes part of a file name)."""
 
-
-_NUMBERS = ("episodes", "max_steps", "seed", "cell_size", "alpha", "gamma", "epsilon", "epsilon_decay",
-            "epsilon_min", "reward_size", "goal_reward", "hazard_reward", "step_reward")
-"""The numeric fields, checked against :data:`tui_irl.limits.BOUNDS`."""
+UNIT = Number(0.0, 1.0)
+REWARD = Number(-MAX_REWARD, MAX_REWARD)
+SEED = Whole(0, MAX_SEED)
 
 
 class ConfigError(UserError):
@@ -30,74 +48,106 @@ class ConfigError(UserError):
 
 
 @dataclass(frozen=True)
+class Setting:
+    """The declaration of one configuration field, kept in its ``metadata["setting"]``.
+
+    ``tunable`` fields are the hyperparameters: each is an option of ``train``, ``sweep`` and
+    ``serve`` (``--`` and the name with ``-`` for ``_``, and ``aliases``, in the option ``group``)
+    and a key of a study protocol's condition. ``many``: ``sweep`` takes several values. ``column``
+    orders the field among the CSV export's configuration columns (None: not exported).
+    """
+
+    help: str
+    bounds: Whole | Number | None = None
+    choices: tuple[str, ...] | None = None
+    pattern: str | None = None
+    nullable: bool = False
+    tunable: bool = True
+    group: str = "agent"
+    aliases: tuple[str, ...] = ()
+    metavar: str | None = None
+    many: bool = False
+    column: int | None = 100
+
+
+def setting(default: object, help: str, **declared) -> object:
+    """A dataclass field with its :class:`Setting` (``default_factory`` for a mutable default)."""
+    meta = {"setting": Setting(help, **declared)}
+    if callable(default) and isinstance(default, type):
+        return field(default_factory=default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
 class SessionConfig:
     """Everything that defines one interactive training session."""
 
-    algo: str = "q"
-    """Learning rule: ``"q"`` (Q-learning, off-policy) or ``"sarsa"`` (SARSA, on-policy)."""
-    episodes: int = 100
-    """Training episodes in the session's budget."""
-    max_steps: int = 120
-    """Steps after which an episode is truncated (a timeout)."""
-    alpha: float = 0.001
-    """Learning rate α."""
-    gamma: float = 0.89
-    """Discount factor γ (also the discount the teachers' value iteration uses)."""
-    epsilon: float = 0.97
-    """Initial exploration rate ε of the ε-greedy proposals."""
-    epsilon_decay: float = 0.99
-    """Factor applied to ε at the end of every episode."""
-    epsilon_min: float = 0.0
-    """Floor below which ε never decays."""
-    mode: str = "replace"
-    """Feedback mode: ``replace``, ``shape`` or ``veto``."""
-    teacher: str = "none"
-    """Simulated teacher spec, ``NAME[:PARAM][@BUDGET]`` (for example ``noisy:0.2@500``)."""
-    reward_size: float = 1.0
-    """Size h of a human reward: accept gives +h, reject −h, unless the person sets another."""
-    seed: int = 0
-    """Seed of the session's single ``numpy.random.Generator``."""
-    layout: Layout = field(default_factory=Layout)
-    """The warehouse grid: size, goal, hazards, shelves, start."""
-    goal_reward: float = 10.0
-    """Environment reward for reaching the goal."""
-    hazard_reward: float = -10.0
-    """Environment reward for entering a hazard."""
-    step_reward: float = 0.0
-    """Environment reward for every other move."""
-    cell_size: int = 100
-    """Pixels per cell in the pygame window and in PNG pictures."""
-    preset: str | None = None
-    """The preset the values started from, if any (for the record only)."""
-    name: str | None = None
-    """An optional label for the session, also used in its log file name."""
+    algo: str = setting("q", "learning rule: q (Q-learning, off-policy) or sarsa (SARSA, on-policy)",
+                        choices=ALGORITHMS, many=True, column=1)
+    episodes: int = setting(100, "training episodes in the session's budget", bounds=Whole(1, MAX_COUNT),
+                            metavar="N", column=None)
+    max_steps: int = setting(120, "steps before an episode times out (is truncated)", bounds=Whole(1, MAX_COUNT),
+                             metavar="N", column=11)
+    alpha: float = setting(0.001, "learning rate α", bounds=Number(0.0, 1.0, low_open=True),
+                           aliases=("--learning-rate",), metavar="A", column=6)
+    gamma: float = setting(0.89, "discount factor γ (also the teachers' value iteration's)", bounds=UNIT,
+                           aliases=("--discount",), metavar="G", column=7)
+    epsilon: float = setting(0.97, "initial exploration rate ε of the ε-greedy proposals", bounds=UNIT,
+                             metavar="E", column=8)
+    epsilon_decay: float = setting(0.99, "factor applied to ε at the end of every episode",
+                                   bounds=Number(0.0, 1.0, low_open=True), metavar="D", column=9)
+    epsilon_min: float = setting(0.0, "floor below which ε never decays", bounds=UNIT, metavar="E", column=10)
+    mode: str = setting("replace", "feedback mode: how a decision enters learning (replace, shape or veto)",
+                        choices=MODES, group="feedback", many=True, column=2)
+    teacher: str = setting("none", TEACHER_HELP, group="feedback", metavar="SPEC", many=True, column=3)
+    reward_size: float = setting(1.0, "size h of a human reward: accept +h, reject -h",
+                                 bounds=Number(0.0, MAX_REWARD), group="feedback", metavar="H", column=12)
+    seed: int = setting(0, "seed of the session's single numpy.random.Generator", bounds=SEED, tunable=False,
+                        metavar="N", column=4)
+    layout: Layout = setting(Layout, "the warehouse grid: size, goal, hazards, shelves, start", tunable=False,
+                             column=13)
+    goal_reward: float = setting(10.0, "environment reward for reaching the goal", bounds=REWARD,
+                                 group="warehouse", metavar="R", column=None)
+    hazard_reward: float = setting(-10.0, "environment reward for entering a hazard", bounds=REWARD,
+                                   group="warehouse", metavar="R", column=None)
+    step_reward: float = setting(0.0, "environment reward for every other move", bounds=REWARD,
+                                 group="warehouse", metavar="R", column=None)
+    cell_size: int = setting(100, "pixels per cell in the pygame window and in pictures",
+                             bounds=Whole(MIN_CELL_SIZE, MAX_CELL_SIZE), group="warehouse", metavar="PX",
+                             column=None)
+    preset: str | None = setting(None, "the preset the values started from, if any (for the record only)",
+                                 nullable=True, tunable=False, column=5)
+    name: str | None = setting(None, "a label for the session, also used in its log file name",
+                               pattern=NAME_PATTERN, nullable=True, tunable=False, column=None)
 
     def __post_init__(self) -> None:
         self.validate()
 
     def validate(self) -> None:
-        """Check every field.
+        """Check every field against its declaration.
 
         Raises:
             ConfigError: naming the field and the allowed values.
         """
-        if self.algo not in AGENTS:
-            raise ConfigError(f"algorithm must be one of {', '.join(AGENTS)}, not {self.algo!r}")
-        if self.mode not in MODES:
-            raise ConfigError(f"mode must be one of {', '.join(MODES)}, not {self.mode!r}")
-        for name in _NUMBERS:  # the bounds every option is checked against, too
-            try:
-                check(name, getattr(self, name))
-            except BoundsError as exc:
-                raise ConfigError(str(exc)) from None
+        for f, s in declared():
+            value = getattr(self, f.name)
+            if value is None and s.nullable:
+                continue
+            if s.choices is not None and value not in s.choices:
+                raise ConfigError(f"{_label(f.name)} must be one of {', '.join(s.choices)}, not {value!r}")
+            if s.bounds is not None:
+                try:
+                    s.bounds.check(value)
+                except BoundsError as exc:
+                    raise ConfigError(f"{f.name} {exc}") from None
+            if s.pattern is not None and not (isinstance(value, str) and re.fullmatch(s.pattern, value)):
+                raise ConfigError(
+                    f"{f.name} {value!r} must be 1-64 letters, digits, '.', '_' or '-', starting with a letter "
+                    "or digit (for file names)"
+                )
         if not isinstance(self.layout, Layout):
             raise ConfigError("layout must be a Layout")
-        if self.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", self.name):
-            raise ConfigError(
-                f"name {self.name!r} must be 1-64 letters, digits, '.', '_' or '-', starting with a letter "
-                "or digit (for file names)"
-            )
-        # Teacher specs are parsed by the teachers module; import here to keep one source.
+        # Teacher specs are parsed by the teachers module (numpy): imported when first needed.
         from tui_irl.session.teachers import parse_teacher
 
         parse_teacher(self.teacher)
@@ -135,6 +185,37 @@ class SessionConfig:
             return cls(**values)
         except TypeError as exc:  # a wrong type that validation's comparisons tripped over
             raise ConfigError(str(exc)) from None
+
+
+def _label(name: str) -> str:
+    return {"algo": "algorithm"}.get(name, name)
+
+
+def declared(cls: type = SessionConfig) -> Iterator[tuple[dataclasses.Field, Setting]]:
+    """Each field of the configuration with its :class:`Setting`, in the order of the log's header."""
+    for f in dataclasses.fields(cls):
+        yield f, f.metadata["setting"]
+
+
+def tunable() -> tuple[str, ...]:
+    """The hyperparameters: the options of ``train``/``sweep``/``serve`` and a condition's keys."""
+    return tuple(f.name for f, s in declared() if s.tunable)
+
+
+def bounds() -> dict[str, Whole | Number]:
+    """The bounds of every numeric field, by name."""
+    return {f.name: s.bounds for f, s in declared() if s.bounds is not None}
+
+
+def exported() -> tuple[str, ...]:
+    """The fields the CSV export writes, in its column order."""
+    fields = [(s.column, i, f.name) for i, (f, s) in enumerate(declared()) if s.column is not None]
+    return tuple(name for _, _, name in sorted(fields))
+
+
+def value_type(f: dataclasses.Field) -> type:
+    """The Python type of a field's values (``int``, ``float``, ``str``, or ``Layout``)."""
+    return {"int": int, "float": float, "str": str, "str | None": str, "Layout": Layout}[str(f.type)]
 
 
 PRESETS: dict[str, dict] = {

@@ -31,9 +31,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tui_irl.core.files import UnreadableFile, read_regular
+from tui_irl.core.layout import Layout
 from tui_irl.errors import LogFormatError, UserError
 from tui_irl.limits import MAX_LOG_BYTES
-from tui_irl.session.config import PRESETS, SessionConfig
+from tui_irl.session.config import PRESETS, SessionConfig, declared, value_type
 from tui_irl.session.logline import CHAINED, HASH_DIGITS, SCHEMA, SELF_CONTAINED, TOOL, digest, split_hash
 
 SCHEMAS = (1, 2, 3)
@@ -96,12 +97,11 @@ _SHA256 = re.compile(r"[0-9a-f]{64}")
 _LARGEST = 2**1023
 """Whole numbers beyond this are no doubles: a field that holds a number refuses them."""
 _STR_OR_NULL = (str, type(None))
+_JSON_TYPES = {int: _INT, float: _NUM, str: (str,), Layout: (dict,)}
 _CONFIG: dict[str, tuple] = {
-    "algo": (str,), "episodes": _INT, "max_steps": _INT, "alpha": _NUM, "gamma": _NUM,
-    "epsilon": _NUM, "epsilon_decay": _NUM, "epsilon_min": _NUM, "mode": (str,), "teacher": (str,),
-    "reward_size": _NUM, "seed": _INT, "layout": (dict,), "goal_reward": _NUM, "hazard_reward": _NUM,
-    "step_reward": _NUM, "cell_size": _INT, "preset": _STR_OR_NULL, "name": _STR_OR_NULL,
+    f.name: _JSON_TYPES[value_type(f)] + ((type(None),) if s.nullable else ()) for f, s in declared()
 }
+"""The JSON types of a header's ``config``, from the configuration's declaration."""
 _LAYOUT: dict[str, tuple] = {"rows": _INT, "cols": _INT, "goal": (list,), "hazards": (list,),
                              "shelves": (list,), "start": (list, type(None))}
 _INT64 = 2**63 - 1

@@ -45,7 +45,7 @@ import numpy as np
 
 from tui_irl.core.layout import Layout, LayoutError, load_layout, parse_cell, parse_size
 from tui_irl.errors import UserError
-from tui_irl.session.config import PRESETS, SessionConfig, preset_values
+from tui_irl.session.config import PRESETS, SessionConfig, declared, preset_values, tunable, value_type
 from tui_irl.session.toml_lines import key_lines, line_of
 from tui_irl.textsafe import shown
 
@@ -59,9 +59,8 @@ PRACTICE = "practice"
 """The condition name of the practice session (in the log header and the progress file)."""
 NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 """Names of studies, conditions and participants (they become folder and file names)."""
-SESSION_KEYS = ("algo", "episodes", "max_steps", "alpha", "gamma", "epsilon", "epsilon_decay",
-                "epsilon_min", "mode", "teacher", "reward_size", "goal_reward", "hazard_reward",
-                "step_reward", "cell_size")
+SESSION_KEYS = tunable()
+"""A condition's configuration keys: the hyperparameters of :class:`SessionConfig`'s declaration."""
 LAYOUT_KEYS = ("layout", "size", "goal", "hazards", "shelves", "start")
 CONDITION_KEYS = ("name", "preset", *SESSION_KEYS, *LAYOUT_KEYS)
 STUDY_KEYS = ("name", "order", "instructions", "consent", "practice", "completion")
@@ -302,8 +301,8 @@ def _layout(raw: dict, base: Path, sources: list[Path]) -> Layout:
         raise _Blame(next((k for k in (*named, "size", "layout") if k in raw), None), text) from None
 
 
-_FLOAT_KEYS = ("alpha", "gamma", "epsilon", "epsilon_decay", "epsilon_min", "reward_size", "goal_reward",
-               "hazard_reward", "step_reward")
+_FLOAT_KEYS = tuple(f.name for f, _ in declared() if value_type(f) is float)
+"""The keys whose whole numbers (``alpha = 1``) are read as floats, as the log records them."""
 
 
 def _condition(raw: object, lines: _Lines, where: tuple[str | int, ...], base: Path, sources: list[Path],
