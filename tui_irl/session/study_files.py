@@ -1,12 +1,13 @@
 """The shapes of a study's two JSON files, declared once, and the check that names the field.
 
 ``study.json`` (:data:`REGISTRY`) and a participant's ``progress.json`` (:data:`PROGRESS`) are
-declared here as nested shapes: objects with their fields, lists, whole numbers with bounds,
-texts with a pattern or a set of choices, ``null`` where a field may be empty. :func:`check`
-walks a parsed file along its shape and raises :class:`ShapeError` for the first value that
-does not fit, naming it by its path in the file (``sessions[1].status``) and saying what it
-must be. Rules that tie fields together (a session that is done has a log, an answer lies on
-its question's scale) are part of the declaration, as the ``rule`` of their object.
+declared here as nested shapes (:mod:`.shapes`, as the session log's records are): objects with
+their fields, lists, whole numbers with bounds, texts with a pattern or a set of choices,
+``null`` where a field may be empty. :func:`check` walks a parsed file along its shape and
+raises :class:`ShapeError` for the first value that does not fit, naming it by its path in the
+file (``sessions[1].status``) and saying what it must be. Rules that tie fields together (a
+session that is done has a log, an answer lies on its question's scale) are part of the
+declaration, as the ``rule`` of their object.
 
 Fields a later version may add are let through; every field named here must be present, except
 those an older version did not write (``labels`` of a question).
@@ -14,18 +15,17 @@ those an older version did not write (``labels`` of a question).
 
 from __future__ import annotations
 
-import math
 import re
-from collections.abc import Callable
-from dataclasses import dataclass, field
 
 from tui_irl.limits import MAX_COUNT, MAX_SEED
 from tui_irl.session.protocol import NAME_RE, ORDERS
+from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Record, Shape, ShapeError, Text, Texts, Whole
+from tui_irl.session.shapes import at as _at
+from tui_irl.session.shapes import check as check
+from tui_irl.session.shapes import show as _show
 
 TODO, RUNNING, DONE = "todo", "running", "done"
 STATUSES = (TODO, RUNNING, DONE)
-MAX_ITEMS = 100_000
-"""The most items of any list in a study file (participants, sessions, interrupted logs)."""
 MAX_QUERY = 20
 """The most parameters of a participant's address recorded (a recruiting platform adds three or four)."""
 MAX_QUERY_NAME = 64
@@ -33,200 +33,6 @@ MAX_QUERY_VALUE = 1000
 """The longest name and value of a parameter of a participant's address, in characters."""
 MAX_VISITS = 100
 """The most visits of a participant (with the parameters of their address) kept: the latest."""
-
-
-class ShapeError(ValueError):
-    """A value that does not fit its declared shape; the message names its field."""
-
-
-def _show(value: object) -> str:
-    """A value as the message shows it (JSON's words for what Python reads as nan and inf)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return "NaN" if math.isnan(value) else ("-" if value < 0 else "") + "Infinity"
-    if isinstance(value, dict):
-        return "an object"
-    if isinstance(value, list):
-        return f"a list of {len(value):,} items"
-    text = "null" if value is None else "true" if value is True else "false" if value is False else repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _at(where: str, key: str | int) -> str:
-    if isinstance(key, int):
-        return f"{where}[{key}]"
-    return f"{where}.{key}" if where else key
-
-
-def _wrong(where: str, want: str, value: object) -> ShapeError:
-    return ShapeError(f"{where or 'the file'} must be {want}, not {_show(value)}")
-
-
-class Shape:
-    """What a value must be: :meth:`check` raises :class:`ShapeError` if it is not."""
-
-    want = "a value"
-
-    def check(self, value: object, where: str) -> None:
-        raise NotImplementedError
-
-
-@dataclass(frozen=True)
-class Whole(Shape):
-    """A whole number from ``low`` to ``high`` (not true or false, not 2.0)."""
-
-    low: int
-    high: int
-
-    @property
-    def want(self) -> str:
-        high = "2**63-1" if self.high == MAX_SEED else f"{self.high:,}"
-        return f"a whole number from {self.low} to {high}"
-
-    def check(self, value: object, where: str) -> None:
-        if isinstance(value, bool) or not isinstance(value, int) or not self.low <= value <= self.high:
-            raise _wrong(where, self.want, value)
-
-
-@dataclass(frozen=True)
-class Text(Shape):
-    """A text: any (not empty), one of ``choices``, or one that matches ``pattern`` (told as ``meaning``)."""
-
-    choices: tuple[str, ...] = ()
-    pattern: re.Pattern | None = None
-    meaning: str = "a text"
-
-    @property
-    def want(self) -> str:
-        return "one of " + ", ".join(self.choices) if self.choices else self.meaning
-
-    def check(self, value: object, where: str) -> None:
-        if (not isinstance(value, str) or not value or (self.choices and value not in self.choices)
-                or (self.pattern is not None and not self.pattern.fullmatch(value))):
-            raise _wrong(where, self.want, value)
-
-
-@dataclass(frozen=True)
-class Flag(Shape):
-    """true or false."""
-
-    want = "true or false"
-
-    def check(self, value: object, where: str) -> None:
-        if not isinstance(value, bool):
-            raise _wrong(where, self.want, value)
-
-
-@dataclass(frozen=True)
-class Exactly(Shape):
-    """One value and no other (a format's name, its version)."""
-
-    value: object
-
-    @property
-    def want(self) -> str:
-        return _show(self.value)
-
-    def check(self, value: object, where: str) -> None:
-        if value != self.value or type(value) is not type(self.value):
-            raise _wrong(where, self.want, value)
-
-
-@dataclass(frozen=True)
-class Maybe(Shape):
-    """``null`` or the ``inner`` shape."""
-
-    inner: Shape
-
-    @property
-    def want(self) -> str:
-        return f"null or {self.inner.want}"
-
-    def check(self, value: object, where: str) -> None:
-        if value is None:
-            return
-        container = {ListOf: list, Record: dict}.get(type(self.inner))
-        if container is not None and isinstance(value, container):
-            self.inner.check(value, where)  # the right kind: the message names the item inside that is wrong
-            return
-        try:
-            self.inner.check(value, where)
-        except ShapeError:
-            raise _wrong(where, self.want, value) from None
-
-
-@dataclass(frozen=True)
-class ListOf(Shape):
-    """A list of at most ``most`` items of the ``item`` shape."""
-
-    item: Shape
-    most: int = MAX_ITEMS
-
-    @property
-    def want(self) -> str:
-        return f"a list of at most {self.most:,} items"
-
-    def check(self, value: object, where: str) -> None:
-        if not isinstance(value, list) or len(value) > self.most:
-            raise _wrong(where, self.want, value)
-        for i, item in enumerate(value):
-            self.item.check(item, _at(where, i))
-
-
-@dataclass(frozen=True)
-class Texts(Shape):
-    """An object of texts by name: at most ``most``, names of 1 to ``name_most`` characters each.
-
-    Each value is a text of at most ``value_most`` characters.
-    """
-
-    most: int
-    name_most: int
-    value_most: int
-
-    @property
-    def want(self) -> str:
-        return f"an object of at most {self.most} texts"
-
-    def check(self, value: object, where: str) -> None:
-        if not isinstance(value, dict) or len(value) > self.most:
-            raise _wrong(where, self.want, value)
-        for name, text in value.items():
-            if not 1 <= len(name) <= self.name_most:
-                raise ShapeError(f"{where} must have names of 1 to {self.name_most} characters, not {_show(name)}")
-            if not isinstance(text, str) or len(text) > self.value_most:
-                raise _wrong(_at(where, name), f"a text of at most {self.value_most:,} characters", text)
-
-
-@dataclass(frozen=True)
-class Record(Shape):
-    """An object with ``fields`` (all present unless ``optional``); ``rule`` checks them together."""
-
-    fields: dict[str, Shape]
-    optional: tuple[str, ...] = ()
-    rule: Callable[[dict, str], None] | None = field(default=None, compare=False)
-
-    want = "an object"
-
-    def check(self, value: object, where: str) -> None:
-        if not isinstance(value, dict):
-            raise _wrong(where, self.want, value)
-        for key, shape in self.fields.items():
-            if key not in value:
-                if key in self.optional:
-                    continue
-                raise ShapeError(f"{_at(where, key)} is missing")
-            shape.check(value[key], _at(where, key))
-        if self.rule is not None:
-            self.rule(value, where)
-
-
-def check(data: object, shape: Shape) -> None:
-    """Check a parsed file against its shape.
-
-    Raises:
-        ShapeError: naming the first field that does not fit and what it must be.
-    """
-    shape.check(data, "")
 
 
 # --- the declarations -----------------------------------------------------------------------------
