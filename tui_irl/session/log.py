@@ -31,18 +31,29 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tui_irl.core.files import UnreadableFile, read_regular
-from tui_irl.core.layout import Layout
 from tui_irl.errors import LogFormatError, UserError
 from tui_irl.limits import MAX_LOG_BYTES
-from tui_irl.session.config import PRESETS, SessionConfig, declared, value_type
+from tui_irl.session.config import PRESETS, SessionConfig
 from tui_irl.session.logline import CHAINED, HASH_DIGITS, SCHEMA, SELF_CONTAINED, TOOL, digest, split_hash
+from tui_irl.session.records import (
+    COUNT,
+    DECISIONS,
+    END_REASONS,
+    INT64,
+    LAYOUT,
+    N_ACTIONS,
+    OUTCOMES,
+    PARENT,
+    RECORDS,
+    STUDY,
+    TEACHER_MODEL,
+    config_shape,
+    header_shape,
+)
+from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Number, Record, Shape, Text, Whole
 
 SCHEMAS = (1, 2, 3)
 """The schemas it reads (:data:`SCHEMA`, from :mod:`.logline`, is the one it writes)."""
-END_REASONS = ("completed", "quit", "interrupted", "error", "disconnected")
-OUTCOMES = ("goal", "hazard", "timeout")
-DECISIONS = ("accept", "reject")
-N_ACTIONS = 4
 
 
 class NotASessionLog(LogFormatError):
@@ -58,61 +69,50 @@ def _reason(exc: OSError) -> str:
 
 _INT = (int,)
 _NUM = (int, float)
-_OPT_NUM = (int, float, type(None))
-_HEADER: dict[str, tuple] = {
-    "type": (str,), "schema": _INT, "tool": (str,), "version": (str,), "created": (str,),
-    "seed": _INT, "config": (dict,), "parent": (dict, type(None)),
-}
-_HEADER_OPTIONAL: dict[str, tuple] = {"study": (dict,)}
-_HEADER_OPTIONAL_3: dict[str, tuple] = {**_HEADER_OPTIONAL, "teacher_model": (dict,)}
+
+
+def _types(shape: Shape) -> tuple:
+    """The JSON types a field of ``shape`` may hold, as Python types."""
+    if isinstance(shape, Maybe):
+        return (*_types(shape.inner), type(None))
+    if isinstance(shape, Exactly):
+        return (type(shape.value),)
+    return {Whole: _INT, Number: _NUM, Text: (str,), Flag: (bool,), ListOf: (list,), Record: (dict,)}[type(shape)]
+
+
+def _spec(record: Record) -> dict[str, tuple]:
+    """Each field of a declared record (:mod:`.records`) with its JSON types, in the writer's order."""
+    return {key: _types(shape) for key, shape in record.fields.items()}
+
+
+_HEADER_SHAPE = header_shape()
+_HEADER: dict[str, tuple] = {k: t for k, t in _spec(_HEADER_SHAPE).items() if k not in _HEADER_SHAPE.optional}
+_HEADER_OPTIONAL_3: dict[str, tuple] = {k: t for k, t in _spec(_HEADER_SHAPE).items() if k in _HEADER_SHAPE.optional}
+_HEADER_OPTIONAL: dict[str, tuple] = {k: t for k, t in _HEADER_OPTIONAL_3.items() if k != "teacher_model"}
 """Schema 3 adds ``teacher_model``: what a ``model:PATH`` teacher decides by (:data:`_TEACHER_MODEL`)."""
-_RECORDS: dict[str, dict[str, tuple]] = {
-    "step": {"type": (str,), "step": _INT, "episode": _INT, "t": _INT, "state": _INT,
-             "action": _INT, "explored": (bool,), "epsilon": _NUM, "decision": (str,),
-             "who": (str,), "feedback": (bool,), "human_reward": _NUM, "env_reward": _NUM,
-             "reward": _NUM, "executed": (bool,), "next_state": _INT, "terminated": (bool,),
-             "truncated": (bool,), "q": (list,), "response_ms": _OPT_NUM},
-    "undo": {"type": (str,), "step": _INT, "episode": _INT, "t": _INT},
-    "episode": {"type": (str,), "episode": _INT, "steps": _INT, "env_reward": _NUM,
-                "human_reward": _NUM, "outcome": (str,), "epsilon": _NUM, "explored": _NUM,
-                "feedback": _INT, "decisions": _INT},
-    "end": {"type": (str,), "reason": (str,), "steps": _INT, "episodes": _INT, "epsilon": _NUM,
-            "q": (list,)},
-    "resume": {"type": (str,), "episodes": _INT},
-}
+_RECORDS: dict[str, dict[str, tuple]] = {kind: _spec(record) for kind, record in RECORDS.items()}
 _KEY_ORDER = {kind: tuple(spec) for kind, spec in _RECORDS.items()}
 _KEY_ORDER_2 = {kind: (*keys, "hash") for kind, keys in _KEY_ORDER.items()}
-_PARENT = {"log": (str,), "step": _INT, "frame": _INT}
-_STUDY = {"name": (str,), "participant": (str,), "condition": (str,), "position": _INT,
-          "protocol_sha256": (str,)}
-_TEACHER_MODEL = {"pooled": (list,), "states": (list,), "decisions": _INT, "sources": (list,)}
-"""A fitted teacher's header field (schema 3), written by :meth:`.model_teacher.FittedRates.to_record`:
-``pooled`` — the accept rates of an optimal and of a non-optimal proposal over all states;
-``states`` — one ``[optimal, non-optimal]`` pair per cell of the layout, each a rate of its own
-or null for the pooled one; ``decisions`` — the person's decisions fitted; ``sources`` — the
-SHA-256 (64 hex digits) of each log fitted."""
-MAX_MODEL_SOURCES = 100_000
+_PARENT = _spec(PARENT)
+_STUDY = _spec(STUDY)
+_TEACHER_MODEL = _spec(TEACHER_MODEL)
+"""A fitted teacher's header field (schema 3, :data:`.records.TEACHER_MODEL`), written by
+:meth:`.model_teacher.FittedRates.to_record`."""
+MAX_MODEL_SOURCES = TEACHER_MODEL.fields["sources"].most  # type: ignore[attr-defined]
 """The most source logs a fitted teacher's header may name."""
 _SHA256 = re.compile(r"[0-9a-f]{64}")
 _LARGEST = 2**1023
 """Whole numbers beyond this are no doubles: a field that holds a number refuses them."""
-_STR_OR_NULL = (str, type(None))
-_JSON_TYPES = {int: _INT, float: _NUM, str: (str,), Layout: (dict,)}
-_CONFIG: dict[str, tuple] = {
-    f.name: _JSON_TYPES[value_type(f)] + ((type(None),) if s.nullable else ()) for f, s in declared()
-}
+_CONFIG: dict[str, tuple] = _spec(config_shape())
 """The JSON types of a header's ``config``, from the configuration's declaration."""
-_LAYOUT: dict[str, tuple] = {"rows": _INT, "cols": _INT, "goal": (list,), "hazards": (list,),
-                             "shelves": (list,), "start": (list, type(None))}
-_INT64 = 2**63 - 1
+_LAYOUT: dict[str, tuple] = _spec(LAYOUT)
+_INT64 = INT64
 """The largest count a configuration may hold (what numpy's integers hold)."""
 _TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string", bool: "true or false",
                list: "a list", dict: "an object", type(None): "null"}
-_NONNEGATIVE = {"step": ("step", "episode", "t"), "undo": ("step", "episode", "t"),
-                "episode": ("episode", "steps", "feedback", "decisions"),
-                "end": ("steps", "episodes"), "resume": ("episodes",)}
-_FINITE = {"step": ("epsilon", "human_reward", "env_reward", "reward"),
-           "episode": ("env_reward", "human_reward", "epsilon", "explored"), "end": ("epsilon",)}
+_NONNEGATIVE = {kind: tuple(k for k, shape in record.fields.items() if shape is COUNT)
+                for kind, record in RECORDS.items()}
+"""The counts of each record: from 0 to 2**63-1."""
 
 
 @dataclass
