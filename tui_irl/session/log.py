@@ -310,9 +310,6 @@ def _check_header(rec: dict, where: str) -> SessionConfig:
     config = rec["config"]
     _no_unknown_fields(config, _CONFIG, where, "header field 'config'")
     _check_fields(config, _CONFIG, where, "config", "header field 'config'")
-    for key in ("episodes", "max_steps", "cell_size", "reward_size"):
-        if abs(config[key]) > _INT64:
-            raise LogFormatError(f"{where}: config field {key!r} is out of range: {_show(config[key])}")
     layout = config["layout"]
     _no_unknown_fields(layout, _LAYOUT, where, "config field 'layout'")
     _check_fields(layout, _LAYOUT, where, "layout", "config field 'layout'")
