@@ -21,6 +21,7 @@ import dataclasses
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 from tui_irl.core.layout import Layout, LayoutError
 from tui_irl.errors import UserError
@@ -70,7 +71,7 @@ class Setting:
     column: int | None = 100
 
 
-def setting(default: object, help: str, **declared) -> object:
+def setting(default: Any, help: str, **declared: Any) -> Any:
     """A dataclass field with its :class:`Setting` (``default_factory`` for a mutable default)."""
     meta = {"setting": Setting(help, **declared)}
     if callable(default) and isinstance(default, type):

@@ -57,7 +57,10 @@ def wrong(where: str, want: str, value: object) -> ShapeError:
 class Shape:
     """What a value must be: :meth:`check` raises :class:`ShapeError` if it is not."""
 
-    want = "a value"
+    @property
+    def want(self) -> str:
+        """What the value must be, as an error message says it."""
+        return "a value"
 
     def check(self, value: object, where: str) -> None:
         raise NotImplementedError
