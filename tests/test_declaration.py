@@ -188,3 +188,24 @@ def test_a_field_added_in_one_place_reaches_the_cli_the_checks_the_export_and_th
     assert got["csv"] is True and got["csv_value"] == "0.5"
     assert got["schema"] == {"description": "momentum of the update", "type": "number", "minimum": 0.0,
                              "maximum": 1.0}
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["/dev/full"], "tui-irl: error: cannot write /dev/full: No space left on device"),
+    ([], "usage: python -m tui_irl.session.records FILE"),
+    (["/nonexistent-folder/\x1b[31mlog-schema.json"], "cannot write /nonexistent-folder/\\x1b[31mlog-schema.json"),
+], ids=["full-disk", "no-file", "missing-folder"])
+def test_writing_the_schema_fails_in_one_line(tmp_path, args, message):
+    done = subprocess.run([sys.executable, "-m", "tui_irl.session.records", *args], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+def test_the_schema_is_written_where_it_is_asked(tmp_path):
+    from tui_irl.session.records import schema_text
+
+    done = subprocess.run([sys.executable, "-m", "tui_irl.session.records", str(tmp_path / "s.json")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert json.loads((tmp_path / "s.json").read_text(encoding="utf-8")) == json.loads(schema_text())

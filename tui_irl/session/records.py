@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 from pathlib import Path
 
 from tui_irl import limits
@@ -22,6 +23,7 @@ from tui_irl.core.layout import MAX_SIDE
 from tui_irl.session import config as _config
 from tui_irl.session.logline import HASH_DIGITS, SCHEMA, TOOL
 from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Number, Record, Shape, Text, Whole
+from tui_irl.textsafe import shown
 
 INT64 = 2**63 - 1
 N_ACTIONS = 4
@@ -168,7 +170,19 @@ def schema_text() -> str:
     return json.dumps(log_schema(), indent=2, ensure_ascii=False) + "\n"
 
 
-if __name__ == "__main__":  # python -m tui_irl.session.records docs/log-schema.json
-    import sys
+def write_schema(argv: list[str]) -> int:
+    """``python -m tui_irl.session.records FILE``: write :func:`schema_text` to FILE; the exit status."""
+    if len(argv) != 1 or not argv[0].strip():
+        print("usage: python -m tui_irl.session.records FILE  (the log's JSON Schema, e.g. docs/log-schema.json)",
+              file=sys.stderr)
+        return 2
+    try:
+        Path(argv[0]).write_text(schema_text(), encoding="utf-8")
+    except OSError as exc:
+        print(f"tui-irl: error: cannot write {shown(argv[0])}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    return 0
 
-    Path(sys.argv[1]).write_text(schema_text(), encoding="utf-8")
+
+if __name__ == "__main__":
+    sys.exit(write_schema(sys.argv[1:]))
