@@ -172,27 +172,28 @@ def test_early_advises_only_in_the_first_decisions(mode):
     assert np.array_equal(r.feedback, np.minimum(ends, 20) - np.minimum(starts, 20))
 
 
-def test_egreedy_breaks_ties_uniformly_and_explores_at_rate_epsilon():
-    from tui_irl.session.batch import _egreedy
+def test_egreedy_many_is_egreedy_row_by_row_each_row_with_its_own_stream():
+    from tui_irl.core.rules import egreedy, egreedy_many
 
-    n = 40_000
-    bits = np.random.default_rng(0).bit_generator.random_raw(5 * n // 2).view(np.uint32).reshape(5, n)
-    ar4 = np.arange(4, 8, dtype=np.uint32)[:, None]
-    q = np.zeros((4, n))
-    q[2:, n // 2:] = -1.0  # the second half: a tie between actions 0 and 1 only
-    eps = np.full(n, 0.25 * 2.0**32)
-    a, explored = _egreedy(q, bits.copy(), eps, ar4)
-    assert abs(explored.mean() - 0.25) < 5 * np.sqrt(0.25 * 0.75 / n)
-    first = np.bincount(a[: n // 2], minlength=4) / (n // 2)
-    assert np.abs(first - 0.25).max() < 5 * np.sqrt(0.25 * 0.75 / (n // 2))
-    greedy = ~explored[n // 2:]
-    second = np.bincount(a[n // 2:][greedy], minlength=4) / greedy.sum()
-    assert second[2:].sum() == 0 and abs(second[0] - 0.5) < 5 * np.sqrt(0.25 / greedy.sum())
-    q[1] = 1.0  # a unique best action: chosen unless exploring; ε 0 never explores
-    a, explored = _egreedy(q, bits.copy(), np.zeros(n), ar4)
-    assert not explored.any() and (a == 1).all()
-    a, explored = _egreedy(q, bits.copy(), np.full(n, 2.0**32), ar4)  # ε 1: uniformly random
-    assert explored.all() and np.abs(np.bincount(a, minlength=4) / n - 0.25).max() < 5 * np.sqrt(0.1875 / n)
+    n = 400
+    draw = np.random.default_rng(0)
+    rows = draw.integers(0, 3, size=(n, 4)).astype(float)  # many ties
+    rows[: n // 4] = 0.0  # and four-way ties
+    eps = draw.choice([0.0, 0.3, 1.0], size=n)
+    numbers = draw.random((n, 3))
+    pos = np.zeros(n, np.int64)
+
+    def uniform(lanes):
+        p = pos[lanes]
+        pos[lanes] = p + 1
+        return numbers[lanes, p]
+
+    action, explored = egreedy_many(rows.T.copy(), eps, uniform)
+    for i in range(n):
+        mine = iter(numbers[i].tolist())
+        assert egreedy(rows[i].tolist(), float(eps[i]), mine.__next__) == (action[i], explored[i])
+        assert pos[i] == 3 - len(list(mine))  # the same count of numbers drawn
+    assert explored.any() and (~explored).any() and len(set(action.tolist())) == 4
 
 
 # --- exact cases --------------------------------------------------------------------------------
@@ -230,16 +231,13 @@ def _same(a: BatchResult, b: BatchResult) -> bool:
 
 
 @pytest.mark.parametrize("teacher, algo", [("none", "q"), ("noisy:0.2", "sarsa")])
-def test_reproducible_for_the_same_seeds_and_config(teacher, algo):
+def test_reproducible_for_the_same_seeds(teacher, algo):
     config = fast(teacher=teacher, algo=algo)
     seeds = [3, 1, 4, 1, 5, 9, 2, 6]
     assert _same(run_batch(config, seeds), run_batch(config, seeds))
     assert not _same(run_batch(config, seeds), run_batch(config, [*seeds[:-1], 7]))
-    assert not _same(run_batch(config, seeds), run_batch(config.replace(seed=1), seeds))
-    a = run_batch(config, seeds, rng=np.random.default_rng(7))
-    b = run_batch(config, seeds, rng=np.random.default_rng(7))
-    assert _same(a, b)
-    assert not np.array_equal(a.steps, run_batch(config, seeds, rng=np.random.default_rng(8)).steps)
+    # Each agent is its seed's session: the seeds, not the configuration's own seed, decide.
+    assert _same(run_batch(config, seeds), run_batch(config.replace(seed=1), seeds))
 
 
 def test_progress_counts_finished_episodes():

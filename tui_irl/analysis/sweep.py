@@ -76,7 +76,7 @@ def runs_from_batch(result: BatchResult) -> list[Run]:
             reject_share_of_feedback=rejects / feedback if feedback else None,
             human_decisions=0,
             mean_response_ms=None,
-            total_human_reward=float(result.human_reward[i].sum()),
+            total_human_reward=float(result.total_human_reward[i]),
             undos=0,
             mean_q=result.q[i].mean(axis=0).tolist(),
             policy=policy_quality(result.q[i], env, plan),

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from tui_irl.core.rules import decayed, egreedy, td_step, td_target
 from tui_irl.errors import UserError
 
 
@@ -144,15 +145,8 @@ class TabularAgent:
         n = self.n_actions
         base = state * n
         row = self._flat[base : base + n].tolist()
-        rnd = self.uniform
-        if rnd() < self.epsilon:
-            return int(rnd() * n), True, row
-        # greedy() inlined: this runs once per learning step.
-        best = max(row)
-        if row.count(best) == 1:
-            return row.index(best), False, row
-        ties = [a for a, v in enumerate(row) if v == best]
-        return ties[int(rnd() * len(ties))], False, row
+        action, explored = egreedy(row, self.epsilon, self.uniform)
+        return action, explored, row
 
     def greedy(self, state: int) -> int:
         """An action of highest Q-value in ``state``, ties broken uniformly at random."""
@@ -198,7 +192,7 @@ class TabularAgent:
 
     def end_episode(self) -> None:
         """Decay ε once: ``ε ← max(ε_min, ε · decay)``."""
-        self.epsilon = max(self.epsilon_min, self.epsilon * self.epsilon_decay)
+        self.epsilon = decayed(self.epsilon, self.epsilon_decay, self.epsilon_min)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the Q-table to ``path`` as a ``.npy`` file (``np.save``; no pickle).
@@ -255,8 +249,8 @@ class QLearning(TabularAgent):
             target = reward
         else:
             base = next_state * n
-            target = reward + self.gamma * max(flat[base : base + n])
-        new = old + self.alpha * (target - old)
+            target = td_target(reward, self.gamma, max(flat[base : base + n]))
+        new = td_step(old, target, self.alpha)
         flat[i] = new
         return new - old
 
@@ -282,8 +276,8 @@ class Sarsa(TabularAgent):
         else:
             if next_action is None:
                 raise ValueError("SARSA's update needs next_action unless the step terminated")
-            target = reward + self.gamma * flat[next_state * n + next_action]
-        new = old + self.alpha * (target - old)
+            target = td_target(reward, self.gamma, flat[next_state * n + next_action])
+        new = td_step(old, target, self.alpha)
         flat[i] = new
         return new - old
 

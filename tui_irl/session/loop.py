@@ -66,6 +66,7 @@ from tui_irl.errors import UserError
 from tui_irl.limits import MAX_REWARD
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.logline import SCHEMA, SELF_CONTAINED
+from tui_irl.session.modes import defers_update, executes, human_reward_used, learned_reward
 from tui_irl.session.teachers import ACCEPT, REJECT, Teacher, make_teacher, needs_plan, parse_teacher
 
 if TYPE_CHECKING:
@@ -88,17 +89,6 @@ def _finite_reward(value: object) -> float:
     if abs(x) > MAX_REWARD:  # the bound of every reward: totals and Q-values stay finite
         raise ValueError(f"human reward must be in [-{MAX_REWARD:.0f}, {MAX_REWARD:.0f}], not {value!r}")
     return x + 0.0  # -0.0 becomes 0.0: the same reward, and one text for it in the log
-
-
-def human_reward_used(mode: str, decision: str) -> bool:
-    """Whether the human reward of a ``decision`` enters the update in feedback ``mode``.
-
-    ``shape`` adds it to the environment reward either way; a reject learns it (``replace``: in
-    place of the environment reward; ``veto``: alone, with no move); an accept in ``replace`` or
-    ``veto`` learns the environment reward only. Logs and metrics count a human reward only
-    where this is true.
-    """
-    return mode == "shape" or decision == REJECT
 
 
 class SessionError(UserError):
@@ -311,10 +301,8 @@ class Session:
         self._busy = False
         self._proposal: Proposal | None = None
         self._silent_teacher = spec.name == "none"
-        self._veto = config.mode == "veto"
-        self._shape = config.mode == "shape"
         self._sarsa = config.algo == "sarsa"
-        self._defer = self._sarsa and self._veto
+        self._defer = defers_update(config.algo, config.mode)
         """SARSA under veto: an executed step's update waits for the next action executed."""
         self._pending: _Pending | None = None
         self._old_records = schema < SELF_CONTAINED
@@ -459,17 +447,13 @@ class Session:
         number, episode, t, s, a, explored, epsilon, _ = p
         accepted = decision == ACCEPT
         chosen = None
-        if accepted or not self._veto:
+        mode = self.config.mode
+        if executes(mode, decision):
             executed = True
             if self._pending is not None:  # SARSA under veto: a is the next action taken
                 self._resolve(a)
             ns, env_r, term, trunc = self._env_step(a)
-            if self._shape:
-                reward = env_r + human_reward
-            elif accepted or self._veto:
-                reward = env_r
-            else:  # replace: a rejection's human reward stands in for the environment's
-                reward = human_reward
+            reward = learned_reward(mode, decision, env_r, human_reward)
             if self._sarsa and not term:
                 chosen = self._act(ns)
                 if self._defer and not trunc:  # the update waits for the next action taken
@@ -482,7 +466,7 @@ class Session:
         else:  # veto: not executed; Q(s, a) learns the human reward alone
             executed = False
             ns, env_r, term, trunc = s, 0.0, False, False
-            reward = human_reward
+            reward = learned_reward(mode, decision, env_r, human_reward)
             delta = self._update(s, a, reward, s, True)
         if accepted and not self._accept_counts:  # the update did not use it
             human_reward = 0.0

@@ -246,5 +246,8 @@ class ModelTeacher(Teacher):
         self.table = rates.accept_table(plan.optimal)
         """Accept probability by ``(state, action)``."""
 
-    def _judge(self, proposal):
-        return self.uniform() < self.table[proposal.state, proposal.action]
+    def chance(self, state, action):  # noqa: D102
+        return float(self.table[state, action])
+
+    def judge(self, state, action, lucky):  # noqa: D102
+        return lucky

@@ -200,21 +200,46 @@ class Teacher:
         self.used = state
 
     def decide(self, proposal) -> tuple[str, float, bool]:
-        """Judge ``proposal``; returns ``(decision, human_reward, advised)``."""
+        """Judge ``proposal``; returns ``(decision, human_reward, advised)``.
+
+        The rule, in order: a spent budget, or a decision the teacher does not speak at
+        (:meth:`speaks`), is a silent accept; a teacher with a :meth:`chance` draws one uniform
+        number u and is *lucky* when u is below it; :meth:`judge` gives the verdict, and
+        :meth:`feedback` turns it into the decision.
+        """
         if self.budget is not None and self.used >= self.budget:
             return self._silent
-        verdict = self._judge(proposal)
+        if not self.speaks(proposal.step):
+            return self._silent
+        state, action = proposal.state, proposal.action
+        chance = self.chance(state, action)
+        lucky = chance is not None and self.uniform() < chance
+        verdict = self.judge(state, action, lucky)
+        if verdict is not None:
+            self.used += 1
+        return self.feedback(verdict)
+
+    def feedback(self, verdict: bool | None) -> tuple[str, float, bool]:
+        """``(decision, human_reward, advised)`` of a verdict: +h, −h, or a silent accept."""
         if verdict is None:
             return self._silent
-        self.used += 1
         return (ACCEPT, self.h, True) if verdict else (REJECT, -self.h, True)
 
-    def _judge(self, proposal) -> bool | None:
-        """True to accept, False to reject, None to stay silent."""
+    def speaks(self, step: int) -> bool:
+        """Whether the teacher judges the session's decision number ``step`` at all."""
+        return True
+
+    def chance(self, state: int, action: int) -> float | None:
+        """The probability of the draw that :meth:`judge` depends on, or None: no draw."""
+        return None
+
+    def judge(self, state: int, action: int, lucky: bool) -> bool | None:
+        """True to accept, False to reject, None to stay silent (``lucky``: the draw's outcome)."""
         raise NotImplementedError
 
-    def _optimal(self, proposal) -> bool:
-        return bool(self.plan.optimal[proposal.state, proposal.action])
+    def optimal(self, state: int, action: int) -> bool:
+        """Whether ``action`` is optimal in ``state`` by Q*."""
+        return bool(self.plan.optimal[state, action])
 
 
 class NoTeacher(Teacher):
@@ -223,50 +248,60 @@ class NoTeacher(Teacher):
     def decide(self, proposal):  # noqa: D102  (the hot path of plain RL)
         return self._silent
 
+    def judge(self, state, action, lucky):  # noqa: D102
+        return None
+
 
 class Oracle(Teacher):
     """Accepts optimal actions by Q*, rejects the others."""
 
-    def _judge(self, proposal):
-        return self._optimal(proposal)
+    def judge(self, state, action, lucky):  # noqa: D102
+        return self.optimal(state, action)
 
 
 class Noisy(Teacher):
     """The oracle, wrong with probability ``param``."""
 
-    def _judge(self, proposal):
-        right = self._optimal(proposal)
-        return (not right) if self.uniform() < self.spec.param else right
+    def chance(self, state, action):  # noqa: D102
+        return self.spec.param
+
+    def judge(self, state, action, lucky):  # noqa: D102
+        right = self.optimal(state, action)
+        return (not right) if lucky else right
 
 
 class Probabilistic(Teacher):
     """The oracle's feedback with probability ``param``, otherwise a silent accept."""
 
-    def _judge(self, proposal):
-        if self.uniform() < self.spec.param:
-            return self._optimal(proposal)
-        return None
+    def chance(self, state, action):  # noqa: D102
+        return self.spec.param
+
+    def judge(self, state, action, lucky):  # noqa: D102
+        return self.optimal(state, action) if lucky else None
 
 
 class Early(Teacher):
     """The oracle for the first ``param`` decisions of the session."""
 
-    def _judge(self, proposal):
-        return self._optimal(proposal) if proposal.step < self.spec.param else None
+    def speaks(self, step):  # noqa: D102
+        return step < self.spec.param
+
+    def judge(self, state, action, lucky):  # noqa: D102
+        return self.optimal(state, action)
 
 
 class Importance(Teacher):
     """The oracle where the Q*-spread of the state exceeds ``param``."""
 
-    def _judge(self, proposal):
-        return self._optimal(proposal) if self.plan.spread(proposal.state) > self.spec.param else None
+    def judge(self, state, action, lucky):  # noqa: D102
+        return self.optimal(state, action) if self.plan.spread(state) > self.spec.param else None
 
 
 class Mistake(Teacher):
     """Rejects non-optimal actions where the Q*-spread exceeds ``param``; silent otherwise."""
 
-    def _judge(self, proposal):
-        if self.plan.spread(proposal.state) > self.spec.param and not self._optimal(proposal):
+    def judge(self, state, action, lucky):  # noqa: D102
+        if self.plan.spread(state) > self.spec.param and not self.optimal(state, action):
             return False
         return None
 
