@@ -18,6 +18,7 @@ number for number what the session of its seed learns.
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import lru_cache
 from typing import TypeVar
 
 import numpy as np
@@ -61,9 +62,25 @@ def egreedy(row: list[float], epsilon: float, uniform: Callable[[], float]) -> t
     return ties[int(uniform() * len(ties))], False
 
 
+@lru_cache(maxsize=8)
+def _subsets(n_actions: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each set of candidate actions as a bit mask: its size, and its ``j``-th action.
+
+    Returns:
+        ``(count, pick)``: ``count[mask]`` and ``pick[mask * n_actions + j]``.
+    """
+    masks = np.arange(2**n_actions)
+    member = (masks[:, None] >> np.arange(n_actions)) & 1
+    pick = np.zeros((2**n_actions, n_actions), np.int64)
+    for mask in masks.tolist():
+        chosen = np.flatnonzero(member[mask])
+        pick[mask, : chosen.size] = chosen
+    return member.sum(axis=1), pick.reshape(-1)
+
+
 def egreedy_many(values: np.ndarray, epsilon: np.ndarray,
                  uniform: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`egreedy` for many Q-rows at once, ε per row.
+    """:func:`egreedy` for many Q-rows at once, ε per row (up to 8 actions).
 
     Args:
         values: the rows as columns, ``(n_actions, n)`` (action-major: numpy reduces over the
@@ -76,13 +93,18 @@ def egreedy_many(values: np.ndarray, epsilon: np.ndarray,
     Returns:
         ``(action, explored)``, ``(n,)`` each.
     """
-    n = values.shape[1]
+    n_actions, n = values.shape
+    if n_actions > 8:
+        raise ValueError(f"egreedy_many takes up to 8 actions, not {n_actions}")
     explored = uniform(np.arange(n)) < epsilon
-    cand = values == values.max(axis=0)
-    cand |= explored
-    m = cand.sum(axis=0)
+    greedy = (values == values.max(axis=0)).view(np.uint8)
+    mask = greedy[0].copy()  # the candidates as bits, action a the bit 1 << a
+    for a in range(1, n_actions):
+        mask |= greedy[a] << a
+    mask[explored] = 2**n_actions - 1
+    count, pick = _subsets(n_actions)
+    m = count.take(mask)
     second = np.flatnonzero(explored | (m > 1))
     k = np.zeros(n, np.int64)
     k[second] = (uniform(second) * m[second]).astype(np.int64)  # int() of a number ≥ 0
-    action = (np.cumsum(cand, axis=0) > k).argmax(axis=0)
-    return action, explored
+    return pick.take(mask.astype(np.int64) * n_actions + k), explored
