@@ -15,8 +15,10 @@ only ratios measured side by side mean much); the median of the rounds is report
 * session, full log — the same, writing the JSON Lines session log (schema 2, hash-chained,
   formatted in this process and written in batches of at most about a millisecond).
 
-Targets: session without log ≥ 3× the tutorial loop (issue "Foundation"); with the log ≥ 1.5×
-(the log is formatted and hash-chained in the session's own process since schema 2).
+Targets ("One declaration, one rulebook"): session without log ≥ 2× the tutorial loop; with the
+full log ≥ 1× (never slower than the tutorial loop, which logs nothing). The loop is plain code
+that uses the environment and the agent through their public methods only; bulk work is the
+vectorised engine's (``bench_sweep.py``).
 
 ``--without-chain`` adds a row for comparison only: the full log with every SHA-256 call of the
 hash chain replaced by a constant digest (the log it writes does not verify; no mode of the
@@ -152,7 +154,7 @@ def main() -> None:
             if args.without_chain:
                 rates["full log, no chain"].append(session_loop_without_chain(args.steps, Path(tmp) / f"c{i}"))
     base = statistics.median(rates["tutorial"])
-    targets = {"session, no log": 3.0, "session, full log": 1.5}
+    targets = {"session, no log": 2.0, "session, full log": 1.0}
     print(f"{args.steps:,} steps x {args.rounds} rounds, median steps/s, ratio to the tutorial loop")
     print(f"{'loop':<20} {'steps/s':>12} {'ratio':>7}  target")
     for name, values in rates.items():

@@ -13,7 +13,8 @@ ratios measured side by side mean much); the median of the rounds is reported.
 
 The ratio compares one agent-step of the batch with one step of the tutorial loop.
 
-Target (issue "Sweeps"): batch ≥ 50× the tutorial loop per agent-step.
+Target: batch ≥ 50× the tutorial loop per agent-step where it can be while each agent stays its
+seed's session, number for number (that equality comes first).
 """
 
 from __future__ import annotations

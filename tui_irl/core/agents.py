@@ -8,9 +8,9 @@ Both agents work on any environment with Discrete observation and action spaces:
     agent.update(state, action, reward, next_state, terminated)
     agent.end_episode()          # decays epsilon
 
-The Q-table :attr:`TabularAgent.q` is a ``(n_states, n_actions)`` float64 numpy array. The hot
-path reads and writes it through a flat ``memoryview`` of the same memory: a scalar access that
-way costs a fraction of numpy's per-element indexing, and the results are the same IEEE doubles.
+The Q-table :attr:`TabularAgent.q` is a ``(n_states, n_actions)`` float64 numpy array. The rules
+(ε-greedy with random ties, the TD targets, ε's decay) are those of :mod:`tui_irl.core.rules`,
+which the vectorised many-seed engine applies too.
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ def _check(name: str, value: float, low: float, high: float, *, low_open: bool =
 
 def _index(name: str, value: object, n: int) -> int:
     """``value`` as an index below ``n``, or a ValueError naming ``name`` and the range."""
+    if type(value) is int and 0 <= value < n:  # the common case, first
+        return value
     if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
         i = int(value)
         if 0 <= i < n:
@@ -70,8 +72,7 @@ class TabularAgent:
             generator (the same numbers, drawn in blocks).
 
     The public methods check their ``state`` and ``action`` arguments (a ValueError naming the
-    argument and its range); the session loop calls the unchecked :meth:`_act` and
-    :meth:`_update`, whose arguments come from the environment and the agent itself.
+    argument and its range).
 
     Raises:
         AgentConfigError: if a hyperparameter is out of range.
@@ -119,7 +120,6 @@ class TabularAgent:
         if not arr.flags.writeable:
             arr = arr.copy()
         self._q = arr
-        self._flat = memoryview(arr).cast("B").cast("d")
 
     def act(self, state: int) -> tuple[int, bool]:
         """Choose an ε-greedy action.
@@ -133,26 +133,12 @@ class TabularAgent:
         Raises:
             ValueError: if ``state`` is not a state index of this agent.
         """
-        action, explored, _ = self._act_row(_index("state", state, self.n_states))
-        return action, explored
-
-    def _act_row(self, state: int) -> tuple[int, bool, list[float]]:
-        """:meth:`act` without the check of ``state``, and ``Q(state, ·)`` as a list besides.
-
-        This is the session loop's hot path: the session puts the row into its next proposal, so
-        it is read once, not twice.
-        """
-        n = self.n_actions
-        base = state * n
-        row = self._flat[base : base + n].tolist()
-        action, explored = egreedy(row, self.epsilon, self.uniform)
-        return action, explored, row
+        row = self._q[_index("state", state, self.n_states)].tolist()
+        return egreedy(row, self.epsilon, self.uniform)
 
     def greedy(self, state: int) -> int:
         """An action of highest Q-value in ``state``, ties broken uniformly at random."""
-        n = self.n_actions
-        base = _index("state", state, self.n_states) * n
-        row = self._flat[base : base + n].tolist()
+        row = self._q[_index("state", state, self.n_states)].tolist()
         best = max(row)
         if row.count(best) == 1:
             return row.index(best)
@@ -187,7 +173,7 @@ class TabularAgent:
 
     def _update(self, state: int, action: int, reward: float, next_state: int, terminated: bool,
                 next_action: int | None = None) -> float:
-        """:meth:`update` without the checks of its indices (the session loop's hot path)."""
+        """:meth:`update` once its indices are checked: the learning target of the subclass."""
         raise NotImplementedError
 
     def end_episode(self) -> None:
@@ -241,17 +227,14 @@ class QLearning(TabularAgent):
     name = "q"
 
     def _update(self, state, action, reward, next_state, terminated, next_action=None):
-        flat = self._flat
-        n = self.n_actions
-        i = state * n + action
-        old = flat[i]
+        q = self._q
+        old = q.item(state, action)
         if terminated:
             target = reward
         else:
-            base = next_state * n
-            target = td_target(reward, self.gamma, max(flat[base : base + n]))
+            target = td_target(reward, self.gamma, max(q[next_state].tolist()))
         new = td_step(old, target, self.alpha)
-        flat[i] = new
+        q[state, action] = new
         return new - old
 
 
@@ -267,18 +250,16 @@ class Sarsa(TabularAgent):
     name = "sarsa"
 
     def _update(self, state, action, reward, next_state, terminated, next_action=None):
-        flat = self._flat
-        n = self.n_actions
-        i = state * n + action
-        old = flat[i]
+        q = self._q
+        old = q.item(state, action)
         if terminated:
             target = reward
         else:
             if next_action is None:
                 raise ValueError("SARSA's update needs next_action unless the step terminated")
-            target = td_target(reward, self.gamma, flat[next_state * n + next_action])
+            target = td_target(reward, self.gamma, q.item(next_state, next_action))
         new = td_step(old, target, self.alpha)
-        flat[i] = new
+        q[state, action] = new
         return new - old
 
 

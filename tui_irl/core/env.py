@@ -43,6 +43,8 @@ def as_layout(layout: Layout | str | Path | dict | None) -> Layout:
 
 def _contains(n: int, x: object) -> bool:
     """Whether ``x`` is in ``Discrete(n)``, by the rule of Gymnasium's ``Discrete.contains``."""
+    if type(x) is int:  # the common case, first
+        return 0 <= x < n
     if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
         return 0 <= x < n
     if isinstance(x, np.ndarray) and x.shape == () and np.issubdtype(x.dtype, np.integer):
@@ -256,7 +258,7 @@ class Warehouse:
         return nxt, reward, terminated, truncated, {}
 
     def _move(self, action: int) -> tuple[int, float, bool, bool]:
-        """:meth:`step` without the check of ``action`` or the info dict (the session's hot path)."""
+        """:meth:`step` without the check of ``action`` or the info dict."""
         nxt, reward, terminated = self._table[self.s * 4 + action]
         self.s = nxt
         self.t = t = self.t + 1

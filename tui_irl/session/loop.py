@@ -54,6 +54,7 @@ one ``numpy.random.Generator`` made from ``config.seed``; undo restores its stat
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
@@ -188,7 +189,16 @@ class Episode(NamedTuple):
         return rec
 
 
-_new = tuple.__new__  # builds a record without the NamedTuple constructor's keyword handling
+@dataclass(slots=True)
+class _Tally:
+    """What the running episode has added up so far (its executed steps are the env's ``t``)."""
+
+    first_step: int
+    """The session step the episode began at."""
+    env_reward: float = 0.0
+    human_reward: float = 0.0
+    feedback: int = 0
+    explored: int = 0
 
 
 class Sink(Protocol):
@@ -311,12 +321,6 @@ class Session:
         """Whether an accept's human reward goes into its record (a reject's always does)."""
         self._goal = self.env.layout.index(self.env.layout.goal)
         self._undo: deque | None = deque(maxlen=undo_depth) if undo_depth > 0 else None
-        # Bound once: the hot path calls these every decision. They are the unchecked forms of
-        # env.step, agent.act and agent.update: every index they get comes from the env's own
-        # table or the agent's own choice (the public methods check theirs).
-        self._env_step = self.env._move
-        self._act = self.agent._act_row  # (action, explored, Q row): the row goes into the proposal
-        self._update = self.agent._update
         self._new_episode()
 
     # --- properties ---------------------------------------------------------------------------
@@ -360,14 +364,16 @@ class Session:
         if len(self.episodes) >= self.episodes_target:
             self._proposal = None
             return
-        env = self.env
-        state = env._restart(env.start)
-        # Tallies of the running episode: env reward, human reward, feedback count, explored
-        # steps, and the session step it began at (executed steps are the env's own count).
-        self._ep = [0.0, 0.0, 0, 0, self.step_count]
-        action, explored, row = self._act(state)
-        self._proposal = _new(Proposal, (self.step_count, len(self.episodes), env.t, state, action,
-                                         explored, self.agent.epsilon, row))
+        state, _ = self.env.reset()
+        self._tally = _Tally(first_step=self.step_count)
+        self._proposal = self._propose(state)
+
+    def _propose(self, state: int) -> Proposal:
+        """The agent's proposal in ``state`` (the robot's cell)."""
+        row = self.agent.q[state].tolist()
+        action, explored = self.agent.act(state)
+        return Proposal(self.step_count, len(self.episodes), self.env.t, state, action, explored,
+                        self.agent.epsilon, row)
 
     def propose(self) -> Proposal:
         """The proposal waiting for a decision (the same object until :meth:`feedback`).
@@ -437,54 +443,48 @@ class Session:
 
     def _decide(self, decision: str, human_reward: float, who: str, feedback: bool,
                 response_ms: float | None) -> Step:
-        # The hot path of every front end: keep it lean (see benchmarks/bench_loop.py). The
-        # caller has checked that the session is open and taken the undo snapshot.
+        # The caller has checked that the session is open and taken the undo snapshot.
         p = self._proposal
         if len(self._waiting) < _RESERVE:
             self.stream.reserve(_RESERVE)
         self._busy = True  # until the step is recorded and the next proposal made
         agent = self.agent
-        number, episode, t, s, a, explored, epsilon, _ = p
-        accepted = decision == ACCEPT
-        chosen = None
+        s, a = p.state, p.action
         mode = self.config.mode
-        if executes(mode, decision):
-            executed = True
+        chosen = None  # SARSA's next proposal, drawn before its update
+        executed = executes(mode, decision)
+        if executed:
             if self._pending is not None:  # SARSA under veto: a is the next action taken
                 self._resolve(a)
-            ns, env_r, term, trunc = self._env_step(a)
+            ns, env_r, term, trunc, _ = self.env.step(a)
             reward = learned_reward(mode, decision, env_r, human_reward)
             if self._sarsa and not term:
-                chosen = self._act(ns)
+                chosen = self._propose(ns)
                 if self._defer and not trunc:  # the update waits for the next action taken
                     self._pending = _Pending(s, a, reward, ns)
                     delta = 0.0
                 else:
-                    delta = self._update(s, a, reward, ns, False, chosen[0])
+                    delta = agent.update(s, a, reward, ns, False, chosen.action)
             else:
-                delta = self._update(s, a, reward, ns, term)
+                delta = agent.update(s, a, reward, ns, term)
         else:  # veto: not executed; Q(s, a) learns the human reward alone
-            executed = False
             ns, env_r, term, trunc = s, 0.0, False, False
             reward = learned_reward(mode, decision, env_r, human_reward)
-            delta = self._update(s, a, reward, s, True)
-        if accepted and not self._accept_counts:  # the update did not use it
+            delta = agent.update(s, a, reward, s, True)
+        if decision == ACCEPT and not self._accept_counts:  # the update did not use it
             human_reward = 0.0
-        n = agent.n_actions
-        flat = agent._flat
-        b = s * n
-        step = _new(Step, (number, episode, t, s, a, explored, epsilon, decision, who, feedback,
-                           human_reward, env_r, reward, executed, ns, term, trunc,
-                           flat[b : b + n].tolist(), response_ms, delta))
-        self.step_count = number = number + 1
-        ep = self._ep
+        step = Step(p.step, p.episode, p.t, s, a, p.explored, p.epsilon, decision, who, feedback,
+                    human_reward, env_r, reward, executed, ns, term, trunc, agent.q[s].tolist(),
+                    response_ms, delta)
+        self.step_count = p.step + 1
+        tally = self._tally
         if feedback:
-            ep[2] += 1
-            ep[1] += human_reward
+            tally.feedback += 1
+            tally.human_reward += human_reward
         if env_r:
-            ep[0] += env_r
-        if explored and executed:
-            ep[3] += 1
+            tally.env_reward += env_r
+        if p.explored and executed:
+            tally.explored += 1
         self.last_step = step
         if self._pending is not None:  # a record waits until the update before it is made
             self._pending.held.append(step)
@@ -492,15 +492,10 @@ class Session:
             self.sink.step(step)
         if term or trunc:
             self._end_episode(ns, term)
-        else:
-            if chosen is None:
-                action, explored, row = self._act(ns)
-            else:  # SARSA chose before its update, which changes the row if the robot stayed
-                action, explored, row = chosen
-                if ns == s:
-                    row = flat[b : b + n].tolist()
-            self._proposal = _new(Proposal, (number, episode, self.env.t, ns, action, explored,
-                                             agent.epsilon, row))
+        elif chosen is None:
+            self._proposal = self._propose(ns)
+        else:  # SARSA chose before its update, which changes the row if the robot stayed
+            self._proposal = chosen._replace(step=self.step_count, q=agent.q[ns].tolist())
         self._busy = False
         return step
 
@@ -513,8 +508,8 @@ class Session:
         w = self._pending
         self._pending = None
         agent = self.agent
-        delta = self._update(w.s, w.a, w.reward, w.ns, False, next_action)
-        w.value = agent._flat[w.s * agent.n_actions + w.a]
+        delta = agent.update(w.s, w.a, w.reward, w.ns, False, next_action)
+        w.value = agent.q.item(w.s, w.a)
         w.done = True
         # A log record changes one Q entry, its own (the log writer and every reader rely on
         # it): the executed step's record shows its row as it was then with the update made,
@@ -557,7 +552,7 @@ class Session:
                     sink.undo(*rec)
 
     def _end_episode(self, final_state: int, terminated: bool) -> None:
-        ep = self._ep
+        tally = self._tally
         steps = self.env.t
         if not terminated:
             outcome = TIMEOUT
@@ -566,8 +561,9 @@ class Session:
         else:
             outcome = HAZARD
         agent = self.agent
-        summary = _new(Episode, (len(self.episodes), steps, ep[0], ep[1], outcome, agent.epsilon,
-                                 ep[3] / steps if steps else 0.0, ep[2], self.step_count - ep[4]))
+        summary = Episode(len(self.episodes), steps, tally.env_reward, tally.human_reward, outcome,
+                          agent.epsilon, tally.explored / steps if steps else 0.0, tally.feedback,
+                          self.step_count - tally.first_step)
         self.episodes.append(summary)
         agent.end_episode()
         if self.sink is not None:
@@ -612,7 +608,7 @@ class Session:
         p = self._proposal
         rng_state = self.stream.get_state() if self.stream is not None else self.rng.bit_generator.state
         return (
-            p, self.step_count, list(self._ep), len(self.episodes), self.agent.epsilon,
+            p, self.step_count, replace(self._tally), len(self.episodes), self.agent.epsilon,
             self.agent.q[p.state].copy(), self.env.s, self.env.t, self.env.lastaction,
             rng_state, self.teacher.get_state(), self.last_step, self.episodes_target, self._pending,
         )
@@ -630,7 +626,7 @@ class Session:
             raise SessionError("the session is closed")
         if not self._undo:
             raise SessionError("nothing to undo")
-        (p, step_count, ep, n_episodes, epsilon, row, env_s, env_t, lastaction, rng_state,
+        (p, step_count, tally, n_episodes, epsilon, row, env_s, env_t, lastaction, rng_state,
          teacher_state, last_step, target, waiting) = self._undo.pop()
         undone, current = self.last_step, self._pending
         self.agent.q[p.state] = row
@@ -648,7 +644,7 @@ class Session:
             self.rng.bit_generator.state = rng_state
         self.teacher.set_state(teacher_state)
         del self.episodes[n_episodes:]
-        self._ep = ep
+        self._tally = tally
         self.step_count = step_count
         self.last_step = last_step
         # The episode budget is not taken back: a resume (or an extend) stays in the log, so an
