@@ -172,7 +172,7 @@ def test_early_advises_only_in_the_first_decisions(mode):
     assert np.array_equal(r.feedback, np.minimum(ends, 20) - np.minimum(starts, 20))
 
 
-def test_egreedy_many_is_egreedy_row_by_row_each_row_with_its_own_stream():
+def test_egreedy_many_is_egreedy_row_by_row_each_row_with_its_own_numbers():
     from tui_irl.core.rules import egreedy, egreedy_many
 
     n = 400
@@ -180,20 +180,13 @@ def test_egreedy_many_is_egreedy_row_by_row_each_row_with_its_own_stream():
     rows = draw.integers(0, 3, size=(n, 4)).astype(float)  # many ties
     rows[: n // 4] = 0.0  # and four-way ties
     eps = draw.choice([0.0, 0.3, 1.0], size=n)
-    numbers = draw.random((n, 3))
-    pos = np.zeros(n, np.int64)
-
-    def uniform(lanes):
-        p = pos[lanes]
-        pos[lanes] = p + 1
-        return numbers[lanes, p]
-
-    action, explored = egreedy_many(rows.T.copy(), eps, uniform)
+    numbers = draw.random((n, 2))
+    action, explored, drawn = egreedy_many(rows.T.copy(), eps, numbers[:, 0], numbers[:, 1])
     for i in range(n):
         mine = iter(numbers[i].tolist())
         assert egreedy(rows[i].tolist(), float(eps[i]), mine.__next__) == (action[i], explored[i])
-        assert pos[i] == 3 - len(list(mine))  # the same count of numbers drawn
-    assert explored.any() and (~explored).any() and len(set(action.tolist())) == 4
+        assert drawn[i] == 2 - len(list(mine))  # the same count of numbers drawn
+    assert explored.any() and (~explored).any() and len(set(action.tolist())) == 4 and (drawn == 1).any()
 
 
 # --- exact cases --------------------------------------------------------------------------------

@@ -78,25 +78,26 @@ def _subsets(n_actions: int) -> tuple[np.ndarray, np.ndarray]:
     return member.sum(axis=1), pick.reshape(-1)
 
 
-def egreedy_many(values: np.ndarray, epsilon: np.ndarray,
-                 uniform: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def egreedy_many(values: np.ndarray, epsilon: np.ndarray, first: np.ndarray,
+                 second: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`egreedy` for many Q-rows at once, ε per row (up to 8 actions).
 
     Args:
         values: the rows as columns, ``(n_actions, n)`` (action-major: numpy reduces over the
             short first axis fastest).
         epsilon: ε of each row, ``(n,)``.
-        uniform: ``uniform(rows)`` gives one number for each row index in ``rows`` (an int
-            array), the next of that row's own stream: each row draws exactly the numbers
-            :func:`egreedy` would, in its order.
+        first: the next number of each row's own stream, ``(n,)``.
+        second: the number after it.
 
     Returns:
-        ``(action, explored)``, ``(n,)`` each.
+        ``(action, explored, drawn)``, ``(n,)`` each: ``drawn`` is how many of the two numbers
+        :func:`egreedy` draws (1, or 2 when exploring or breaking a tie); the caller advances
+        each row's stream by that many.
     """
-    n_actions, n = values.shape
+    n_actions = values.shape[0]
     if n_actions > 8:
         raise ValueError(f"egreedy_many takes up to 8 actions, not {n_actions}")
-    explored = uniform(np.arange(n)) < epsilon
+    explored = first < epsilon
     greedy = (values == values.max(axis=0)).view(np.uint8)
     mask = greedy[0].copy()  # the candidates as bits, action a the bit 1 << a
     for a in range(1, n_actions):
@@ -104,7 +105,7 @@ def egreedy_many(values: np.ndarray, epsilon: np.ndarray,
     mask[explored] = 2**n_actions - 1
     count, pick = _subsets(n_actions)
     m = count.take(mask)
-    second = np.flatnonzero(explored | (m > 1))
-    k = np.zeros(n, np.int64)
-    k[second] = (uniform(second) * m[second]).astype(np.int64)  # int() of a number ≥ 0
-    return pick.take(mask.astype(np.int64) * n_actions + k), explored
+    drawn = 1 + (explored | (m > 1))
+    # int() of a number ≥ 0; where only one candidate remains it is 0 whatever the number.
+    k = (second * m).astype(np.int64)
+    return pick.take(mask.astype(np.int64) * n_actions + k), explored, drawn

@@ -168,6 +168,15 @@ class _Streams:
         self.pos[agents] = p + 1
         return self.flat.take(p)
 
+    def peek(self, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The next two numbers of each agent in ``agents``, and where they are (for :meth:`skip`)."""
+        p = self.pos[agents]
+        return self.flat.take(p), self.flat.take(p + 1), p
+
+    def skip(self, agents: np.ndarray, at: np.ndarray, drawn: np.ndarray) -> None:
+        """Advance the cursors of ``agents``, at ``at``, past ``drawn`` numbers each."""
+        self.pos[agents] = at + drawn
+
     def refill(self, decisions: int) -> None:
         """Make sure every agent has the numbers of ``decisions`` more decisions waiting."""
         row = np.arange(len(self.gens), dtype=np.int64) * _BLOCK
@@ -269,6 +278,7 @@ def run_batch(
     alpha, gamma = float(config.alpha), float(config.gamma)
     sarsa = config.algo == "sarsa"
     defer = defers_update(config.algo, config.mode)
+    vetoes = config.mode == "veto" and not tab.silent  # else every action is executed
     budget = teacher.budget
     schedule = np.array(epsilon_schedule(float(config.epsilon), float(config.epsilon_decay),
                                          float(config.epsilon_min), n_eps + 1))
@@ -302,7 +312,11 @@ def run_batch(
         return tab.free[(u * len(tab.free)).astype(np.int64)]
 
     def propose(lanes: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return egreedy_many(q[:, base[lanes] + states], eps[lanes], lambda sub: streams.take(aid[lanes[sub]]))
+        agents = aid[lanes]
+        first, second, at = streams.peek(agents)
+        action, explored, drawn = egreedy_many(q.take(base[lanes] + states, axis=1), eps[lanes], first, second)
+        streams.skip(agents, at, drawn)
+        return action, explored
 
     everyone = np.arange(n_agents)
     s = start_states(everyone)
@@ -329,7 +343,7 @@ def run_batch(
                 lucky[asked] = streams.take(aid[asked]) < tab.chance[si[asked]]
             v = np.where(can, tab.verdict[si, lucky], 1)
             used += v != 1
-        ran = tab.executes[v]
+        ran = tab.executes[v] if vetoes else np.True_
         rejected = v == 0
         # SARSA under veto: an executed action completes the update waiting before it (a' = a).
         if defer:
@@ -338,9 +352,12 @@ def run_batch(
                 w = wait_qi[made]
                 qflat[w] = td_step(qflat[w], td_target(wait_reward[made], gamma, qflat[qi[made]]), alpha)
                 waits[made] = False
-        ns = np.where(ran, tab.next.take(si), s)
-        env_r = np.where(ran, tab.env_reward.take(si), 0.0)
-        term = ran & tab.terminated.take(si)
+        if vetoes:
+            ns = np.where(ran, tab.next.take(si), s)
+            env_r = np.where(ran, tab.env_reward.take(si), 0.0)
+            term = ran & tab.terminated.take(si)
+        else:
+            ns, env_r, term = tab.next.take(si), tab.env_reward.take(si), tab.terminated.take(si)
         t += ran
         trunc = ran & ~term & (t >= max_steps)
         reward = tab.reward.reshape(-1).take(si * 3 + v)
@@ -354,7 +371,7 @@ def run_batch(
                 chosen[later], explored_next[later] = propose(later, ns[later])
             next_value = qflat.take(chosen * rows + base + ns)
         else:
-            next_value = q[:, base + ns].max(axis=0)
+            next_value = q.take(base + ns, axis=1).max(axis=0)
         target = np.where(goes_on, td_target(reward, gamma, next_value), reward)
         new = td_step(old, target, alpha)
         if defer:  # executed, the episode goes on: the update waits for the next action taken
@@ -366,9 +383,9 @@ def run_batch(
         qflat[qi] = new
         # The episode's tallies, as the loop keeps them.
         tally["decisions"] += 1
-        tally["feedback"] += v != 1
-        tally["rejects"] += rejected
         if not tab.silent:
+            tally["feedback"] += v != 1
+            tally["rejects"] += rejected
             human = tab.human_counted[v]
             tally["human_reward"] += human
             total_human[aid] += human
