@@ -63,6 +63,7 @@ from tui_irl.core.agents import AGENTS, TabularAgent
 from tui_irl.core.env import Warehouse
 from tui_irl.core.planning import Plan, value_iteration
 from tui_irl.core.rng import UniformStream
+from tui_irl.core.rules import egreedy
 from tui_irl.errors import UserError
 from tui_irl.limits import MAX_REWARD
 from tui_irl.session.config import SessionConfig
@@ -370,8 +371,9 @@ class Session:
 
     def _propose(self, state: int) -> Proposal:
         """The agent's proposal in ``state`` (the robot's cell)."""
-        row = self.agent.q[state].tolist()
-        action, explored = self.agent.act(state)
+        agent = self.agent
+        row = agent.q[state].tolist()
+        action, explored = egreedy(row, agent.epsilon, agent.uniform)  # agent.act's rule, on this row
         return Proposal(self.step_count, len(self.episodes), self.env.t, state, action, explored,
                         self.agent.epsilon, row)
 
