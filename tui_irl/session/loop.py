@@ -432,7 +432,7 @@ class Session:
             self._undo.append(self._snapshot())
         if self._silent_teacher:  # plain RL: no need to ask
             return self._decide(ACCEPT, 0.0, "teacher:none", False, None)
-        if len(self._waiting) < _RESERVE:
+        if len(self._waiting) < _RESERVE and self.stream is not None:
             self.stream.reserve(_RESERVE)
         decision, human_reward, advised = self.teacher.decide(self._proposal)
         return self._decide(decision, human_reward, self.teacher.who, advised, None)
@@ -447,7 +447,8 @@ class Session:
                 response_ms: float | None) -> Step:
         # The caller has checked that the session is open and taken the undo snapshot.
         p = self._proposal
-        if len(self._waiting) < _RESERVE:
+        assert p is not None
+        if len(self._waiting) < _RESERVE and self.stream is not None:
             self.stream.reserve(_RESERVE)
         self._busy = True  # until the step is recorded and the next proposal made
         agent = self.agent
@@ -508,6 +509,7 @@ class Session:
         while it waited follow it to the sink in their order.
         """
         w = self._pending
+        assert w is not None
         self._pending = None
         agent = self.agent
         delta = agent.update(w.s, w.a, w.reward, w.ns, False, next_action)
@@ -608,6 +610,7 @@ class Session:
     # --- undo ---------------------------------------------------------------------------------
     def _snapshot(self) -> tuple:
         p = self._proposal
+        assert p is not None  # only a decision on a proposal is snapshot
         rng_state = self.stream.get_state() if self.stream is not None else self.rng.bit_generator.state
         return (
             p, self.step_count, replace(self._tally), len(self.episodes), self.agent.epsilon,
@@ -682,6 +685,7 @@ class Session:
             reason = "completed" if self.finished else "quit"
         self.closed = True
         if self._pending is not None and not self._busy:  # a′: the action proposed next
+            assert self._proposal is not None  # an update waits only within an episode
             self._resolve(self._proposal.action)
         if self.sink is None:
             return
