@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import json
 import re
 import subprocess
@@ -29,6 +30,51 @@ def loaded_after(code: str) -> set[str]:
 @pytest.mark.parametrize("module", ["tui_irl", "tui_irl.core", "tui_irl.session", "tui_irl.analysis"])
 def test_pure_layers_load_no_ui_library(module):
     assert loaded_after(f"import {module}") == set()
+
+
+FORBIDDEN = {
+    "core": {"textual", "textual_plotext", "plotext", "rich", "pygame", "scipy", "matplotlib"},
+    "session": {"textual", "textual_plotext", "plotext", "rich", "pygame", "scipy", "matplotlib"},
+    "analysis": {"textual", "textual_plotext", "plotext", "rich", "pygame"},
+}
+"""What each pure layer may never load: UI libraries everywhere; scipy and matplotlib below analysis."""
+
+
+def layer_modules(layer: str) -> list[str]:
+    """Every module of ``tui_irl.<layer>``, by its file (the package's lazy names load only some)."""
+    folder = PACKAGE / layer
+    return sorted(f"tui_irl.{layer}" + ("" if p.stem == "__init__" else f".{p.stem}") for p in folder.glob("*.py"))
+
+
+@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
+def test_every_module_of_a_pure_layer_loads_none_of_its_forbidden_libraries(layer):
+    modules = layer_modules(layer)
+    assert len(modules) > 3
+    probe = ("import importlib, json, sys\n"
+             f"for name in {modules!r}:\n"
+             "    importlib.import_module(name)\n"
+             "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    loaded = set(json.loads(done.stdout.strip().splitlines()[-1]))
+    assert loaded & FORBIDDEN[layer] == set()
+
+
+def imported_names(path: Path) -> set[str]:
+    """The top-level package of every ``import`` in ``path``, those inside functions included."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
+def test_no_module_of_a_pure_layer_imports_a_forbidden_library_even_on_first_use(layer):
+    offenders = {p.name: sorted(imported_names(p) & FORBIDDEN[layer]) for p in (PACKAGE / layer).glob("*.py")}
+    assert {name: libs for name, libs in offenders.items() if libs} == {}
 
 
 def test_core_and_session_load_no_scipy_with_the_study_model_and_the_model_teacher():
