@@ -312,12 +312,12 @@ def test_a_log_that_cannot_be_written_mid_condition_sets_the_condition_aside(tmp
 
     studies = str(tmp_path / "studies")
 
-    def full_under_logs(fd: int, data) -> int:  # the log's writes (the progress file is written through io)
+    def full_under_logs(fd: int, data) -> int:  # the log's writes, not those of the JSON files' temporary files
         try:
             target = os.readlink(f"/proc/self/fd/{fd}")
         except OSError:
             target = ""
-        if target.startswith(studies):
+        if target.startswith(studies) and ".json." not in target:
             written.append(len(data))
             if len(written) > 20:  # the header and a few steps are on disk, then the disk is full
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))

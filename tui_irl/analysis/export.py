@@ -29,35 +29,22 @@ import io
 import json
 import os
 import stat as _stat
-import tempfile
 from pathlib import Path
 
 from tui_irl import __version__
 from tui_irl.analysis.compare import ROWS, UNITS, Group, layout_name, metric_value
 from tui_irl.analysis.stats import BOOTSTRAP_MIN_RUNS, BOOTSTRAP_RESAMPLES, LEVEL, METHOD_LABELS, Stat, method
+from tui_irl.core import atomic
+from tui_irl.core.atomic import describe
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig, exported
 
 
-def _umask() -> int:
-    """The process's umask, read without changing it where the system tells it (Linux)."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as status:
-            for line in status:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)  # elsewhere: set and put back at once
-    os.umask(mask)
-    return mask
-
-
 def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
-    """Write ``data`` to ``path`` all at once: a reader sees the old file or the whole new one.
+    """Write ``data`` to ``path`` all at once (:func:`tui_irl.core.atomic.write_atomic`).
 
-    The file gets the mode any new file of the user's gets, ``0o666`` less the umask (the
-    temporary file it is written as starts ``0o600``).
+    A reader sees the old file or the whole new one; the file gets the mode any new file of the
+    user's gets, ``0o666`` less the umask. The folder is made if it is missing.
 
     Raises:
         UserError: if ``path`` exists and ``force`` is not set, or it cannot be written.
@@ -68,39 +55,21 @@ def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
     except FileNotFoundError:
         mode = None
     except OSError as exc:
-        raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise UserError(f"cannot write {path}: {describe(exc)}") from None
     if mode is not None:
         if not _stat.S_ISREG(mode):  # --force replaces files, never folders, FIFOs, devices or links
             raise UserError(f"{path} exists and is {_kind(mode)}, not a file; tui-irl replaces only files")
         if not force:
             raise UserError(f"{path} exists already; add --force to replace it")
-    folder = path.parent
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as out:
-            os.fchmod(out.fileno(), 0o666 & ~_umask())
-            out.write(data)
-            out.flush()
-            os.fsync(out.fileno())
-        if force:
-            os.replace(tmp, path)
-        else:
-            os.link(tmp, path)  # fails if the name was taken meanwhile: never overwrite
-            os.unlink(tmp)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic.write_atomic(path, data, replace=force)
     except FileExistsError:
-        os.unlink(tmp)
-        raise UserError(f"{path} exists already; add --force to replace it") from None
+        if path.parent.is_dir():  # the name was taken meanwhile: never overwrite
+            raise UserError(f"{path} exists already; add --force to replace it") from None
+        raise UserError(f"cannot write {path}: a file is in the way of its folder") from None
     except OSError as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        reason = "the disk is full" if exc.errno == 28 else (exc.strerror or str(exc))
-        raise UserError(f"cannot write {path}: {reason}") from None
+        raise UserError(f"cannot write {path}: {describe(exc)}") from None
 
 
 def _kind(mode: int) -> str:

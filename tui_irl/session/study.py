@@ -55,6 +55,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from tui_irl.core.atomic import describe, write_atomic
 from tui_irl.core.files import UnreadableFile, path_too_long, read_regular, shortened
 from tui_irl.errors import UserError
 from tui_irl.session.logline import digest, json_line, split_hash
@@ -81,7 +82,6 @@ from tui_irl.session.study_files import (
     ShapeError,
     check,
 )
-from tui_irl.session.writer import describe
 from tui_irl.textsafe import shown
 
 STUDY_FILE = "study.json"
@@ -184,29 +184,15 @@ def _remove_empty(folders: list[Path]) -> None:
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON to ``path`` atomically: a temporary file, fsync, then rename.
+    """Write ``data`` as JSON to ``path`` atomically (:func:`tui_irl.core.atomic.write_atomic`).
 
     Raises:
         StudyError: if it cannot be written (the old file, if any, is left as it was).
     """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    text = json.dumps(data, indent=2, ensure_ascii=False) + "\n"
     try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2, ensure_ascii=False)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-        fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        write_atomic(path, text.encode("utf-8"), replace=True)
     except OSError as exc:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
         raise StudyError(f"cannot write {_abridged(path)}: {describe(exc)}") from None
 
 

@@ -12,10 +12,11 @@ A write that fails (a full disk, a file size limit, an I/O error) leaves the wri
 it raises :class:`LogWriteError` at once and on every later call, so the session stops taking
 decisions instead of going on unlogged.
 
-The file comes into being whole: the header is written to a file without a name (or, where the
-file system has none, a hidden temporary file) in the sessions folder and linked into place
-under its final name, which never replaces an existing file. A kill at any moment leaves no
-``.jsonl`` file without its header.
+The file comes into being whole (:func:`tui_irl.core.atomic.create_whole`): the header is written
+to a file without a name (or, where the file system has none, a hidden temporary file) in the
+sessions folder, synced, and linked into place under its final name, which never replaces an
+existing file; then the folder is synced. A kill at any moment leaves no ``.jsonl`` file without
+its header.
 """
 
 from __future__ import annotations
@@ -24,12 +25,12 @@ import datetime as _dt
 import errno
 import math
 import os
-import secrets
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tui_irl import __version__
+from tui_irl.core.atomic import create_whole, describe, write_all
 from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.logline import SCHEMA, TOOL, LineFormatter, json_line
@@ -43,83 +44,12 @@ FLUSH_SECONDS = 0.001
 """Longest time a record waits in memory while steps come faster than this."""
 _clock = time.monotonic
 
-__all__ = ["FLUSH_SECONDS", "LogWriteError", "LogWriter", "json_line", "new_log_path", "open_log",
+__all__ = ["FLUSH_SECONDS", "LogWriteError", "LogWriter", "describe", "json_line", "new_log_path", "open_log",
            "sessions_dir"]
 
 
 class LogWriteError(UserError):
     """The session log could not be created or written (full disk, no permission, …)."""
-
-
-def describe(exc: OSError) -> str:
-    """What an ``OSError`` of a write means, in words (``the disk is full`` for ENOSPC)."""
-    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-        return "the disk is full"
-    if exc.errno == errno.EFBIG:
-        return "the file is larger than the file size limit allows"
-    return exc.strerror or str(exc)
-
-
-def _write_all(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view) :]
-
-
-def _open_unnamed(folder: Path) -> int | None:
-    """A file without a name in ``folder`` (Linux ``O_TMPFILE``), or None where there is none."""
-    flag = getattr(os, "O_TMPFILE", None)
-    if flag is None or not os.path.isdir("/proc/self/fd"):
-        return None
-    try:
-        return os.open(folder, flag | os.O_WRONLY, 0o644)
-    except OSError as exc:
-        if exc.errno in (errno.EOPNOTSUPP, errno.EISDIR, errno.EINVAL):  # not on this file system
-            return None
-        raise
-
-
-def _create_whole(path: Path, first: bytes) -> int:
-    """Create ``path`` holding ``first``, all at once; the open descriptor, positioned at the end.
-
-    The bytes go to a file without a name (``O_TMPFILE``) in the same folder, which is then
-    linked under ``path`` — ``link`` never replaces an existing name — so a kill at any moment
-    leaves nothing behind. Where the file system has no unnamed files they go to a hidden
-    temporary file (``.NAME.XXXXXXXX.tmp``, never a ``.jsonl``), linked and then unlinked: a
-    kill between the two leaves at most that hidden file, never a log without its header.
-
-    Raises:
-        FileExistsError: if ``path`` exists.
-        OSError: if the file cannot be made or written.
-    """
-    fd = _open_unnamed(path.parent)
-    if fd is not None:
-        try:
-            _write_all(fd, first)
-            os.link(f"/proc/self/fd/{fd}", path)
-            return fd
-        except FileExistsError:
-            os.close(fd)
-            raise
-        except OSError:  # e.g. a /proc that does not link: the hidden file below
-            os.close(fd)
-        except BaseException:
-            os.close(fd)
-            raise
-    temp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
-    fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-    try:
-        _write_all(fd, first)
-        os.link(temp, path)
-    except BaseException:
-        os.close(fd)
-        raise
-    finally:
-        try:
-            os.unlink(temp)
-        except OSError:
-            pass
-    return fd
 
 
 def _fitted(config: SessionConfig) -> FittedRates:
@@ -178,7 +108,7 @@ class LogWriter:
             header["teacher_model"] = self.teacher_model.to_record()
         first = self._fmt.record(header).encode()
         try:
-            self._fd = _create_whole(self.path, first)
+            self._fd = create_whole(self.path, first)
         except FileExistsError:
             raise LogWriteError(f"session log {self.path} exists already; tui-irl never overwrites") from None
         except OSError as exc:
@@ -259,7 +189,7 @@ class LogWriter:
         data = "".join(self._buf).encode()
         self._buf.clear()
         try:
-            _write_all(self._fd, data)
+            write_all(self._fd, data)
         except OSError as exc:
             self._fail(f"cannot write session log {self.path}: {describe(exc)}; the session stopped")
 
@@ -304,7 +234,7 @@ class LogWriter:
     def __del__(self) -> None:  # a writer dropped without close: keep what it has
         if not getattr(self, "closed", True) and self.failure is None:
             try:
-                _write_all(self._fd, "".join(self._buf).encode())
+                write_all(self._fd, "".join(self._buf).encode())
             except OSError:
                 pass
             self._release()
