@@ -130,11 +130,12 @@ def test_the_table_covers_every_numeric_option():
     """Every option with a number type is in the table (an option added later must join it)."""
     from tui_irl import options
     from tui_irl.cli import _parser
+    from tui_irl.options import parser_actions
 
     found, unchecked = set(), []
 
     def visit(parser, name):
-        for action in parser._actions:
+        for action in parser_actions(parser):
             if isinstance(action.choices, dict):  # subcommands, `study run` and `study serve` included
                 for sub, subparser in action.choices.items():
                     visit(subparser, f"{name} {sub}".strip())

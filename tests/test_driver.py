@@ -10,7 +10,7 @@ import threading
 from textual.drivers._writer_thread import WriterThread
 
 from tui_irl.ui.app import IRLApp
-from tui_irl.ui.driver import HangupSafeDriver, QuietTerminal
+from tui_irl.ui.textual_private import HangupSafeDriver, QuietTerminal
 
 
 class DeadTerminal:

@@ -9,6 +9,10 @@ status 2.
 Negative numbers are values, not options: ``--hazard-reward -1e3`` and ``--step-reward
 -1E-2`` work as ``--hazard-reward=-1e3`` does (plain argparse reads only ``-1`` and ``-0.5``
 as numbers).
+
+This module holds every private name of argparse that tui-irl uses (:data:`PRIVATE_NAMES`, guarded
+by ``tests/test_private_names.py``): argparse lists a parser's options only in ``_actions``, and
+reads negative numbers by ``_negative_number_matcher``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,17 @@ from collections.abc import Callable
 
 from tui_irl import limits
 from tui_irl.session import config
+
+PRIVATE_NAMES = (
+    "argparse.ArgumentParser._actions",
+    "argparse.ArgumentParser._negative_number_matcher",
+    "argparse.ArgumentParser._print_message",
+    "argparse._SubParsersAction",
+    "argparse._StoreAction",
+    "argparse._AppendAction",
+    "argparse._ExtendAction",
+)
+"""Each private name of argparse used here."""
 
 NEGATIVE_NUMBER = re.compile(r"^-(\d|\.\d|inf$|infinity$|nan$)", re.IGNORECASE)
 """What a negative number looks like on the command line: no option of tui-irl starts so."""
@@ -116,6 +131,11 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {shown(message)} (see {self.prog} --help)\n")
 
 
+def parser_actions(parser: argparse.ArgumentParser) -> list[argparse.Action]:
+    """Every option and argument of ``parser`` (its subcommands as one action), in the order added."""
+    return list(parser._actions)
+
+
 def check_text_options(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Give every text option and argument of ``parser`` and its subcommands its type.
 
@@ -124,7 +144,7 @@ def check_text_options(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     address the system cannot look up passes unnoticed, options added later included. Options
     with a type or with choices keep theirs.
     """
-    for action in parser._actions:
+    for action in parser_actions(parser):
         if isinstance(action, argparse._SubParsersAction):
             for sub in set(action.choices.values()):
                 check_text_options(sub)

@@ -18,7 +18,7 @@ from string import Template
 from typing import Protocol
 
 from tui_irl.errors import UserError
-from tui_irl.options import number
+from tui_irl.options import number, parser_actions
 
 DEFAULT_PORT = 8000
 DEFAULT_MAX_SESSIONS = 8
@@ -82,8 +82,8 @@ def add_parser(sub, agent_options: Callable[..., None]) -> None:
                    help="the same seed for every session (default: a fresh one each)")
     g.add_argument("--name", help="a label for the sessions, added to their log file names")
     g.add_argument("--sessions-dir", metavar="DIR", help="where logs go (default: $TUI_IRL_SESSIONS or ./sessions)")
-    # The options that make a train command line again (argparse lists its actions in _actions only).
-    serve.set_defaults(train_actions=[a for a in serve._actions
+    # The options that make a train command line again.
+    serve.set_defaults(train_actions=[a for a in parser_actions(serve)
                                       if a.option_strings and a.dest not in (*SERVER_OPTIONS, "help")])
 
 

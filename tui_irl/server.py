@@ -14,6 +14,11 @@ session may come with a :class:`~tui_irl.serve.Watch`, which the server asks eve
 A message from a browser that is not one textual-serve's page sends (not JSON, not a list, a
 payload of the wrong kind, a terminal size out of bounds) is dropped without a word: neither
 the console nor the session hears of it.
+
+This module holds every private name of textual-serve that tui-irl uses (:data:`PRIVATE_NAMES`,
+guarded by ``tests/test_private_names.py`` on the declared floor and the latest release):
+textual-serve has no public hook for starting the app's process, for its routes or for the
+browser's messages.
 """
 
 from __future__ import annotations
@@ -34,6 +39,17 @@ from textual_serve.server import Server, to_int
 
 from tui_irl.serve import Visit, Watch, page
 from tui_irl.web_messages import browser_message, terminal_size
+
+PRIVATE_NAMES = (
+    "textual_serve.app_service.AppService._open_app_process",
+    "textual_serve.app_service.AppService._build_environment",
+    "textual_serve.app_service.AppService._process",
+    "textual_serve.app_service.AppService._stdin",
+    "textual_serve.app_service.AppService._task",
+    "textual_serve.server.Server._make_app",
+    "textual_serve.server.Server._process_messages",
+)
+"""Each private name of textual-serve used here."""
 
 STOP_SECONDS = 5.0
 """How long a session process may take to close its log before it is killed."""

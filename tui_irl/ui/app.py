@@ -18,7 +18,7 @@ from functools import partial
 from pathlib import Path
 
 from textual import on
-from textual.app import App, SystemCommand
+from textual.app import SystemCommand
 from textual.message import Message
 from textual.screen import Screen
 from textual.worker import WorkerFailed
@@ -29,6 +29,7 @@ from tui_irl.ui.controller import Controller
 from tui_irl.ui.exit_guard import ExitGuard
 from tui_irl.ui.served import served, served_driver
 from tui_irl.ui.text import printable
+from tui_irl.ui.textual_private import CrashHookedApp, HangupSafeDriver, app_driver
 from tui_irl.window.client import WindowClient, unavailable
 
 SWITCH_INTERVAL = 0.001
@@ -44,7 +45,7 @@ TEXTUAL_DUPLICATES = ("Keys", "Quit")
 """Textual's palette commands that the app's own help and quit replace."""
 
 
-class IRLApp(App[int]):
+class IRLApp(CrashHookedApp):
     """tui-irl in the terminal; ``first`` makes the screen it opens on."""
 
     CSS_PATH = "app.tcss"
@@ -83,11 +84,9 @@ class IRLApp(App[int]):
         return self.controllers[-1] if self.controllers else None
 
     def get_driver_class(self):
-        """Textual's driver; on Linux one safe for a terminal that closes (:mod:`tui_irl.ui.driver`)."""
+        """Textual's driver; on Linux one safe for a terminal that closes (:class:`.HangupSafeDriver`)."""
         driver = super().get_driver_class()
         if driver.__name__ == "LinuxDriver":
-            from tui_irl.ui.driver import HangupSafeDriver
-
             return HangupSafeDriver
         return driver
 
@@ -117,7 +116,7 @@ class IRLApp(App[int]):
                 continue  # not in the main thread (tests) or not on this platform
             handled.append(sig)
         # Should the event loop never get to _on_signal, the process still ends (exit_guard.py).
-        self.exit_guard.driver = self._driver
+        self.exit_guard.driver = app_driver(self)
         self.exit_guard.install(handled)
 
     @staticmethod
@@ -140,8 +139,8 @@ class IRLApp(App[int]):
             controller.failure = str(exc)
             self.exit_status = 2
 
-    def _handle_exception(self, error: Exception) -> None:
-        """Textual's hook for an exception no handler caught; it always ends the app.
+    def crashed(self, error: Exception) -> None:
+        """An exception no handler caught; Textual then ends the app.
 
         Every session's log is closed at once with the end reason ``error`` (a session stopped
         half-way through a step gets no end record: see :meth:`Session.close`). The traceback
@@ -161,8 +160,6 @@ class IRLApp(App[int]):
                     self.close_quietly(c, "error")
                 except Exception:  # the first error is the one to report
                     self.crash_traceback += "\nClosing the log failed too:\n" + traceback.format_exc()
-        super()._handle_exception(error)
-        self._exit_renderables.clear()
 
     def close_and_exit(self, controller: Controller, reason: str) -> None:
         self.close_quietly(controller, reason)

@@ -49,20 +49,6 @@ def binned(values: tuple, points: int) -> tuple[list[float], list[float]]:
     return xs, ys
 
 
-def _plotext_theme(name: str, surface: tuple, foreground: tuple):
-    """textual-plotext's ``Plot`` class, with the app's theme registered under ``name``.
-
-    The theme is made as ``PlotextPlot`` makes it: the surface colour as background, the
-    foreground colour as text.
-    """
-    from plotext._dict import themes
-    from textual_plotext.plot import Plot, _rgbify_theme, _sequence
-
-    if name not in themes:
-        themes[name] = _rgbify_theme(surface, surface, foreground, "default", _sequence)
-    return Plot
-
-
 def episode_axis(plt: Plot, episodes: int, width: int) -> None:
     """An x axis of whole episodes from 1, with round ticks that fit ``width``."""
     ticks = episode_ticks(episodes, width)
@@ -147,9 +133,10 @@ class Chart(Widget):
 
     @work(thread=True, exclusive=True, group="chart")
     def _draw_in_thread(self, generation: int, data: tuple, width: int, height: int, theme: tuple) -> None:
-        plt = _plotext_theme(*theme)()
-        plt.plotsize(width, height)
-        plt._set_size(width, height)
+        from tui_irl.ui.plotext_private import size_chart, themed_plot
+
+        plt = themed_plot(*theme)()
+        size_chart(plt, width, height)
         plt.theme(theme[0])
         plt.title(self.TITLE)
         try:

@@ -6,13 +6,11 @@ from typing import TYPE_CHECKING
 
 from rich.table import Table
 from rich.text import Text
-from textual import on, work
+from textual import on
 from textual.app import ComposeResult
 from textual.await_complete import AwaitComplete
 from textual.binding import Binding
-from textual.command import CommandList, CommandPalette
 from textual.containers import VerticalScroll
-from textual.css.query import NoMatches
 from textual.message import Message
 from textual.screen import ModalScreen
 from textual.widgets import Button, Input, OptionList, Static
@@ -21,6 +19,7 @@ from tui_irl.ui.footer import KeysFooter
 from tui_irl.ui.guide import CHOOSE_MODE, FAST_TIP, MODES
 from tui_irl.ui.summary import effort_lines, footnote, summary_table
 from tui_irl.ui.text import plain
+from tui_irl.ui.textual_private import GuardedCommandPalette
 
 if TYPE_CHECKING:  # the metrics (numpy, the planner) are imported when a summary is made
     from tui_irl.analysis.metrics import SessionMetrics
@@ -65,15 +64,8 @@ class Dialog(DismissedOnce, ModalScreen):
     """The app's dialogs."""
 
 
-PAGE_ENDS = {"page_down": "last", "page_up": "first"}
-"""Where a page move goes in a list of commands that has no size yet."""
-
-_TEXTUAL_GATHER = CommandPalette._gather_commands.__wrapped__
-"""Textual's own search coroutine, without its worker decorator (:class:`Palette` runs it in one)."""
-
-
-class Palette(DismissedOnce, CommandPalette):
-    """Textual's command palette, dismissed once.
+class Palette(DismissedOnce, GuardedCommandPalette):
+    """Textual's command palette (guarded as :class:`.GuardedCommandPalette` is), dismissed once.
 
     Two ``enter`` typed ahead both reach the palette's input while one command is listed;
     Textual's palette would select it twice, run it twice and pop the screen below it the second
@@ -87,35 +79,6 @@ class Palette(DismissedOnce, CommandPalette):
         if self._dismissed:  # the palette's own handler (it runs after this one) is skipped
             event.prevent_default()
             event.stop()
-
-    @work(exclusive=True, group=CommandPalette._GATHER_COMMANDS_GROUP)
-    async def _gather_commands(self, search_value: str) -> None:
-        """Textual's search for the commands that match, which stops once the palette is gone.
-
-        Keys typed fast can take the palette down while its search runs; Textual's search then
-        fails to find the list it fills (``NoMatches: CommandList``), and a failed worker ends
-        the app. The list is only ever missing from a palette being taken down.
-        """
-        try:
-            await _TEXTUAL_GATHER(self, search_value)
-        except NoMatches:
-            return
-
-    def _action_command_list(self, action: str) -> None:
-        """A move in the list of commands: Textual's ``pagedown``, ``pageup``, ``ctrl+home``….
-
-        The list is filled a frame before it is first laid out; Textual's page move on it then
-        looks up lines it has not counted yet (``KeyError: 0``, which ended the app). Until the
-        list has a size, a page move goes to the last or the first command, as Textual's own page
-        move does when nothing is highlighted. A list already taken down takes no move.
-        """
-        try:
-            commands = self.query_one(CommandList)
-        except NoMatches:
-            return
-        if action in PAGE_ENDS and not commands.scrollable_content_region:
-            action = PAGE_ENDS[action]
-        super()._action_command_list(action)
 
 
 class HelpScreen(Dialog):

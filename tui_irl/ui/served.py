@@ -21,6 +21,7 @@ import os
 from textual import events, messages
 from textual.drivers.web_driver import WebDriver
 
+from tui_irl.ui.textual_private import driver_app, send_packets_through
 from tui_irl.web_messages import terminal_size
 
 WEB_DRIVER_MODULE = "textual.drivers.web_driver"
@@ -69,7 +70,7 @@ class ServedDriver(WebDriver):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self._write = self._write_out  # every packet Textual's web driver sends goes through it
+        send_packets_through(self, self._write_out)
         self._gone = False
         """Whether the server has gone (the end of the input, or a write that failed)."""
 
@@ -79,7 +80,8 @@ class ServedDriver(WebDriver):
         # a blurred app's footer shows no keys: they came with the first key pressed. The served
         # page gives the terminal the keyboard at once, so the app starts focused (after the
         # driver's blur: messages are handled in order); a later blur from the page still counts.
-        self._app.call_later(self._app.post_message, events.AppFocus())
+        app = driver_app(self)
+        app.call_later(app.post_message, events.AppFocus())
 
     def _write_out(self, data: bytes) -> int:
         """Write a packet to the server whole; once the server is gone, drop it."""
@@ -112,10 +114,10 @@ class ServedDriver(WebDriver):
 
     def _disconnected(self) -> None:
         """The browser or the server has gone (from any thread): the app ends in its own thread."""
-        self._app.call_later(self._leave)
+        driver_app(self).call_later(self._leave)
 
     def _leave(self) -> None:
-        app = self._app
+        app = driver_app(self)
         app.end_reason = "disconnected"
         screen = app.screen_stack[-1] if app.screen_stack else None
         if screen is not None and not screen.is_mounted:
