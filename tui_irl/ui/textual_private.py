@@ -66,7 +66,7 @@ def driver_app(driver: Driver) -> App:
 
 def send_packets_through(driver: WebDriver, write: Callable[[bytes], int]) -> None:
     """Make every packet Textual's web driver sends go through ``write`` (one call per packet)."""
-    driver._write = write
+    driver._write = write  # type: ignore[assignment]
 
 
 class CrashHookedApp(App):
@@ -84,7 +84,7 @@ class CrashHookedApp(App):
 PAGE_ENDS = {"page_down": "last", "page_up": "first"}
 """Where a page move goes in a list of commands that has no size yet."""
 
-_TEXTUAL_GATHER = CommandPalette._gather_commands.__wrapped__
+_TEXTUAL_GATHER = CommandPalette._gather_commands.__wrapped__  # type: ignore[attr-defined]
 """Textual's own search coroutine, without its worker decorator (:class:`GuardedCommandPalette` runs it in one)."""
 
 
@@ -157,7 +157,7 @@ class HangupSafeDriver(LinuxDriver):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self._file = QuietTerminal(self._file)
+        self._file = QuietTerminal(self._file)  # type: ignore[assignment]
         self._suspended = False
         if self._size is None:
             # Without it the app takes its first size from rich, which says 80x25 for any
