@@ -80,7 +80,7 @@ CASES: dict[str, tuple[Edit, str]] = {
     "config-missing-key": (lambda rs: config(rs).pop("gamma"), "header field 'config' is missing 'gamma'"),
     "config-unknown-key": (lambda rs: config(rs).update(extra=1), "header field 'config' has an unknown field 'extra'"),
     "config-type": (lambda rs: config(rs).update(alpha="0.5"), "config field 'alpha' must be"),
-    "config-out-of-range": (lambda rs: config(rs).update(cell_size=2**64), "config field 'cell_size' is out of range"),
+    "config-out-of-range": (lambda rs: config(rs).update(cell_size=2**64), "bad configuration: cell_size must be at most 1000"),
     "layout-unknown-key": (lambda rs: config(rs)["layout"].update(extra=1), "config field 'layout' has an unknown field"),
     "layout-cell": (lambda rs: config(rs)["layout"].update(goal=[0.5, 1]),
                     "layout field 'goal' must hold [row, col] pairs of whole numbers"),
