@@ -280,8 +280,7 @@ def run_batch(
     defer = defers_update(config.algo, config.mode)
     vetoes = config.mode == "veto" and not tab.silent  # else every action is executed
     budget = teacher.budget
-    schedule = np.array(epsilon_schedule(float(config.epsilon), float(config.epsilon_decay),
-                                         float(config.epsilon_min), n_eps + 1))
+    schedule = np.array(epsilon_schedule(*config.exploration(), n_eps + 1))
     streams = _Streams(seed_list)
     rows = n_agents * n_states
     q = np.zeros((4, rows))  # action-major: Q(agent's state g, a) is q[a, g]

@@ -153,6 +153,16 @@ class SessionConfig:
 
         parse_teacher(self.teacher)
 
+    def exploration(self) -> tuple[float, float, float]:
+        """ε's schedule: the initial ε, its decay after each episode and its floor."""
+        return float(self.epsilon), float(self.epsilon_decay), float(self.epsilon_min)
+
+    def agent_settings(self) -> dict[str, float]:
+        """The keywords this configuration gives the agent's constructor (:mod:`tui_irl.core.agents`)."""
+        epsilon, decay, floor = self.exploration()
+        return {"alpha": float(self.alpha), "gamma": float(self.gamma), "epsilon": epsilon,
+                "epsilon_decay": decay, "epsilon_min": floor}
+
     def replace(self, **changes) -> SessionConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)

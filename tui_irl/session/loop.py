@@ -240,11 +240,7 @@ class _Pending:
 
 def make_agent(config: SessionConfig, n_states: int, n_actions: int, rng: np.random.Generator) -> TabularAgent:
     """The agent a configuration names."""
-    return AGENTS[config.algo](
-        n_states=n_states, n_actions=n_actions, alpha=config.alpha, gamma=config.gamma,
-        epsilon=config.epsilon, epsilon_decay=config.epsilon_decay,
-        epsilon_min=config.epsilon_min, rng=rng,
-    )
+    return AGENTS[config.algo](n_states=n_states, n_actions=n_actions, rng=rng, **config.agent_settings())
 
 
 class Session:

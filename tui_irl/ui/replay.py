@@ -19,6 +19,7 @@ from textual.containers import Vertical
 from textual.reactive import reactive
 from textual.widgets import Input, Static
 
+from tui_irl.core.rules import decayed
 from tui_irl.errors import UserError
 from tui_irl.session.log import SessionLog
 from tui_irl.session.loop import Proposal
@@ -233,7 +234,7 @@ class ReplayScreen(BoardScreen):
         epsilon = rec["epsilon"]
         if rec["terminated"] or rec["truncated"]:
             cfg = self.session_log.config
-            epsilon = max(cfg.epsilon_min, epsilon * cfg.epsilon_decay)  # the agent's end_episode
+            epsilon = decayed(epsilon, *cfg.exploration()[1:])  # as the agent's end_episode decays it
         return rec["step"] + 1, epsilon
 
     def help_keys(self) -> tuple[tuple[str, str], ...]:
