@@ -52,7 +52,7 @@ import threading
 import time
 from pathlib import Path
 
-from tui_irl.ui.controller import DEFAULT_SPEED, SPEEDS
+from tui_irl.app.controller import DEFAULT_SPEED, SPEEDS
 
 CORNER = "┌".encode()
 OVERLAP = 256

@@ -5,7 +5,7 @@ Run:  python benchmarks/bench_study_report.py [--participants N] [--conditions K
 A study of ``--participants`` people (registered through the study API, a teacher deciding)
 doing ``--conditions`` conditions of ``--episodes`` episodes each is written to a temporary
 folder. Then, in this one process and in interleaved rounds (the machine is shared and noisy, so
-only ratios measured side by side mean much), each command runs on it through ``tui_irl.cli.main``
+only ratios measured side by side mean much), each command runs on it through ``tui_irl.cli.main.main``
 with its output thrown away:
 
 * compare — ``tui-irl compare LOG …`` on every analysed log of the study, ``--format md``;
@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 from tui_irl.analysis.study_report import build_report, to_csv, to_json, to_markdown
-from tui_irl.cli import main as cli
+from tui_irl.cli.main import main as cli
 from tui_irl.session import Session, open_log
 from tui_irl.session.study import Study, load_protocol
 

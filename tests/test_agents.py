@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from tui_irl.base.errors import UserError
 from tui_irl.core.agents import AGENTS, AgentConfigError, QLearning, Sarsa
-from tui_irl.errors import UserError
 
 
 def make(cls=QLearning, *, seed=0, n_states=16, n_actions=4, **kw):

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 from tui_irl.analysis.metrics import session_metrics
+from tui_irl.app.app import make_app
+from tui_irl.app.controller import SPEEDS
+from tui_irl.app.grid import GridView
+from tui_irl.app.panels import StatusBar
+from tui_irl.app.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
 from tui_irl.session import SessionConfig, read_log, verify
-from tui_irl.ui.app import make_app
-from tui_irl.ui.controller import SPEEDS
-from tui_irl.ui.grid import GridView
-from tui_irl.ui.panels import StatusBar
-from tui_irl.ui.screens import TRAIN_KEYS, HelpScreen, SummaryScreen
 
 from conftest import run_until
 

@@ -2,7 +2,7 @@
 
 The three writers — an export (:func:`tui_irl.analysis.export.write_atomic`), a study's JSON
 files (:func:`tui_irl.session.study.write_json_atomic`) and a session log's header
-(:class:`tui_irl.session.writer.LogWriter`) — all go through :mod:`tui_irl.core.atomic`, with
+(:class:`tui_irl.session.writer.LogWriter`) — all go through :mod:`tui_irl.base.atomic`, with
 its one guarantee and the umask's mode.
 """
 
@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from tui_irl.analysis.export import write_atomic as export_file
-from tui_irl.core import atomic
-from tui_irl.errors import UserError
+from tui_irl.base import atomic
+from tui_irl.base.errors import UserError
 from tui_irl.session import SessionConfig, open_log
 from tui_irl.session.study import StudyError, write_json_atomic
 

@@ -128,9 +128,9 @@ def test_every_numeric_option_at_its_bounds(tmp_path, command, option, value, ex
 
 def test_the_table_covers_every_numeric_option():
     """Every option with a number type is in the table (an option added later must join it)."""
-    from tui_irl import options
-    from tui_irl.cli import _parser
-    from tui_irl.options import parser_actions
+    from tui_irl.cli import options
+    from tui_irl.cli.options import parser_actions
+    from tui_irl.cli.parser import build_parser as _parser
 
     found, unchecked = set(), []
 
@@ -141,11 +141,11 @@ def test_the_table_covers_every_numeric_option():
                     visit(subparser, f"{name} {sub}".strip())
             if action.type in (int, float):  # a number must go through the one rule: options.number
                 unchecked.append((name, action.option_strings))
-            if getattr(action.type, "__module__", "") == "tui_irl.options" and action.type.__name__ in options.bounds():
+            if getattr(action.type, "__module__", "") == "tui_irl.cli.options" and action.type.__name__ in options.bounds():
                 found.add((name if name != "export" else "compare", action.option_strings[0]))
 
     visit(_parser(), "")
-    assert unchecked == [], "use tui_irl.options.number (and a declared bound) for these"
+    assert unchecked == [], "use tui_irl.cli.options.number (and a declared bound) for these"
     covered = {(c, o) for c, o, _, _ in TABLE}
     assert found and found <= covered, found - covered
     assert len(TABLE) >= 200

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from tui_irl.analysis.compare import compare, run_from_log
+from tui_irl.app.app import make_replay_app
+from tui_irl.app.charts import MeanQChart, RewardChart
+from tui_irl.app.numbers import episode_ticks, round_ticks, scale_for
+from tui_irl.app.panels import QTable
+from tui_irl.cli.charts import render_charts
 from tui_irl.session import SessionConfig, read_log
-from tui_irl.termcharts import render_charts
-from tui_irl.ui.app import make_replay_app
-from tui_irl.ui.charts import MeanQChart, RewardChart
-from tui_irl.ui.numbers import episode_ticks, round_ticks, scale_for
-from tui_irl.ui.panels import QTable
 
 from conftest import run_logged, run_until
 

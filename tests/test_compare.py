@@ -16,7 +16,7 @@ import pytest
 from tui_irl.analysis.compare import ROWS, compare, parse_group_by, run_from_log
 from tui_irl.analysis.export import to_csv, to_json, to_markdown, write_atomic
 from tui_irl.analysis.stats import bootstrap_ci, describe, iqm
-from tui_irl.errors import UserError
+from tui_irl.base.errors import UserError
 from tui_irl.session import SessionConfig, read_log
 
 from conftest import run_logged
@@ -172,7 +172,7 @@ def test_figures_without_matplotlib_name_the_extra(runs, tmp_path):
     _, all_runs = runs
     code = (
         "import sys; sys.modules['matplotlib'] = None\n"
-        "from tui_irl.errors import UserError\n"
+        "from tui_irl.base.errors import UserError\n"
         "from tui_irl.analysis.figures import write_figures\n"
         "try:\n    write_figures([], sys.argv[1])\n"
         "except UserError as e:\n    print(e)\n"

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+from tui_irl.app.app import make_app
+from tui_irl.app.compare import CompareScreen, GroupsBars, GroupsChart
+from tui_irl.app.numbers import scale_for
 from tui_irl.session import SessionConfig
-from tui_irl.ui.app import make_app
-from tui_irl.ui.compare import CompareScreen, GroupsBars, GroupsChart
-from tui_irl.ui.numbers import scale_for
 
 from conftest import run_logged, run_until
 

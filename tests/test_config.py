@@ -7,8 +7,8 @@ import math
 
 import pytest
 
+from tui_irl.base.errors import UserError
 from tui_irl.core.layout import Layout, load_layout
-from tui_irl.errors import UserError
 from tui_irl.session.config import PRESETS, ConfigError, SessionConfig, default_preset, preset_values
 
 BAD = [

@@ -15,9 +15,9 @@ from tui_irl.session import read_log, verify
 # before asking the session) or "mid-step" (the agent's update raises after changing the Q-table).
 WRAPPER = '''
 import sys
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.core.agents import QLearning
-from tui_irl.ui.controller import Controller
+from tui_irl.app.controller import Controller
 
 fault, argv = sys.argv[1], sys.argv[2:]
 if fault == "between":
@@ -84,8 +84,8 @@ async def test_a_failed_worker_leaves_the_traceback_of_its_own_error(sessions):
     """Textual's WorkerFailed carries no traceback of its own: the saved one is its error's."""
     from textual.worker import WorkerFailed
 
+    from tui_irl.app.app import make_app
     from tui_irl.session import SessionConfig
-    from tui_irl.ui.app import make_app
 
     app = make_app(SessionConfig(seed=3, episodes=4), sessions_dir=sessions)
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session import Session, SessionConfig, open_log
 from tui_irl.session.logline import SCHEMA
 

@@ -20,7 +20,7 @@ def test_every_learning_rule_is_declared():
 
 
 def test_a_preset_added_to_the_session_layer_is_an_option_of_the_command_line(monkeypatch):
-    from tui_irl.cli import _parser
+    from tui_irl.cli.parser import build_parser as _parser
 
     monkeypatch.setitem(config.PRESETS, "slow", dict(config.PRESETS["paper-q"], alpha=0.0001))
     for command in ("train", "sweep", "serve"):
@@ -113,13 +113,14 @@ NEW_FIELD = ('    momentum: float = setting(0.0, "momentum of the update", bound
 PROBE = r'''
 import io, json, sys, tempfile
 from pathlib import Path
-from tui_irl.cli import _parser, main
+from tui_irl.cli.main import main
+from tui_irl.cli.parser import build_parser as _parser
 from tui_irl.session import config
 from tui_irl.session.log import read_log
 from tui_irl.session.protocol import ProtocolError, load_protocol
 from tui_irl.session.records import log_schema
 from tui_irl.analysis.export import CSV_COLUMNS
-from tui_irl.errors import LogFormatError
+from tui_irl.base.errors import LogFormatError
 
 out = {}
 out["cli"] = [_parser().parse_args([c, "--momentum", "0.5"]).momentum for c in ("train", "sweep", "serve")]

@@ -9,8 +9,8 @@ import threading
 
 from textual.drivers._writer_thread import WriterThread
 
-from tui_irl.ui.app import IRLApp
-from tui_irl.ui.textual_private import HangupSafeDriver, QuietTerminal
+from tui_irl.app.app import IRLApp
+from tui_irl.app.textual_private import HangupSafeDriver, QuietTerminal
 
 
 class DeadTerminal:

@@ -11,7 +11,8 @@ from gymnasium.utils.env_checker import check_env
 
 import tui_irl.core  # noqa: F401  (registers tui_irl/Warehouse-v0)
 from tui_irl.core.draw import draw_frame
-from tui_irl.core.env import DOWN, ENV_ID, LEFT, RIGHT, UP, WarehouseEnv
+from tui_irl.core.env import DOWN, ENV_ID, LEFT, RIGHT, UP
+from tui_irl.core.gym_env import WarehouseEnv
 from tui_irl.core.layout import Layout, LayoutError
 
 BLUE = (0, 0, 255)

@@ -157,7 +157,7 @@ METHODS = (("bootstrap", "percentile bootstrap"), ("t", "t-interval"), (None, "n
 def test_every_output_names_the_interval_method(three_sizes):
     from rich.console import Console
 
-    from tui_irl.term import comparison_table
+    from tui_irl.app.term import comparison_table
 
     groups = three_sizes
     assert [g.n for g in groups] == [30, 2, 1]

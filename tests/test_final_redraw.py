@@ -6,10 +6,10 @@ from __future__ import annotations
 import pytest
 from screen_model import full_picture, record, repainted_picture
 
+from tui_irl.app.app import make_app, make_replay_app
+from tui_irl.app.charts import StepsChart
+from tui_irl.app.screens import HelpScreen, SummaryScreen
 from tui_irl.session import SessionConfig, read_log
-from tui_irl.ui.app import make_app, make_replay_app
-from tui_irl.ui.charts import StepsChart
-from tui_irl.ui.screens import HelpScreen, SummaryScreen
 
 from conftest import run_logged, run_until
 

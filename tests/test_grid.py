@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
+from tui_irl.app.grid import GridState, cell_size, render_grid
+from tui_irl.app.lines import changed_span, merge
+from tui_irl.app.panels import ProposalState, TableState, proposal_lines, table_lines
 from tui_irl.core.layout import Layout
 from tui_irl.session import Session, SessionConfig
-from tui_irl.ui.grid import GridState, cell_size, render_grid
-from tui_irl.ui.lines import changed_span, merge
-from tui_irl.ui.panels import ProposalState, TableState, proposal_lines, table_lines
 
 LAYOUT = Layout()  # 4x4, goal (2,2), hazards (1,2) and (3,2)
 

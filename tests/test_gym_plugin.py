@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
@@ -21,32 +20,43 @@ def _run(code: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd="/")
 
 
-def test_gym_make_in_a_fresh_interpreter_that_never_imports_tui_irl():
-    code = (
-        "import json, sys\n"
-        "before = sorted(m for m in sys.modules if m.startswith('tui_irl') and m != 'tui_irl.gym_plugin' and m != 'tui_irl')\n"
-        "import gymnasium as gym\n"
-        "on_import = sorted(m for m in sys.modules if m.startswith('tui_irl'))\n"
-        "heavy = [m for m in ('textual', 'rich', 'plotext', 'pygame') if m in sys.modules]\n"
-        "env = gym.make('tui_irl/Warehouse-v0', start=(0, 0))\n"
+@pytest.mark.parametrize("form", [
+    "import tui_irl\nimport gymnasium as gym\nenv = gym.make('tui_irl/Warehouse-v0', start=(0, 0))",
+    "import gymnasium as gym\nimport tui_irl\nenv = gym.make('tui_irl/Warehouse-v0', start=(0, 0))",
+    "import gymnasium as gym\nimport tui_irl\ngym.register_envs(tui_irl)\nenv = gym.make('tui_irl/Warehouse-v0', start=(0, 0))",
+    "import gymnasium as gym\nenv = gym.make('tui_irl:tui_irl/Warehouse-v0', start=(0, 0))",
+], ids=["import-first", "gymnasium-first", "register_envs", "module-prefix"])
+def test_the_three_documented_forms_make_the_env_in_a_fresh_interpreter(form):
+    code = form + (
+        "\nimport json, sys\n"
         "obs, _ = env.reset(seed=0)\n"
-        "print(json.dumps({'before': before, 'on_import': on_import, 'heavy': heavy, 'obs': int(obs),\n"
-        "                  'limit': env.spec.max_episode_steps, 'cls': type(env.unwrapped).__name__}))\n"
+        "print(json.dumps({'obs': int(obs), 'limit': env.spec.max_episode_steps, 'cls': type(env.unwrapped).__name__}))\n"
     )
     out = _run(code)
     assert out.returncode == 0, out.stderr
-    got = json.loads(out.stdout)
-    assert got["before"] == []
-    # importing gymnasium loads only the stdlib-only hook, nothing of the core or the UI
-    assert set(got["on_import"]) <= {"tui_irl", "tui_irl.gym_plugin"}
-    assert got["heavy"] == []
-    assert (got["cls"], got["obs"], got["limit"]) == ("WarehouseEnv", 0, 120)
+    assert json.loads(out.stdout) == {"obs": 0, "limit": 120, "cls": "WarehouseEnv"}
+
+
+def test_without_import_tui_irl_gymnasium_does_not_know_the_env():
+    # no start-up hook: a plain interpreter that never imports tui_irl has no tui_irl namespace
+    out = _run("import gymnasium as gym\ntry:\n    gym.make('tui_irl/Warehouse-v0')\nexcept gym.error.Error as e:\n"
+               "    print(type(e).__name__)")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "NamespaceNotFound"
+
+
+def test_import_tui_irl_loads_neither_gymnasium_nor_a_ui_library():
+    out = _run("import sys, json\nimport tui_irl\n"
+               "print(json.dumps(sorted(m for m in ('gymnasium', 'numpy', 'textual', 'rich', 'plotext', 'pygame') "
+               "if m in sys.modules)))")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == []
 
 
 def test_a_broken_hook_never_breaks_import_gymnasium():
     # the registration fails (the registry refuses it): gymnasium still imports and works
     code = (
-        "import tui_irl.gym_plugin as p\n"
+        "import tui_irl.core.registration as p\n"
         "p.ENV_ID = 'not a valid id!!'\n"
         "p.uninstall(); p.install()\n"
         "import sys; [sys.modules.pop(m) for m in list(sys.modules) if m.startswith('gymnasium')]\n"
@@ -125,13 +135,3 @@ def test_start_keyword_to_gym_make():
 def test_bad_start_keyword(bad):
     with pytest.raises(LayoutError):
         gym.make(ENV_ID, start=bad)
-
-
-def test_the_start_up_hook_is_silent_when_tui_irl_cannot_load_it(tmp_path):
-    # another, older tui_irl first on the path (no gym_plugin): Python starts without a word
-    (tmp_path / "tui_irl").mkdir()
-    (tmp_path / "tui_irl" / "__init__.py").write_text("")
-    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-c", "import gymnasium; print('ok')"], capture_output=True, text=True,
-                         env=env, timeout=60, cwd="/")
-    assert (out.returncode, out.stdout.strip(), out.stderr) == (0, "ok", "")

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from tui_irl.base.textsafe import shown
 from tui_irl.core.layout import Layout
-from tui_irl.textsafe import shown
 
 PAYLOAD = "[/x]\x1b[2J\x1b]0;PWNED\x07[bold]"
 SHOWN = "[/x]\\x1b[2J\\x1b]0;PWNED\\x07[bold]"
@@ -208,7 +208,7 @@ def test_training_on_a_layout_with_unreachable_cells_warns_naming_them(tmp_path)
 # --- the bounded reader -----------------------------------------------------------------------
 
 def test_the_reader_takes_a_regular_file_up_to_its_limit_and_no_more(tmp_path):
-    from tui_irl.core.files import UnreadableFile, read_regular
+    from tui_irl.base.files import UnreadableFile, read_regular
 
     path = tmp_path / "data"
     path.write_bytes(b"x" * 100)

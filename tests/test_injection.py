@@ -8,10 +8,10 @@ import shutil
 import pytest
 from screen_model import record
 
+from tui_irl.app.app import make_app, make_replay_app
+from tui_irl.app.compare import CompareScreen
+from tui_irl.app.screens import SummaryScreen
 from tui_irl.session import SessionConfig, read_log
-from tui_irl.ui.app import make_app, make_replay_app
-from tui_irl.ui.compare import CompareScreen
-from tui_irl.ui.screens import SummaryScreen
 
 from conftest import run_logged, run_until
 

@@ -8,9 +8,9 @@ from textual.actions import parse
 from textual.command import CommandPalette
 from textual.widgets import Input
 
+from tui_irl.app.app import make_app
+from tui_irl.app.screens import Palette
 from tui_irl.session import SessionConfig
-from tui_irl.ui.app import make_app
-from tui_irl.ui.screens import Palette
 
 from conftest import run_until
 
@@ -206,9 +206,9 @@ async def test_ctrl_p_twice_and_right_after_escape_opens_one_palette(sessions, m
 async def test_the_mean_q_chart_at_ten_columns_does_not_end_the_app(sessions):
     """Replay at 80x24, end, v v v, resize until the chart has 10 columns: plotext's bar chart
     failed with ``ValueError: not enough values to unpack`` in the chart worker (issue 9 part 2)."""
+    from tui_irl.app.app import make_replay_app
+    from tui_irl.app.charts import MeanQChart
     from tui_irl.session import read_log
-    from tui_irl.ui.app import make_replay_app
-    from tui_irl.ui.charts import MeanQChart
 
     from conftest import run_logged
 
@@ -271,8 +271,8 @@ async def test_a_storm_of_random_keys_and_resizes_crashes_nothing(sessions, scre
     a command, and its log stays valid."""
     import numpy as np
 
+    from tui_irl.app.app import make_replay_app
     from tui_irl.session import read_log, verify
-    from tui_irl.ui.app import make_replay_app
 
     from conftest import run_logged
 

@@ -107,9 +107,9 @@ def test_a_headless_session_loads_no_ui_library(tmp_path):
 
 
 def test_help_and_headless_runs_do_not_load_textual(tmp_path):
-    help_code = "from tui_irl.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass"
+    help_code = "from tui_irl.cli.main import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass"
     assert loaded_after(help_code) == set()
-    run_code = f"from tui_irl.cli import main\nmain(['train', '--headless', '--episodes', '3', '--sessions-dir', {str(tmp_path)!r}])"
+    run_code = f"from tui_irl.cli.main import main\nmain(['train', '--headless', '--episodes', '3', '--sessions-dir', {str(tmp_path)!r}])"
     loaded = loaded_after(run_code)
     assert loaded <= {"rich"}, loaded  # the progress bar and summary table are rich
 

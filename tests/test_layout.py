@@ -7,6 +7,7 @@ import os
 
 import pytest
 
+from tui_irl.base.errors import UserError
 from tui_irl.core.layout import (
     Layout,
     LayoutError,
@@ -15,7 +16,6 @@ from tui_irl.core.layout import (
     parse_cell,
     parse_size,
 )
-from tui_irl.errors import UserError
 
 # --- validation ---------------------------------------------------------------------------------
 

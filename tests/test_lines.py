@@ -11,7 +11,7 @@ from rich.style import Style
 from screen_model import full_picture, record
 from textual.app import App
 
-from tui_irl.ui.lines import DiffLines, changed_span, line_width, merge
+from tui_irl.app.lines import DiffLines, changed_span, line_width, merge
 
 CHARS = "abc xyz0123·…ε⇡⇣⇠⇢→━▶●中文字🙂🤖"
 STYLES = [Style(), Style(bold=True), Style(color="red"), Style(reverse=True), Style(bgcolor="green")]

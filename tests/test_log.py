@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl import __version__
-from tui_irl.errors import LogFormatError
+from tui_irl.base.errors import LogFormatError
+from tui_irl.base.version import __version__
 from tui_irl.session import Session, SessionConfig, open_log, read_log
 from tui_irl.session.log import MemoryLog
 from tui_irl.session.writer import LogWriteError, LogWriter, new_log_path, sessions_dir

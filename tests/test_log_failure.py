@@ -9,10 +9,10 @@ import sys
 
 import pytest
 
+from tui_irl.app.app import make_app
+from tui_irl.app.panels import StatusBar
 from tui_irl.session import Session, SessionConfig, open_log, read_log, verify
 from tui_irl.session.writer import LogWriteError
-from tui_irl.ui.app import make_app
-from tui_irl.ui.panels import StatusBar
 
 
 def _break(writer) -> None:

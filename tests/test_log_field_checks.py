@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from test_damaged_logs import _real_log
 
-from tui_irl.errors import LogFormatError
+from tui_irl.base.errors import LogFormatError
 from tui_irl.session import read_log
 
 from conftest import as_older_schema, forge

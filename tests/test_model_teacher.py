@@ -151,7 +151,7 @@ def people(tmp_path):
 
 
 def _verify_cli(capsys, path) -> tuple[int, str]:
-    from tui_irl.cli import main
+    from tui_irl.cli.main import main
 
     status = main(["replay", "--verify", str(path)])
     out = capsys.readouterr()

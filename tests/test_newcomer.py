@@ -12,16 +12,16 @@ import pytest
 from rich.color import Color, ColorSystem
 from rich.style import Style
 
+from tui_irl.app.app import make_app, make_replay_app
+from tui_irl.app.charts import MeanQChart, RewardChart, StepsChart
+from tui_irl.app.compare import CompareScreen
+from tui_irl.app.grid import GOAL, HAZARD, SHELF, GridState, GridView, greedy_sets, heat, render_grid
+from tui_irl.app.numbers import scale_for
+from tui_irl.app.panels import QTable, StatusBar
+from tui_irl.app.screens import HelpScreen, SummaryScreen
 from tui_irl.core.layout import Layout
 from tui_irl.session import SessionConfig, read_log
 from tui_irl.session.config import preset_values
-from tui_irl.ui.app import make_app, make_replay_app
-from tui_irl.ui.charts import MeanQChart, RewardChart, StepsChart
-from tui_irl.ui.compare import CompareScreen
-from tui_irl.ui.grid import GOAL, HAZARD, SHELF, GridState, GridView, greedy_sets, heat, render_grid
-from tui_irl.ui.numbers import scale_for
-from tui_irl.ui.panels import QTable, StatusBar
-from tui_irl.ui.screens import HelpScreen, SummaryScreen
 
 from conftest import run_logged, run_until
 

@@ -59,7 +59,7 @@ TAKES_A_PATH = [
     (["sessions", "--sessions-dir", "{}"], "argument --sessions-dir"),
     (["serve", "--layout", "{}"], "argument --layout"),
     (["serve", "--sessions-dir", "{}"], "argument --sessions-dir"),
-    # the study commands take the same rule (tui_irl.options gives every path option its type)
+    # the study commands take the same rule (tui_irl.cli.options gives every path option its type)
     (["study", "run", "{}", "--participant", "p1"], "argument PROTOCOL"),
     (["study", "run", "p.toml", "--participant", "p1", "--studies-dir", "{}"], "argument --studies-dir"),
     (["study", "status", "{}"], "argument STUDY_DIR"),
@@ -133,7 +133,7 @@ def test_a_model_teacher_takes_a_log_whose_path_holds_an_at_sign(tmp_path):
 
 
 def test_the_length_check_agrees_with_the_system(tmp_path, monkeypatch):
-    from tui_irl.core.files import NAME_MAX, PATH_MAX, path_too_long
+    from tui_irl.base.files import NAME_MAX, PATH_MAX, path_too_long
 
     def system_says(path) -> str:
         try:

@@ -160,7 +160,7 @@ def test_a_sessions_folder_entry_in_the_way_of_a_new_log_is_never_replaced(tmp_p
 
 def test_without_unnamed_files_a_log_is_made_through_a_hidden_file_that_goes(tmp_path, monkeypatch):
     """Where the file system has no O_TMPFILE, the header goes to a hidden file, linked and removed."""
-    from tui_irl.core import atomic
+    from tui_irl.base import atomic
     from tui_irl.session import open_log
 
     monkeypatch.setattr(atomic, "_open_unnamed", lambda folder: None)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session.study import Study, load_protocol
 
 from conftest import forge, run_logged
@@ -259,7 +259,7 @@ def test_train_headless_json_holds_the_summarys_metrics_under_the_csv_names(tmp_
         assert written(doc["metrics"][name]) == cells[label]
     assert doc["units"]["success_rate"] == "fraction" and doc["metrics"]["episodes"] == 12
     assert cells["Undone steps"] == str(doc["counts"]["undos"])
-    from tui_irl.term import mean_q_row
+    from tui_irl.app.term import mean_q_row
 
     label, values = mean_q_row(doc["mean_q"])  # one factor, named in the label
     assert cells[label] == values
@@ -301,7 +301,7 @@ def test_a_signal_to_train_headless_json_still_prints_one_document_and_exits_130
 
 
 def test_json_writes_what_is_not_finite_as_null_and_controls_as_escapes():
-    from tui_irl.jsonout import json_text
+    from tui_irl.cli.jsonout import json_text
 
     text = json_text({"x": float("nan"), "y": [float("inf"), 1.5], "name": HOSTILE})
     assert "\x1b" not in text and "\u202e" not in text and "NaN" not in text and "Infinity" not in text

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SOURCES = ["pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "LICENSE", "tui_irl_gymnasium.pth", "tui_irl"]
+SOURCES = ["pyproject.toml", "MANIFEST.in", "README.md", "LICENSE", "tui_irl"]
 
 
 def _can_build_offline() -> bool:
@@ -43,18 +43,18 @@ def wheel(tmp_path_factory) -> zipfile.ZipFile:
     return zipfile.ZipFile(built)
 
 
-def test_the_wheel_carries_licence_marker_data_and_the_hook(wheel):
+def test_the_wheel_carries_licence_marker_and_data_and_no_start_up_hook(wheel):
     names = set(wheel.namelist())
     licences = [n for n in names if n.endswith("/LICENSE") and ".dist-info/" in n]
     assert licences, sorted(names)
     assert "MIT License" in wheel.read(licences[0]).decode()
     assert "tui_irl/py.typed" in names
     for data in ["tui_irl/layouts/paper.txt", "tui_irl/layouts/aisle-5x8.txt", "tui_irl/layouts/shelves-6x6.txt",
-                 "tui_irl/ui/app.tcss"]:
+                 "tui_irl/app/app.tcss"]:
         assert data in names
-    # the one-line hook sits at the top of the wheel, so it lands in site-packages
-    assert wheel.read("tui_irl_gymnasium.pth") == (ROOT / "tui_irl_gymnasium.pth").read_bytes()
-    assert "tui_irl/gym_plugin.py" in names
+    # nothing outside the package: no start-up hook (.pth) runs in every interpreter of the environment
+    assert [n for n in names if not n.startswith(("tui_irl/", "tui_irl-"))] == []
+    assert "tui_irl/core/registration.py" in names
     assert not [n for n in names if n.startswith(("tests/", "benchmarks/"))]
 
 

@@ -6,7 +6,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from tui_irl.core.env import DOWN, LEFT, RIGHT, UP, WarehouseEnv
+from tui_irl.core.env import DOWN, LEFT, RIGHT, UP
+from tui_irl.core.gym_env import WarehouseEnv
 from tui_irl.core.layout import Layout
 from tui_irl.core.planning import model_arrays, value_iteration
 

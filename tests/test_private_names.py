@@ -1,9 +1,9 @@
 """Other libraries' private names: each in one module of tui-irl, each still there and still working.
 
 Every private name tui-irl uses is listed by the one module that uses it — Textual's by
-:mod:`tui_irl.ui.textual_private`, plotext's and textual-plotext's by
-:mod:`tui_irl.ui.plotext_private`, textual-serve's by :mod:`tui_irl.server`, argparse's by
-:mod:`tui_irl.options` — and these tests check that each still exists and does what tui-irl relies
+:mod:`tui_irl.app.textual_private`, plotext's and textual-plotext's by
+:mod:`tui_irl.app.plotext_private`, textual-serve's by :mod:`tui_irl.web.server`, argparse's by
+:mod:`tui_irl.cli.options` — and these tests check that each still exists and does what tui-irl relies
 on. They run with the test environment's libraries, and :func:`test_the_guards_pass_on_the_floors_and_the_latest_releases`
 runs them again (with the behaviour tests that drive the same names) in a Python that has the
 declared floors and one that has the latest releases (``.ci/run`` makes both; the test is
@@ -24,8 +24,9 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl import options, server
-from tui_irl.ui import plotext_private, textual_private
+from tui_irl.app import plotext_private, textual_private
+from tui_irl.cli import options
+from tui_irl.web import server
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "tui_irl"

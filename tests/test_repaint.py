@@ -6,9 +6,9 @@ from __future__ import annotations
 import pytest
 from screen_model import full_picture, record, repainted_picture
 
+from tui_irl.app.app import make_app, make_replay_app
+from tui_irl.app.charts import MeanQChart
 from tui_irl.session import SessionConfig, read_log
-from tui_irl.ui.app import make_app, make_replay_app
-from tui_irl.ui.charts import MeanQChart
 
 from conftest import run_logged
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.errors import LogFormatError
+from tui_irl.base.errors import LogFormatError
 from tui_irl.session import Session, SessionConfig, open_log, read_log, rebuild, verify
 
 from conftest import forge, run_logged

@@ -7,12 +7,12 @@ import json
 import numpy as np
 import pytest
 
+from tui_irl.app.app import make_replay_app
+from tui_irl.app.grid import GridView
+from tui_irl.app.panels import QTable, StatusBar
+from tui_irl.app.replay import ReplayScreen, TimelineBar
+from tui_irl.app.train import TrainScreen
 from tui_irl.session import Session, SessionConfig, open_log, read_log, rebuild, verify
-from tui_irl.ui.app import make_replay_app
-from tui_irl.ui.grid import GridView
-from tui_irl.ui.panels import QTable, StatusBar
-from tui_irl.ui.replay import ReplayScreen, TimelineBar
-from tui_irl.ui.train import TrainScreen
 
 from conftest import run_logged
 
@@ -159,8 +159,8 @@ async def test_branch_from_the_end_of_a_finished_session_goes_on(sessions, tmp_p
 
 
 async def test_replay_help_lists_its_keys(recorded):
-    from tui_irl.ui.replay import REPLAY_KEYS
-    from tui_irl.ui.screens import HelpScreen
+    from tui_irl.app.replay import REPLAY_KEYS
+    from tui_irl.app.screens import HelpScreen
 
     app = make_replay_app(recorded)
     async with app.run_test(size=(80, 60)) as pilot:
@@ -176,7 +176,7 @@ async def test_replay_counts_steps_and_epsilon_as_training_showed_them(sessions)
     the end — the replay's status says the step and ε the training screen said."""
     import re
 
-    from tui_irl.ui.app import make_app
+    from tui_irl.app.app import make_app
 
     moment = re.compile(r"step \d+ · ε [0-9.]+")
     said = lambda app: moment.search(app.main_screen.query_one(StatusBar).state.line1).group()  # noqa: E731

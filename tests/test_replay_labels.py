@@ -6,10 +6,10 @@ import re
 
 import pytest
 
+from tui_irl.app.app import make_replay_app
+from tui_irl.app.panels import StatusBar
+from tui_irl.app.replay import TimelineBar
 from tui_irl.session import Session, SessionConfig, open_log, read_log, rebuild
-from tui_irl.ui.app import make_replay_app
-from tui_irl.ui.panels import StatusBar
-from tui_irl.ui.replay import TimelineBar
 
 from conftest import run_logged
 

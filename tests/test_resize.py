@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
+from tui_irl.app.app import make_app, make_replay_app
 from tui_irl.session import SessionConfig, read_log
-from tui_irl.ui.app import make_app, make_replay_app
 
 from conftest import run_logged
 

@@ -20,7 +20,7 @@ import pytest
 from test_signals import alive, children
 
 from tui_irl.session import read_log, verify
-from tui_irl.web_messages import MAX_CELLS, browser_message, terminal_size
+from tui_irl.web.messages import MAX_CELLS, browser_message, terminal_size
 
 
 class Server:

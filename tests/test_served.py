@@ -16,13 +16,13 @@ import pytest
 from fontTools.ttLib import TTFont
 from rich.cells import cell_len
 
-from tui_irl.cli import _parser
-from tui_irl.commands import config_from_args
-from tui_irl.serve import train_argv
-from tui_irl.server import page_url
+from tui_irl.app.app import make_app
+from tui_irl.app.served import GLYPHS, in_browser
+from tui_irl.cli.common import config_from_args
+from tui_irl.cli.parser import build_parser as _parser
+from tui_irl.cli.serve import train_argv
 from tui_irl.session import SessionConfig, read_log, verify
-from tui_irl.ui.app import make_app
-from tui_irl.ui.served import GLYPHS, in_browser
+from tui_irl.web.server import page_url
 
 from conftest import run_until
 
@@ -257,8 +257,8 @@ def assert_browser_draws(seen: set[str]) -> None:
 
 async def test_every_glyph_of_a_study_is_drawn_by_the_browser(tmp_path):
     """Consent, instructions, break, the training screen, the questionnaire, thank-you."""
+    from tui_irl.app.study import StudyApp, StudyTrainScreen, ThankYouScreen
     from tui_irl.session.study import Study, load_protocol
-    from tui_irl.ui.study import StudyApp, StudyTrainScreen, ThankYouScreen
 
     (tmp_path / "s.toml").write_text(
         '[study]\nname = "g"\norder = "fixed"\ninstructions = "Teach it."\nconsent = "Agree?"\n'

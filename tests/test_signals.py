@@ -123,7 +123,7 @@ def test_a_signal_to_the_process_group_closes_a_sweeps_log(tmp_path, sig):
 
 def test_a_signal_between_two_runs_of_a_sweep_starts_no_other(tmp_path):
     """The signal comes as run 1's last episode ends: run 1 completes, run 2 never opens a log."""
-    from tui_irl.commands import _sweep_with_logs
+    from tui_irl.cli.sweep import _sweep_with_logs
     from tui_irl.session import SessionConfig
 
     config = SessionConfig(teacher="oracle", episodes=5)
@@ -204,9 +204,9 @@ def test_a_signal_to_the_apps_process_group_closes_its_log(tmux, tmp_path, sig):
 # The app's event loop made to stop for good at the third decision: the handler never returns.
 STUCK = '''
 import sys, time
-from tui_irl.cli import main
-from tui_irl.ui import exit_guard
-from tui_irl.ui.controller import Controller
+from tui_irl.cli.main import main
+from tui_irl.app import exit_guard
+from tui_irl.app.controller import Controller
 
 exit_guard.GRACE = float(sys.argv[1])
 decide = Controller.decide

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+from tui_irl.app.app import make_app
+from tui_irl.app.footer import KeysFooter
+from tui_irl.app.screens import SummaryScreen
 from tui_irl.session import SessionConfig
-from tui_irl.ui.app import make_app
-from tui_irl.ui.footer import KeysFooter
-from tui_irl.ui.screens import SummaryScreen
 
 from conftest import run_until
 
@@ -57,8 +57,8 @@ def test_summary_screen(snap_compare):
 
 
 def study_app(tmp_path):
+    from tui_irl.app.study import StudyApp
     from tui_irl.session.study import Study, load_protocol
-    from tui_irl.ui.study import StudyApp
 
     from conftest import BASE, write_protocol
 
@@ -74,7 +74,7 @@ async def _footer_built(pilot) -> None:
 
 
 def test_study_break_screen(snap_compare, tmp_path):
-    from tui_irl.ui.study import BreakScreen
+    from tui_irl.app.study import BreakScreen
 
     async def play(pilot):
         await pilot.press("enter")
@@ -85,8 +85,8 @@ def test_study_break_screen(snap_compare, tmp_path):
 
 
 def test_study_questionnaire_screen(snap_compare, tmp_path):
-    from tui_irl.ui.study import BreakScreen, QuestionnaireScreen
-    from tui_irl.ui.train import TrainScreen
+    from tui_irl.app.study import BreakScreen, QuestionnaireScreen
+    from tui_irl.app.train import TrainScreen
 
     async def play(pilot):
         # Each key waits for its screen: a key pressed while the next screen is being pushed

@@ -26,11 +26,11 @@ def _run(code: str) -> str:
 def test_the_first_screen_needs_none_of_the_heavy_modules(tmp_path):
     code = f"""
 import asyncio, json, sys
-import tui_irl.cli, tui_irl.commands
+import tui_irl.cli.main, tui_irl.cli.train  # what `tui-irl train` loads before its app
 from tui_irl.session.config import SessionConfig
-from tui_irl.ui.app import make_app
-import tui_irl.ui.board
-tui_irl.ui.board.CHART_SECONDS = 3600  # the charts' first drawing (plotext's import) comes after the screen
+from tui_irl.app.app import make_app
+import tui_irl.app.board
+tui_irl.app.board.CHART_SECONDS = 3600  # the charts' first drawing (plotext's import) comes after the screen
 
 async def main():
     app = make_app(SessionConfig(seed=1, teacher="none"), sessions_dir={str(tmp_path)!r})
@@ -56,7 +56,8 @@ def test_the_gymnasium_environment_is_one_lazy_name_away():
         "assert 'gymnasium' not in sys.modules\n"
         "from tui_irl.core import WarehouseEnv\n"
         "import gymnasium\n"
-        "assert env.WarehouseEnv is WarehouseEnv and issubclass(WarehouseEnv, gymnasium.Env)\n"
+        "import tui_irl.core.gym_env as gym_env\n"
+        "assert gym_env.WarehouseEnv is WarehouseEnv and issubclass(WarehouseEnv, gymnasium.Env)\n"
         "assert issubclass(WarehouseEnv, env.Warehouse) and not issubclass(env.Warehouse, gymnasium.Env)\n"
         "print('ok')\n"
     )
@@ -87,9 +88,9 @@ def test_the_model_and_the_gymnasium_env_draw_the_same_starts():
 
 
 async def test_the_first_screen_builds_its_footer_once_with_the_keys_that_apply(tmp_path, monkeypatch):
+    from tui_irl.app.app import make_app
+    from tui_irl.app.footer import KeysFooter
     from tui_irl.session.config import SessionConfig
-    from tui_irl.ui.app import make_app
-    from tui_irl.ui.footer import KeysFooter
 
     builds, changes = [], []
     recompose, bindings_changed = KeysFooter.recompose, KeysFooter.bindings_changed
@@ -119,8 +120,8 @@ async def test_the_first_screen_builds_its_footer_once_with_the_keys_that_apply(
 async def test_the_heap_is_frozen_once_the_first_screen_is_up(tmp_path):
     import gc
 
+    from tui_irl.app.app import make_app
     from tui_irl.session.config import SessionConfig
-    from tui_irl.ui.app import make_app
 
     app = make_app(SessionConfig(seed=1, teacher="none"), sessions_dir=tmp_path)
     assert gc.get_freeze_count() == 0
@@ -143,15 +144,16 @@ async def test_the_heap_is_frozen_once_the_first_screen_is_up(tmp_path):
 ])
 def test_the_collector_is_off_only_while_the_app_starts(argv, off):
     # Only a command that opens the app leaves the collector off (until the app freezes its heap).
-    from tui_irl.cli import _opens_the_app, _parser, _with_default_command
+    from tui_irl.cli.main import _opens_the_app, _with_default_command
+    from tui_irl.cli.parser import build_parser as _parser
 
     assert _opens_the_app(_parser().parse_args(_with_default_command(argv))) is off
 
 
 async def test_the_board_is_set_up_once_on_a_training_and_a_replay_screen(tmp_path):
+    from tui_irl.app.app import make_app, make_replay_app
     from tui_irl.session import read_log
     from tui_irl.session.config import SessionConfig
-    from tui_irl.ui.app import make_app, make_replay_app
 
     def chart_timers(screen) -> int:
         return sum(1 for t in list(screen._timers) if getattr(t, "_callback", None) == screen._update_charts)
@@ -175,7 +177,7 @@ def _blas_threads(tmp_path, env: dict) -> tuple[str, int]:
 
     code = (
         "import os, sys\n"
-        "from tui_irl.cli import main\n"
+        "from tui_irl.cli.main import main\n"
         f"status = main(['sessions', '--sessions-dir', {str(tmp_path)!r}])\n"
         "import numpy\n"
         "print(os.environ.get('OPENBLAS_NUM_THREADS'), len(os.listdir('/proc/self/task')))\n"
@@ -200,7 +202,7 @@ def test_help_loads_neither_numpy_nor_asyncio():
     # `tui-irl --help` builds every subcommand's parser and nothing else.
     code = (
         "import json, sys\n"
-        "from tui_irl.cli import main\n"
+        "from tui_irl.cli.main import main\n"
         "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
         "print(json.dumps(sorted(m for m in ('numpy', 'asyncio', 'textual') if m in sys.modules)))\n"
     )

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session import read_log, verify
 from tui_irl.session.study import (
     ProtocolError,

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from test_study_report import make_study, run_participants
 
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session.study import Study, load_protocol
 
 ANSWERS = {"p1": [[5], [6]], "p2": [[3], [4]]}
@@ -135,7 +135,7 @@ async def test_answers_given_in_the_app_match_their_digests(tmp_path):
     from test_study_app import finish_session, into_the_first_session, make_app
 
     from tui_irl.analysis.study_report import build_report
-    from tui_irl.ui.study import BreakScreen, QuestionnaireScreen, ThankYouScreen
+    from tui_irl.app.study import BreakScreen, QuestionnaireScreen, ThankYouScreen
 
     from conftest import run_until
 

@@ -8,9 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.session import read_log
-from tui_irl.session.study import Study, load_protocol
-from tui_irl.ui.study import (
+from tui_irl.app.study import (
     BreakScreen,
     ConsentScreen,
     InstructionsScreen,
@@ -22,6 +20,8 @@ from tui_irl.ui.study import (
     reflow,
     resume_command,
 )
+from tui_irl.session import read_log
+from tui_irl.session.study import Study, load_protocol
 
 from conftest import run_until
 
@@ -209,7 +209,7 @@ async def test_a_log_that_cannot_be_made_ends_the_app_with_the_reason(tmp_path, 
     def refuse(*args, **kw):
         raise LogWriteError("cannot create session log x.jsonl: the disk is full")
 
-    monkeypatch.setattr("tui_irl.ui.controller.open_log", refuse)
+    monkeypatch.setattr("tui_irl.app.controller.open_log", refuse)
     app, person = make_app(tmp_path, consent=False, practice=False)
     async with app.run_test(size=(80, 24)) as pilot:
         await run_until(pilot, lambda: isinstance(app.screen, InstructionsScreen))
@@ -454,7 +454,7 @@ def test_a_crash_inside_a_study_says_so_and_sets_the_condition_aside_as_an_error
     """An exception in a condition ends the study with one line and status 1, never quietly as a quit."""
     from textual.app import App
 
-    from tui_irl.ui import study as study_ui
+    from tui_irl.app import study as study_ui
 
     protocol = load_protocol(protocol_file(tmp_path, consent=False, practice=False))
     person = Study(protocol, tmp_path / "studies").participant("p01")

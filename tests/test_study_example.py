@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from test_study_app import into_the_first_session
 
+from tui_irl.app.study import StudyApp
 from tui_irl.session.study import Study, load_protocol
-from tui_irl.ui.study import StudyApp
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "q-vs-sarsa.toml"
 NUMBERS = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8, "nine": 9,

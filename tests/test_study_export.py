@@ -16,7 +16,7 @@ from test_study_report import HOSTILE, SHOWN, assert_shown_as_text, hostile_repo
 
 from tui_irl.analysis.compare import layout_name
 from tui_irl.analysis.study_report import METRICS
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session import read_log
 from tui_irl.session.config import SessionConfig
 

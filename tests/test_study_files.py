@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from test_orphans import _limit_file_size, full_disk
 
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session.study import Study, cut_short, load_protocol, study_status
 
 from conftest import BASE, forge, write_protocol
@@ -382,7 +382,7 @@ ODD_REASONS = {"10 KB": "too long", "/dev/full": "not a folder", "/dev/zero": "n
 def test_a_studies_folder_that_cannot_be_one_is_one_line_naming_the_option(tmp_path, monkeypatch, capsys,
                                                                            command, odd):
     monkeypatch.delenv("TUI_IRL_STUDIES", raising=False)
-    monkeypatch.setattr("tui_irl.study_serve.serve_study", lambda args: pytest.fail("the study was served"))
+    monkeypatch.setattr("tui_irl.web.study.serve_study", lambda args: pytest.fail("the study was served"))
     proto = write_protocol(tmp_path)
     path = _odd_folders(tmp_path)[odd]
     argv, option = {

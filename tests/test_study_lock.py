@@ -26,9 +26,10 @@ from conftest import BASE, write_protocol
 RACER = r"""
 import mmap, os, sys
 from pathlib import Path
+import tui_irl.base.locks as locks
 import tui_irl.session.study as study
 
-study.BUSY_SECONDS = 0.0  # refuse at once: no process here looks at the lock without taking it
+locks.BUSY_SECONDS = 0.0  # refuse at once: no process here looks at the lock without taking it
 lock = study.Lock(Path(sys.argv[1]), "p1")
 flag = mmap.mmap(os.open(sys.argv[2], os.O_RDWR), 1)
 print("ready", flush=True)
@@ -85,7 +86,7 @@ def test_two_processes_on_a_stale_lock_file_never_both_hold_it(tmp_path):
 
 def test_a_second_study_run_is_refused_at_once_naming_the_first(tmp_path):
     """The first run holds the participant (mid-condition); the second ends while it still does."""
-    long_first = BASE.replace('preset = "fast"\nepisodes = {episodes}', 'preset = "paper-q"\nepisodes = 10000',
+    long_first = BASE.replace('preset = "fast"\nepisodes = {episodes}', 'preset = "paper-q"\nepisodes = 1000000',
                               1).format(episodes=3)
     proto = write_protocol(tmp_path, long_first)
     env = {k: v for k, v in os.environ.items() if k != "TUI_IRL_STUDIES"}
@@ -177,20 +178,20 @@ def test_a_holder_killed_and_not_reaped_yet_holds_nothing(tmp_path):
 
 def test_a_lock_let_go_between_opening_and_locking_its_file_is_taken_on_the_new_file(tmp_path, monkeypatch):
     """The holder removes the file as it lets go; one who had it open already must not lock the removed one."""
-    import tui_irl.session.study as study
+    import tui_irl.base.locks as locks
 
     path = tmp_path / "p1.lock"
     holder = Lock(path, "p1").acquire()
-    real = study._flock
+    real = locks._flock
 
     def let_go_first(fd: int) -> bool:  # the holder lets go after our open, before our flock
         if holder.held:
             holder.release()
         return real(fd)
 
-    monkeypatch.setattr(study, "_flock", let_go_first)
+    monkeypatch.setattr(locks, "_flock", let_go_first)
     second = Lock(path, "p1").acquire()
-    monkeypatch.setattr(study, "_flock", real)
+    monkeypatch.setattr(locks, "_flock", real)
     try:
         assert path.exists() and json.loads(path.read_text())["pid"] == os.getpid()
         with pytest.raises(LockHeld):  # a third finds the file the second holds

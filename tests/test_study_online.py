@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from tui_irl.server import decode_query, encode_query
 from tui_irl.session.study import (
     MAX_QUERY,
     MAX_VISITS,
@@ -23,7 +22,8 @@ from tui_irl.session.study import (
     load_protocol,
     read_json,
 )
-from tui_irl.study_serve import ProgressWatch, StudyVisitor
+from tui_irl.web.server import decode_query, encode_query
+from tui_irl.web.study import ProgressWatch, StudyVisitor
 
 from conftest import BASE, write_protocol
 
@@ -71,7 +71,7 @@ def test_a_bad_completion_table_is_named_at_its_line(tmp_path, body, line, messa
 
 
 def test_the_thank_you_text_gives_the_code_and_the_address(tmp_path):
-    from tui_irl.ui.study import thanks
+    from tui_irl.app.study import thanks
 
     text = thanks(load_protocol(write_protocol(tmp_path, with_completion())))
     assert "Your completion code: C0DE42" in text

@@ -13,7 +13,7 @@ from scipy import stats
 
 from tui_irl.analysis.metrics import session_metrics
 from tui_irl.analysis.study_report import Summary, build_report, paired, t_interval, to_csv, to_markdown
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session import Session, open_log, read_log
 from tui_irl.session.study import Study, load_protocol
 
@@ -194,7 +194,7 @@ def test_every_format_of_the_report_shows_names_and_texts_as_text(tmp_path):
     from rich.console import Console
 
     from tui_irl.analysis.study_report import to_json, write_figures
-    from tui_irl.study_cli import report_tables
+    from tui_irl.cli.study import report_tables
 
     rep = hostile_report(tmp_path)
     console = Console(file=io.StringIO(), width=400, color_system=None)
@@ -217,7 +217,7 @@ def test_every_format_of_the_report_shows_names_and_texts_as_text(tmp_path):
 
 
 def test_json_text_escapes_what_a_terminal_would_act_on_and_reads_back_the_same():
-    from tui_irl.textsafe import shown_json
+    from tui_irl.base.textsafe import shown_json
 
     value = {"k\u202e": ["\x1b[2J\x07", "\x7f\x85\u200b\ufeff", "\U000e0041", "\udcff", "é ü 日本 [red]"]}
     text = shown_json(json.dumps(value, indent=1, ensure_ascii=False))

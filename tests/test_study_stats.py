@@ -28,7 +28,7 @@ from tui_irl.analysis.study_report import (
     to_markdown,
     write_figures,
 )
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 from tui_irl.session.study import balanced_latin_square
 
 from conftest import BASE, write_protocol
@@ -196,7 +196,7 @@ def test_the_report_gives_the_same_p_values_with_the_floor_scipy():
 def test_the_statistics_are_computed_once_for_every_format(monkeypatch, tmp_path):
     from rich.console import Console
 
-    from tui_irl.study_cli import report_tables
+    from tui_irl.cli.study import report_tables
 
     calls = []
     real = inference.signed_rank

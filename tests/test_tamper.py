@@ -13,7 +13,7 @@ import json
 import math
 from pathlib import Path
 
-from tui_irl.errors import LogFormatError
+from tui_irl.base.errors import LogFormatError
 from tui_irl.session import Session, SessionConfig, open_log, read_log, verify
 
 from conftest import finish_and_resume, run_logged

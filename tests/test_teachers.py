@@ -19,9 +19,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tui_irl.core.env import DOWN, LEFT, RIGHT, UP, WarehouseEnv
+from tui_irl.base.errors import UserError
+from tui_irl.core.env import DOWN, LEFT, RIGHT, UP
+from tui_irl.core.gym_env import WarehouseEnv
 from tui_irl.core.planning import value_iteration
-from tui_irl.errors import UserError
 from tui_irl.session.loop import Proposal
 from tui_irl.session.teachers import (
     ACCEPT,

@@ -296,13 +296,13 @@ def test_the_terminal_shows_what_the_app_drew(tmux, tmp_path: Path, size):
 # Reading and replaying made slow on purpose, and the thresholds for "long" set to nothing.
 SLOW_LOG = """
 import sys, time
-from tui_irl import commands
 from tui_irl.session import log, replay
-commands.BIG_LOG_BYTES = commands.LONG_REPLAY_STEPS = 0
 read, check = log.read_log, replay.verify
 log.read_log = lambda path: (time.sleep(1.5), read(path))[1]
 replay.verify = lambda data: (time.sleep(1.5), check(data))[1]
-from tui_irl.cli import main
+from tui_irl.cli import common, replay as replay_command  # after the patches: they import the two by name
+common.BIG_LOG_BYTES = replay_command.LONG_REPLAY_STEPS = 0
+from tui_irl.cli.main import main
 sys.exit(main(sys.argv[1:]))
 """
 

@@ -9,13 +9,13 @@ import time
 
 import numpy as np
 
+from tui_irl.analysis.snapshot import png_bytes, read_png
+from tui_irl.app.app import make_app, make_replay_app
 from tui_irl.core.draw import BLACK, BLUE, GREEN, MAGENTA, ORANGE
 from tui_irl.core.layout import Layout
 from tui_irl.session import SessionConfig, read_log
-from tui_irl.ui.app import make_app, make_replay_app
 from tui_irl.window.client import WindowClient, unavailable
 from tui_irl.window.protocol import state_message
-from tui_irl.window.snapshot import png_bytes, read_png
 
 from conftest import run_logged, run_until
 

@@ -1,5 +1,5 @@
 """``python -m tui_irl`` runs the same command as ``tui-irl``."""
 
-from tui_irl.cli import main
+from tui_irl.cli.main import main
 
 raise SystemExit(main())

@@ -23,11 +23,12 @@ import functools
 import hashlib
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from tui_irl.analysis.metrics import SessionMetrics, session_metrics
 from tui_irl.analysis.stats import Stat, describe
+from tui_irl.base.errors import UserError
 from tui_irl.core.layout import Layout, LayoutError, builtin_layouts, load_layout
-from tui_irl.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.log import SessionLog
 
@@ -187,8 +188,6 @@ def branch_warnings(runs: list[Run]) -> list[str]:
     relative to another folder): the parent is the run read from that path, or else from a file
     of that name.
     """
-    from pathlib import Path
-
     def resolved(path: str) -> Path:
         try:
             return Path(path).resolve()

@@ -31,17 +31,17 @@ import os
 import stat as _stat
 from pathlib import Path
 
-from tui_irl import __version__
 from tui_irl.analysis.compare import ROWS, UNITS, Group, layout_name, metric_value
 from tui_irl.analysis.stats import BOOTSTRAP_MIN_RUNS, BOOTSTRAP_RESAMPLES, LEVEL, METHOD_LABELS, Stat, method
-from tui_irl.core import atomic
-from tui_irl.core.atomic import describe
-from tui_irl.errors import UserError
+from tui_irl.base import atomic
+from tui_irl.base.atomic import describe
+from tui_irl.base.errors import UserError
+from tui_irl.base.version import __version__
 from tui_irl.session.config import SessionConfig, exported
 
 
 def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
-    """Write ``data`` to ``path`` all at once (:func:`tui_irl.core.atomic.write_atomic`).
+    """Write ``data`` to ``path`` all at once (:func:`tui_irl.base.atomic.write_atomic`).
 
     A reader sees the old file or the whole new one; the file gets the mode any new file of the
     user's gets, ``0o666`` less the umask. The folder is made if it is missing.

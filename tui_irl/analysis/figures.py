@@ -20,18 +20,18 @@ import numpy as np
 from tui_irl.analysis.compare import TABLE2_ROWS, Group
 from tui_irl.analysis.export import write_atomic
 from tui_irl.analysis.metrics import running_mean
+from tui_irl.base.errors import UserError
 from tui_irl.core.env import ACTION_NAMES
-from tui_irl.errors import UserError
 
 NAMES = ("steps_per_episode", "reward_per_episode", "mean_q_per_action", "metrics")
 
 
 def _pyplot():
     try:
-        import matplotlib
+        import matplotlib  # start-up time: matplotlib loads only to draw figures
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # start-up time: matplotlib loads only to draw figures
     except ImportError:
         raise UserError("figures need matplotlib: pip install 'tui-irl[figures]'") from None
     return plt

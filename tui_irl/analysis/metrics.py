@@ -213,8 +213,8 @@ def greedy_success(q: np.ndarray, env: Warehouse) -> np.ndarray:
 
 def _reach_probability(nxt: np.ndarray, go: np.ndarray, hit: np.ndarray) -> np.ndarray:
     """The chance that the chain of :func:`greedy_chain` ever reaches the goal, from each state."""
-    from scipy.sparse import csr_matrix, identity
-    from scipy.sparse.linalg import spsolve
+    from scipy.sparse import csr_matrix, identity  # start-up time: scipy loads only for this metric
+    from scipy.sparse.linalg import spsolve  # start-up time: scipy loads only for this metric
 
     n = hit.size
     rows = np.repeat(np.arange(n), 4)

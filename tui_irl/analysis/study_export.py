@@ -17,7 +17,7 @@ read directly (:data:`COLUMNS`):
 
 The rows are the sessions the report analyses, for the same participants (``--participants``):
 a metric's mean over a condition's rows is the report's per-condition mean. Interrupted and
-practice sessions are not rows. Texts are shown as text (:func:`~tui_irl.textsafe.shown`), as
+practice sessions are not rows. Texts are shown as text (:func:`~tui_irl.base.textsafe.shown`), as
 in the report's CSV; numbers are written with ``repr``, which reads back as the same double.
 """
 
@@ -29,9 +29,9 @@ import io
 
 from tui_irl.analysis.compare import layout_name
 from tui_irl.analysis.study_report import METRICS, StudyReport
+from tui_irl.base.textsafe import shown
 from tui_irl.core.layout import Layout
 from tui_irl.session.config import SessionConfig
-from tui_irl.textsafe import shown
 
 CONFIG_COLUMNS = tuple(f.name for f in dataclasses.fields(SessionConfig) if f.name != "seed")
 """The configuration's fields after ``seed`` and ``log``, in the order they are declared."""

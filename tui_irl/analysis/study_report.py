@@ -41,9 +41,11 @@ import numpy as np
 
 from tui_irl.analysis import inference
 from tui_irl.analysis.export import write_atomic
+from tui_irl.analysis.figures import _pyplot
 from tui_irl.analysis.metrics import session_metrics
 from tui_irl.analysis.stats import t_ci
-from tui_irl.errors import UserError
+from tui_irl.base.errors import UserError
+from tui_irl.base.textsafe import shown, shown_json
 from tui_irl.session.log import read_log
 from tui_irl.session.study import (
     DONE,
@@ -60,7 +62,6 @@ from tui_irl.session.study import (
     participant_files,
     read_json,
 )
-from tui_irl.textsafe import shown, shown_json
 
 LEVEL = 0.95
 METRICS: tuple[tuple[str, str], ...] = (
@@ -845,8 +846,6 @@ def write_figures(rep: StudyReport, folder: str | Path, *, force: bool = False) 
     interval; ``order_effects``: each metric by position. A panel per metric with a mean at two
     points or more; shares in per cent, as in the tables.
     """
-    from tui_irl.analysis.figures import _pyplot
-
     plt = _pyplot()
     written: list[Path] = []
     per = rep.per_condition()

@@ -2,7 +2,7 @@
 
 :class:`WarehouseEnv` is registered with Gymnasium as ``tui_irl/Warehouse-v0`` (with
 ``max_episode_steps=120``) as soon as Gymnasium is imported in an environment tui-irl is installed
-in (:mod:`tui_irl.gym_plugin`); importing this package registers it too (at once if Gymnasium is
+in (:mod:`tui_irl.core.registration`); importing this package registers it too (at once if Gymnasium is
 loaded, else when it is).
 
 The names below are loaded on first use (PEP 562): importing one module of the core — the
@@ -13,8 +13,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from tui_irl import gym_plugin
-from tui_irl.lazy import lazy_exports
+from tui_irl.base.lazy import lazy_exports
 
 _WHERE = {
     "AGENTS": "agents", "QLearning": "agents", "Sarsa": "agents", "TabularAgent": "agents", "load_q": "agents",
@@ -45,8 +44,6 @@ __all__ = [
     "train",
     "value_iteration",
 ]
-
-gym_plugin.install()
 
 
 __getattr__, __dir__ = lazy_exports(__name__, _WHERE, globals())

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from tui_irl.base.errors import UserError
 from tui_irl.core.rules import decayed, egreedy, td_step, td_target
-from tui_irl.errors import UserError
 
 
 class AgentConfigError(UserError):

@@ -4,7 +4,7 @@
 pictures — without Gymnasium, so the session loop, the sweep engine and the metrics run (and the
 app's first screen draws) without importing it. ``WarehouseEnv``, the Gymnasium environment, is
 :class:`Warehouse` plus ``gymnasium.Env`` and the two ``Discrete`` spaces; it lives in
-:mod:`tui_irl.core.gym_env` and is loaded from there on first use of ``env.WarehouseEnv``.
+:mod:`tui_irl.core.gym_env` (``tui_irl.core.WarehouseEnv`` loads it on first use).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from tui_irl.core.draw import draw_frame
 from tui_irl.core.layout import Cell, Layout, LayoutError, load_layout
-from tui_irl.gym_plugin import ENV_ID, MAX_EPISODE_STEPS, register_envs  # noqa: F401 (re-exported)
+from tui_irl.core.registration import ENV_ID, MAX_EPISODE_STEPS, register_envs  # noqa: F401 (re-exported)
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 ACTION_NAMES = ("UP", "DOWN", "LEFT", "RIGHT")
@@ -318,18 +318,10 @@ class Warehouse:
         self.t = int(t)
 
 
-def __getattr__(name: str) -> Any:
-    if name == "WarehouseEnv":  # the Gymnasium environment, which imports Gymnasium
-        from tui_irl.core.gym_env import WarehouseEnv
-
-        return WarehouseEnv
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def register() -> None:
     """Register :class:`WarehouseEnv` with Gymnasium as :data:`ENV_ID` (idempotent).
 
     An installed tui-irl also registers it whenever Gymnasium is imported (see
-    :mod:`tui_irl.gym_plugin`), with the same spec: ``max_episode_steps=120``.
+    :mod:`tui_irl.core.registration`), with the same spec: ``max_episode_steps=120``.
     """
     register_envs()

@@ -20,9 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from tui_irl.core.files import UnreadableFile, read_regular
-from tui_irl.errors import UserError
-from tui_irl.limits import MAX_LAYOUT_BYTES, whole_number
+from tui_irl.base.errors import UserError
+from tui_irl.base.files import UnreadableFile, read_regular
+from tui_irl.base.limits import MAX_LAYOUT_BYTES, whole_number
 
 Cell = tuple[int, int]
 
@@ -255,7 +255,7 @@ class Layout:
 
     @classmethod
     def from_file(cls, path: str | Path) -> Layout:
-        """Read a layout file (a regular file of at most :data:`~tui_irl.limits.MAX_LAYOUT_BYTES`).
+        """Read a layout file (a regular file of at most :data:`~tui_irl.base.limits.MAX_LAYOUT_BYTES`).
 
         Raises:
             LayoutError: if the file cannot be read or parsed.

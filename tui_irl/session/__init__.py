@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from tui_irl.lazy import lazy_exports
+from tui_irl.base.lazy import lazy_exports
 
 _WHERE = {
     "BatchResult": "batch", "run_batch": "batch",

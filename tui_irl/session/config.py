@@ -6,7 +6,7 @@ session log, so a log alone is enough to rebuild (replay) its session.
 
 Each field is declared here once, with its type, default, bounds or choices and help text
 (:class:`Setting`, in the field's metadata). Everything else is derived from that declaration:
-the command line's options (:mod:`tui_irl.cli`), the bounds every option and value is checked
+the command line's options (:mod:`tui_irl.cli.main`), the bounds every option and value is checked
 against (:func:`bounds`), the keys of a study protocol's condition, the columns of the CSV export,
 the log reader's check of a header's configuration and the published JSON Schema of the log
 (:mod:`tui_irl.session.records`). Adding a hyperparameter is one field below (and the code that
@@ -23,9 +23,19 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from tui_irl.base.errors import UserError
+from tui_irl.base.limits import (
+    MAX_CELL_SIZE,
+    MAX_COUNT,
+    MAX_REWARD,
+    MAX_SEED,
+    MIN_CELL_SIZE,
+    BoundsError,
+    Number,
+    Whole,
+)
 from tui_irl.core.layout import Layout, LayoutError
-from tui_irl.errors import UserError
-from tui_irl.limits import MAX_CELL_SIZE, MAX_COUNT, MAX_REWARD, MAX_SEED, MIN_CELL_SIZE, BoundsError, Number, Whole
+from tui_irl.session.teacher import parse_teacher
 
 ALGORITHMS = ("q", "sarsa")
 """Learning rules (:data:`tui_irl.core.agents.AGENTS` implements each)."""
@@ -149,8 +159,6 @@ class SessionConfig:
         if not isinstance(self.layout, Layout):
             raise ConfigError("layout must be a Layout")
         # Teacher specs are parsed by the teachers module (numpy): imported when first needed.
-        from tui_irl.session.teachers import parse_teacher
-
         parse_teacher(self.teacher)
 
     def exploration(self) -> tuple[float, float, float]:

@@ -30,9 +30,9 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from tui_irl.core.files import UnreadableFile, read_regular
-from tui_irl.errors import LogFormatError, UserError
-from tui_irl.limits import MAX_LOG_BYTES
+from tui_irl.base.errors import LogFormatError, UserError
+from tui_irl.base.files import UnreadableFile, read_regular
+from tui_irl.base.limits import MAX_LOG_BYTES
 from tui_irl.session.config import PRESETS, SessionConfig
 from tui_irl.session.logline import CHAINED, HASH_DIGITS, SCHEMA, SELF_CONTAINED, TOOL, digest, split_hash
 from tui_irl.session.records import (
@@ -51,6 +51,7 @@ from tui_irl.session.records import (
     header_shape,
 )
 from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Number, Record, Shape, Text, Whole
+from tui_irl.session.teacher import TEACHER_NAMES, parse_teacher
 
 SCHEMAS = (1, 2, 3)
 """The schemas it reads (:data:`SCHEMA`, from :mod:`.logline`, is the one it writes)."""
@@ -278,8 +279,6 @@ def _check_record(rec: object, where: str, schema: int) -> dict:
 
 
 def _check_who(who: str, where: str) -> None:
-    from tui_irl.session.teachers import TEACHER_NAMES
-
     if who != "human" and not (who.startswith("teacher:") and who[8:] in TEACHER_NAMES):
         raise LogFormatError(
             f"{where}: step field 'who' must be human or teacher:<{'|'.join(TEACHER_NAMES)}>, not {_show(who)}"
@@ -337,8 +336,6 @@ def _check_header(rec: dict, where: str) -> SessionConfig:
 
 def _check_teacher_model(rec: dict, cfg: SessionConfig, where: str, schema: int) -> None:
     """A schema 3 header holds ``teacher_model`` exactly when its teacher is ``model:PATH``."""
-    from tui_irl.session.teachers import parse_teacher
-
     fitted = parse_teacher(cfg.teacher).name == "model"
     if "teacher_model" not in rec:
         if fitted and schema >= SELF_CONTAINED:

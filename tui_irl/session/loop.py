@@ -59,13 +59,13 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
+from tui_irl.base.errors import UserError
+from tui_irl.base.limits import MAX_REWARD
 from tui_irl.core.agents import AGENTS, TabularAgent
 from tui_irl.core.env import Warehouse
 from tui_irl.core.planning import Plan, value_iteration
 from tui_irl.core.rng import UniformStream
 from tui_irl.core.rules import egreedy
-from tui_irl.errors import UserError
-from tui_irl.limits import MAX_REWARD
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.logline import SCHEMA, SELF_CONTAINED
 from tui_irl.session.modes import defers_update, executes, human_reward_used, learned_reward

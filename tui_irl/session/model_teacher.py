@@ -30,12 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
+from tui_irl.base.errors import UserError
+from tui_irl.base.files import path_too_long, shortened
 from tui_irl.core.env import Warehouse
-from tui_irl.core.files import path_too_long, shortened
 from tui_irl.core.layout import Layout
 from tui_irl.core.planning import value_iteration
-from tui_irl.errors import UserError
-from tui_irl.session.teachers import Teacher, TeacherSpec
+from tui_irl.session.teacher import Teacher, TeacherSpec, parse_teacher
 
 MIN_DECISIONS = 5
 """Decisions of a kind (optimal / non-optimal proposal) a state needs for its own estimate."""
@@ -173,6 +173,7 @@ def fit_model(spec: str) -> HumanModel:
 
 @lru_cache(maxsize=16)
 def _fit(paths: tuple[str, ...], _mtimes: tuple[int, ...]) -> HumanModel:
+    # start-up time: the log reader loads only to fit a model (not for the app's first screen)
     from tui_irl.session.log import read_log_and_digest
 
     pooled = np.zeros(4, np.int64)
@@ -225,8 +226,6 @@ def session_rates(spec: str, layout: Layout) -> FittedRates:
     Raises:
         UserError: as :func:`fit_model`.
     """
-    from tui_irl.session.teachers import parse_teacher
-
     return fit_model(parse_teacher(spec).path).rates(layout, layout.n_cells)
 
 

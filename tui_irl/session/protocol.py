@@ -43,11 +43,11 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from tui_irl.base.errors import UserError
+from tui_irl.base.textsafe import shown
 from tui_irl.core.layout import Layout, LayoutError, load_layout, parse_cell, parse_size
-from tui_irl.errors import UserError
 from tui_irl.session.config import PRESETS, SessionConfig, declared, preset_values, tunable, value_type
 from tui_irl.session.toml_lines import key_lines, line_of
-from tui_irl.textsafe import shown
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -18,12 +18,12 @@ import re
 import sys
 from pathlib import Path
 
-from tui_irl import limits
+from tui_irl.base import limits
+from tui_irl.base.textsafe import shown
 from tui_irl.core.layout import MAX_SIDE
 from tui_irl.session import config as _config
 from tui_irl.session.logline import HASH_DIGITS, SCHEMA, TOOL
 from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Number, Record, Shape, Text, Whole
-from tui_irl.textsafe import shown
 
 INT64 = 2**63 - 1
 N_ACTIONS = 4

@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING
 from tui_irl.session.log import SessionLog
 from tui_irl.session.logline import CHAINED, SELF_CONTAINED
 from tui_irl.session.loop import STEP_FIELDS, Episode, Session, Step
+from tui_irl.session.model_teacher import FittedRates as Rates
+from tui_irl.session.writer import open_log
 
 if TYPE_CHECKING:
     from tui_irl.session.model_teacher import FittedRates
@@ -187,7 +189,6 @@ def teacher_model(log: SessionLog) -> FittedRates | None:
     record = log.teacher_model
     if record is None:
         return None
-    from tui_irl.session.model_teacher import FittedRates as Rates
 
     return Rates.from_record(record)
 
@@ -265,8 +266,6 @@ def branch(log: SessionLog, frames: int, sessions_dir=None):
     Raises:
         UserError: if the new log cannot be created.
     """
-    from tui_irl.session.writer import open_log
-
     step = 0
     done = 0
     for rec in log.records:

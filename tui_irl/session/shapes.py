@@ -20,7 +20,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from tui_irl.limits import MAX_SEED
+from tui_irl.base.limits import MAX_SEED
 
 MAX_ITEMS = 100_000
 """The most items of a list whose shape names no other bound."""

@@ -42,22 +42,21 @@ once with the holder's pid, host and start. (POSIX only: ``fcntl``.)
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import errno
-import fcntl
 import json
 import os
 import re
-import socket
 import stat
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from tui_irl.core.atomic import describe, write_atomic
-from tui_irl.core.files import UnreadableFile, path_too_long, read_regular, shortened
-from tui_irl.errors import UserError
+from tui_irl.base import locks
+from tui_irl.base.atomic import describe, write_atomic
+from tui_irl.base.errors import UserError
+from tui_irl.base.files import UnreadableFile, make_folders, path_too_long, read_regular, shortened
+from tui_irl.base.textsafe import shown
 from tui_irl.session.logline import digest, json_line, split_hash
 from tui_irl.session.protocol import (
     NAME_RE,
@@ -82,7 +81,6 @@ from tui_irl.session.study_files import (
     ShapeError,
     check,
 )
-from tui_irl.textsafe import shown
 
 STUDY_FILE = "study.json"
 PROGRESS_FILE = "progress.json"
@@ -90,17 +88,19 @@ MAX_STUDY_FILE_BYTES = 16 << 20
 """The largest ``study.json`` or ``progress.json`` read (a participant's is a few KiB)."""
 REGISTRY_WAIT_SECONDS = 5.0
 """How long a participant who registers waits for others registering at the same moment."""
-BUSY_SECONDS = 0.1
-"""How long :meth:`Lock.acquire` tries again while a lock is taken: :meth:`Lock.holder` takes it
-for a moment to look."""
-
-
 class StudyError(UserError):
     """A study folder or participant that cannot be used as asked."""
 
 
-class LockHeld(StudyError):
-    """A lock that another process (or another lock of this one) holds; the message names it."""
+class LockHeld(StudyError, locks.LockHeld):
+    """A participant's lock that another process holds; the message names it."""
+
+
+class Lock(locks.Lock):
+    """The participant lock (:class:`tui_irl.base.locks.Lock`), its errors a :class:`StudyError`."""
+
+    error = StudyError
+    held_error = LockHeld
 
 
 def _now() -> str:
@@ -142,49 +142,8 @@ def _abridged(path: str | Path) -> str:
     return shortened(path, 200)
 
 
-def _make_folders(folder: Path) -> list[Path]:
-    """Make ``folder`` and the parents it lacks, one by one; returns those made, deepest first.
-
-    (``Path.mkdir(parents=True)`` recurses once per missing folder: 2,000 of them end in
-    ``RecursionError``.)
-
-    Raises:
-        StudyError: naming the folder if it cannot be made.
-    """
-    missing: list[Path] = []
-    for f in (folder, *folder.parents):
-        try:
-            if f.is_dir():
-                break
-        except OSError:
-            pass  # mkdir says why
-        missing.append(f)
-    made: list[Path] = []
-    for f in reversed(missing):
-        try:
-            f.mkdir()
-        except FileExistsError:
-            if f.is_dir():  # made by another process meanwhile
-                continue
-            _remove_empty(made[::-1])
-            raise StudyError(f"cannot make folder {_abridged(folder)}: a file is in the way") from None
-        except OSError as exc:
-            _remove_empty(made[::-1])
-            reason = "a file is in the way" if isinstance(exc, NotADirectoryError) else describe(exc)
-            raise StudyError(f"cannot make folder {_abridged(folder)}: {reason}") from None
-        made.append(f)
-    return made[::-1]
-
-
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders (deepest first) that are still empty."""
-    for f in folders:
-        with contextlib.suppress(OSError):
-            f.rmdir()
-
-
 def write_json_atomic(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON to ``path`` atomically (:func:`tui_irl.core.atomic.write_atomic`).
+    """Write ``data`` as JSON to ``path`` atomically (:func:`tui_irl.base.atomic.write_atomic`).
 
     Raises:
         StudyError: if it cannot be written (the old file, if any, is left as it was).
@@ -248,133 +207,6 @@ def read_json(path: Path, kind: str) -> dict:
         raise StudyError(f"{_abridged(path)}: participant is {data['participant']!r}, but the file is in "
                          f"the folder of {path.parent.name!r}")
     return data
-
-
-class Lock:
-    """An exclusive lock: ``flock`` on a lock file, which the kernel lets go when its holder ends.
-
-    However the holder ends (SIGKILL included), its lock ends with it, so there is no stale lock
-    to detect and take over: a lock file left by a process that is gone, or by an earlier version
-    of tui-irl (whose lock was the file's being there), holds nothing. The file holds the holder's
-    ``{"pid", "host", "since"}`` for the message that refuses a second process, and is removed
-    on :meth:`release`.
-
-    Raises:
-        LockHeld: from :meth:`acquire` if another process (or another lock of this one) holds it.
-    """
-
-    def __init__(self, path: Path, what: str) -> None:
-        self.path = path
-        self.what = what
-        self._fd: int | None = None
-
-    @property
-    def held(self) -> bool:
-        """Whether this object holds the lock."""
-        return self._fd is not None
-
-    def holder(self) -> dict | None:
-        """The record of the process that holds the lock, or None if no process holds it."""
-        try:
-            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK)
-        except OSError:  # no lock file: free (one that cannot be opened cannot be locked either)
-            return None
-        try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # shared: lookers do not stop each other
-            except BlockingIOError:
-                return _record(fd)
-            fcntl.flock(fd, fcntl.LOCK_UN)
-            return None
-        finally:
-            os.close(fd)
-
-    def acquire(self) -> Lock:
-        """Take the lock, or refuse at once (within :data:`BUSY_SECONDS`) if it is held.
-
-        Raises:
-            StudyError: naming the holder if the lock is held; naming the file if it cannot be made.
-        """
-        if self._fd is not None:
-            return self
-        made = _make_folders(self.path.parent)
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as exc:
-                _remove_empty(made)
-                raise StudyError(f"cannot create lock {_abridged(self.path)}: {describe(exc)}") from None
-            if not _flock(fd):
-                holder = _record(fd)
-                os.close(fd)
-                raise LockHeld(f"{self.what} is running already (pid {holder['pid']} on {holder['host']}, "
-                                 f"since {holder['since']})")
-            if _same_file(fd, self.path):
-                break
-            os.close(fd)  # released and removed between the open and the lock: lock the new file
-        record = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": _now()}).encode()
-        try:
-            os.ftruncate(fd, 0)
-            if os.pwrite(fd, record, 0) != len(record):
-                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        except OSError as exc:  # a full disk: leave no empty lock file behind
-            with contextlib.suppress(OSError):
-                self.path.unlink()
-            os.close(fd)
-            _remove_empty(made)
-            raise StudyError(f"cannot write lock {_abridged(self.path)}: {describe(exc)}") from None
-        self._fd = fd
-        return self
-
-    def release(self) -> None:
-        """Let the lock go and remove its file (only while it is still this lock's file)."""
-        if self._fd is None:
-            return
-        fd, self._fd = self._fd, None
-        if _same_file(fd, self.path):
-            with contextlib.suppress(OSError):
-                self.path.unlink()  # still locked here: a process that opened it meanwhile sees it gone
-        os.close(fd)
-
-    def __enter__(self) -> Lock:
-        return self.acquire()
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
-
-def _flock(fd: int) -> bool:
-    """Lock ``fd`` exclusively without waiting; True if taken (tried again for :data:`BUSY_SECONDS`)."""
-    deadline = time.monotonic() + BUSY_SECONDS
-    while True:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            return True
-        except BlockingIOError:
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.005)
-
-
-def _same_file(fd: int, path: Path) -> bool:
-    """Whether ``path`` still names the file open as ``fd``."""
-    try:
-        a, b = os.fstat(fd), os.stat(path)
-    except OSError:
-        return False
-    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
-
-
-def _record(fd: int) -> dict:
-    """The holder's record in a lock file, ``?`` for what it does not say (it may be being written)."""
-    try:
-        info = json.loads(os.pread(fd, 4096, 0))
-    except (OSError, ValueError):
-        info = None
-    if not isinstance(info, dict):
-        info = {}
-    return {"pid": str(info.get("pid", "?")), "host": str(info.get("host", "?")),
-            "since": str(info.get("since", "just now"))}
 
 
 def _exists(path: Path) -> bool:
@@ -547,7 +379,7 @@ class Study:
                 data["protocol_sha256"] = self.protocol.sha256
             if participant not in data["participants"]:
                 data["participants"].append(participant)
-            _make_folders(self.folder)
+            make_folders(self.folder, StudyError)
             write_json_atomic(self._file, data)
             return data["participants"].index(participant)
 
@@ -638,7 +470,7 @@ class Participant:
         if protocol.practice is not None:
             sessions.append(self._entry(PRACTICE, 0))
         sessions += [self._entry(name, i) for i, name in enumerate(order, start=1)]
-        _make_folders(self.folder)
+        make_folders(self.folder, StudyError)
         self.data = {
             "format": PROGRESS_FORMAT, "version": 1, "study": protocol.name, "participant": self.id,
             "index": index, "order_method": protocol.order, "order": order,

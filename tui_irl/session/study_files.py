@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import re
 
-from tui_irl.limits import MAX_COUNT, MAX_SEED
+from tui_irl.base.limits import MAX_COUNT, MAX_SEED
 from tui_irl.session.protocol import NAME_RE, ORDERS
 from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Record, Shape, ShapeError, Text, Texts, Whole
 from tui_irl.session.shapes import at as _at

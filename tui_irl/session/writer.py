@@ -12,7 +12,7 @@ A write that fails (a full disk, a file size limit, an I/O error) leaves the wri
 it raises :class:`LogWriteError` at once and on every later call, so the session stops taking
 decisions instead of going on unlogged.
 
-The file comes into being whole (:func:`tui_irl.core.atomic.create_whole`): the header is written
+The file comes into being whole (:func:`tui_irl.base.atomic.create_whole`): the header is written
 to a file without a name (or, where the file system has none, a hidden temporary file) in the
 sessions folder, synced, and linked into place under its final name, which never replaces an
 existing file; then the folder is synced. A kill at any moment leaves no ``.jsonl`` file without
@@ -29,9 +29,9 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from tui_irl import __version__
-from tui_irl.core.atomic import create_whole, describe, write_all
-from tui_irl.errors import UserError
+from tui_irl.base.atomic import create_whole, describe, write_all
+from tui_irl.base.errors import UserError
+from tui_irl.base.version import __version__
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.logline import SCHEMA, TOOL, LineFormatter, json_line
 from tui_irl.session.loop import Episode, Step
@@ -54,7 +54,9 @@ class LogWriteError(UserError):
 
 def _fitted(config: SessionConfig) -> FittedRates:
     """The rates of ``config``'s ``model:PATH`` teacher, fitted now."""
-    from tui_irl.session.model_teacher import session_rates
+    from tui_irl.session.model_teacher import (
+        session_rates,  # start-up time: the log reader loads only for a fitted teacher's log
+    )
 
     return session_rates(config.teacher, config.layout)
 

@@ -9,6 +9,7 @@ that into one clear sentence with the fix, for the window to report.
 
 from __future__ import annotations
 
+import importlib.util
 from types import ModuleType
 
 FIX = "pip uninstall -y pygame pygame-ce && pip install pygame"
@@ -37,8 +38,6 @@ def module_problem(module: ModuleType) -> str | None:
 
 def import_pygame() -> tuple[ModuleType | None, str | None]:
     """Import pygame: ``(pygame, None)``, or ``(None, why it cannot be used)``."""
-    import importlib.util
-
     try:
         spec = importlib.util.find_spec("pygame")
     except (ImportError, ValueError) as exc:
@@ -49,7 +48,7 @@ def import_pygame() -> tuple[ModuleType | None, str | None]:
     if problem:
         return None, problem
     try:
-        import pygame
+        import pygame  # optional: pygame may be missing; checked here
     except Exception as exc:  # noqa: BLE001 - whatever a half-removed package raises
         return None, broken(f"import pygame failed: {type(exc).__name__}: {exc}")
     problem = module_problem(pygame)
