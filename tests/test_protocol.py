@@ -129,9 +129,9 @@ FORMS = [
     (BASE + "hazards = [[0, 1]]\nshelves = [[0, 1]]\n", 14, "shelf (0,1) is on the hazard"),
     (BASE + "teacher = 3\nalgo = \"q\"\n", 13, "teacher must be a string"),
     (BASE + "mode = 3\n", 13, "mode must be text"),
-    (BASE + "[conditions.extra]\nx = 1\n", 13, "unknown key 'extra'"),
+    (BASE + "[conditions.extra]\nx = 1\n", 13, "conditions[1] has an unknown key 'extra'"),
     (BASE + "\n[[questions]]\ntext = \"ok\"\n\n[[questions]]\ntext = \"ok\"\nscale = [0, 1]\nlabels = [1, 2]\n",
-     20, "labels must be two texts"),
+     20, "questions[1].labels[0] must be a text that is not blank, not 1"),
 ]
 
 

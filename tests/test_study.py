@@ -44,27 +44,30 @@ def progress(tmp_path: Path, participant: str, study: str = "demo") -> dict:
 VALID = BASE.format(episodes=3)
 BAD = [
     # (what is changed, the line named, a part of the message)
-    (VALID.replace('order = "latin"', 'order = "zigzag"'), 3, "order must be one of fixed, latin, random"),
-    (VALID.replace('name = "demo"', 'name = "my study"'), 2, "name must be 1-64 letters"),
+    (VALID.replace('order = "latin"', 'order = "zigzag"'), 3, "study.order must be one of fixed, latin, random"),
+    (VALID.replace('name = "demo"', 'name = "my study"'), 2, "study.name must be a name of 1-64 letters"),
     (VALID.replace('instructions = "Teach the robot."', 'instructions = "missing.md"'), 4, "cannot be read"),
-    (VALID.replace('instructions = "Teach the robot."', ""), 1, "needs instructions"),
+    (VALID.replace('instructions = "Teach the robot."', ""), 1, "study.instructions is missing (the instructions"),
     (VALID.replace('preset = "fast"\nalgo', 'preset = "quick"\nalgo'), 14, "unknown preset 'quick'"),
     (VALID.replace("episodes = 3\nmax_steps = 20\n\n[[questions]]", "episodes = 0\nmax_steps = 20\n\n[[questions]]"),
      16, "episodes must be at least 1"),
     (VALID.replace('algo = "sarsa"', 'algo = "dqn"'), 15, "algorithm must be one of"),
     (VALID.replace('algo = "sarsa"', 'algo = "sarsa"\nteacher = "wizard"'), 16, "unknown teacher 'wizard'"),
     (VALID.replace('algo = "sarsa"', 'algo = "sarsa"\ngoal = "x,y"'), 16, "goal must look like ROW,COL"),
-    (VALID.replace('algo = "sarsa"', 'algo = "sarsa"\ncolour = "red"'), 16, "unknown key 'colour' in [conditions]"),
+    (VALID.replace('algo = "sarsa"', 'algo = "sarsa"\ncolour = "red"'), 16, "conditions[1] has an unknown key 'colour' (allowed: name, preset, algo,"),
     (VALID.replace('name = "b"', 'name = "a"'), 13, "condition name 'a' is used twice"),
-    (VALID.replace('name = "b"', 'name = "practice"'), 13, "'practice' is reserved"),
-    (VALID.replace("scale = [1, 7]", "scale = [1, 12]"), 21, "scale must be [LOW, HIGH]"),
-    (VALID.replace('text = "How well?"', 'text = ""'), 20, "every question needs a text"),
-    (VALID.replace("scale = [1, 7]", "scale = [1, 7]\nlabels = [\"low\"]"), 22, "labels must be two texts"),
+    (VALID.replace('name = "b"', 'name = "practice"'), 13,
+     "conditions[1].name must be a name of 1-64 letters, digits, '.', '_' or '-' other than 'practice'"),
+    (VALID.replace("scale = [1, 7]", "scale = [1, 12]"), 21, "questions[0].scale must be [LOW, HIGH], whole numbers with 0 <= LOW < HIGH <= 9, "
+     "not [1, 12]"),
+    (VALID.replace('text = "How well?"', 'text = ""'), 20, "questions[0].text must be a text that is not blank, not ''"),
+    (VALID.replace("scale = [1, 7]", "scale = [1, 7]\nlabels = [\"low\"]"), 22, "questions[0].labels must be two texts [LOW, HIGH], not ['low']"),
     (VALID.replace('episodes = 3\nmax_steps = 20\n\n[[conditions]]', 'episodes = 3\nmax_steps = 20 20\n\n[[conditions]]'),
      10, "not valid TOML"),
-    (VALID + "\n[extras]\nx = 1\n", 23, "unknown table 'extras'"),
-    (VALID.split("[[conditions]]")[0], 1, "at least one [[conditions]]"),
-    (VALID.replace("[study]\n", "[study]\nmood = 1\n"), 2, "unknown key 'mood' in [study]"),
+    (VALID + "\n[extras]\nx = 1\n", 23, "the file has an unknown key 'extras' (allowed: study, conditions, questions)"),
+    (VALID.split("[[conditions]]")[0], 1, "conditions is missing (at least one [[conditions]] table)"),
+    (VALID.replace("[study]\n", "[study]\nmood = 1\n"), 2, "study has an unknown key 'mood' (allowed: name, order, instructions, consent, "
+     "practice, completion)"),
 ]
 
 
@@ -82,7 +85,7 @@ def test_a_bad_protocol_on_the_command_line_is_one_line_and_exit_2(tmp_path):
     path = write_protocol(tmp_path, VALID.replace('order = "latin"', 'order = "zigzag"'))
     done = cli("study", "run", str(path), "--participant", "p1", "--headless", cwd=tmp_path)
     assert done.returncode == 2
-    assert done.stderr.strip().splitlines() == [f"tui-irl: error: {path}:3: order must be one of fixed, latin, random, "
+    assert done.stderr.strip().splitlines() == [f"tui-irl: error: {path}:3: study.order must be one of fixed, latin, random, "
                                                 "not 'zigzag'"]
     assert not (tmp_path / "studies").exists()
 

@@ -51,17 +51,19 @@ def test_the_completion_table_gives_the_link_and_the_code(tmp_path):
 
 
 @pytest.mark.parametrize(("body", "line", "message"), [
-    ('url = "javascript:alert(1)"', 7, "completion url must be an http:// or https:// address"),
-    ('url = "ftp://example.org/x"', 7, "completion url must be an http:// or https:// address"),
-    ('url = "https:///no-host"', 7, "completion url must be an http:// or https:// address"),
+    ('url = "javascript:alert(1)"', 7, "study.completion.url must be an http:// or https:// address"),
+    ('url = "ftp://example.org/x"', 7, "study.completion.url must be an http:// or https:// address"),
+    ('url = "https:///no-host"', 7, "study.completion.url must be an http:// or https:// address"),
+    ('url = "https://[::1"', 7, "study.completion.url must be an http:// or https:// address"),
     ('url = "https://example.org/a b"', 7, "without spaces"),
-    ('url = "https://example.org/' + "x" * 3000 + '"', 7, "completion url is 3,020 characters long; at most 2,000"),
-    ('code = "' + "C" * 101 + '"', 7, "completion code is 101 characters long; at most 100"),
-    ('code = "C\\u001b[2J"', 7, "completion code must not hold control characters: 'C\\x1b[2J'"),
-    ('code = 5', 7, "completion code must be a text"),
-    ('code = ""', 7, "completion code must be a text"),
-    ('colour = "red"', 7, "unknown key 'colour' in [study.completion] (allowed: url, code)"),
-    ("", 6, "[study.completion] needs a url, a code or both"),
+    ('url = "https://example.org/' + "x" * 3000 + '"', 7, "study.completion.url is 3,020 characters long; at most 2,000"),
+    ('code = "' + "C" * 101 + '"', 7, "study.completion.code is 101 characters long; at most 100"),
+    ('code = "C\\u001b[2J"', 7, "study.completion.code must not hold control characters: 'C\\x1b[2J'"),
+    ('code = 5', 7, "study.completion.code must be a text"),
+    ('code = ""', 7, "study.completion.code must be a text"),
+    ('code = " C1"', 7, "study.completion.code must be a text without spaces around it"),
+    ('colour = "red"', 7, "study.completion has an unknown key 'colour' (allowed: url, code)"),
+    ("", 6, "study.completion needs a url, a code or both"),
 ])
 def test_a_bad_completion_table_is_named_at_its_line(tmp_path, body, line, message):
     path = write_protocol(tmp_path, with_completion(f"\n[study.completion]\n{body}\n"))

@@ -21,10 +21,14 @@
     scale = [1, 7]
     labels = ["not at all", "completely"]   # optional: the ends of the scale
 
-Every mistake is a :class:`ProtocolError` whose message starts with ``file:line:`` (the line of
-the key at fault, or of its table). Paths inside the protocol (instructions, consent, layout
-files) are relative to the protocol file. The protocol's hash (:attr:`Protocol.sha256`) covers
-the file and the text files it names, so changing any of them is detected.
+The tables, their keys, what each value must be and the defaults are declared once in
+:mod:`tui_irl.session.protocol_schema` (which also makes the protocol's JSON Schema); a
+condition's values are checked by the session configuration. Every mistake is a
+:class:`ProtocolError` whose message starts with ``file:line:`` (the line of the key at fault, or
+of its table) and names the value by its path (``questions[1].scale``). Paths inside the
+protocol (instructions, consent, layout files) are relative to the protocol file. The
+protocol's hash (:attr:`Protocol.sha256`) covers the file and the text files it names, so
+changing any of them is detected.
 
 Orders: :func:`condition_order` gives a participant's order — ``fixed`` as written; ``latin``
 a row of the balanced Latin square (:func:`balanced_latin_square`) chosen by the participant's
@@ -39,14 +43,29 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from urllib.parse import urlsplit
+from typing import cast
 
 import numpy as np
 
 from tui_irl.base.errors import UserError
-from tui_irl.base.textsafe import shown
 from tui_irl.core.layout import Layout, LayoutError, load_layout, parse_cell, parse_size
 from tui_irl.session.config import PRESETS, SessionConfig, declared, preset_values, tunable, value_type
+from tui_irl.session.protocol_schema import (
+    COMPLETION,
+    CONDITION,
+    LABELS,
+    LAYOUT_KEYS,
+    MAX_CODE,
+    MAX_URL,
+    NAME_RE,
+    ORDERS,
+    PRACTICE,
+    PROTOCOL,
+    QUESTION,
+    SCALE,
+    STUDY,
+)
+from tui_irl.session.shapes import ShapeError, check, filled
 from tui_irl.session.toml_lines import key_lines, line_of
 
 if sys.version_info >= (3, 11):
@@ -54,23 +73,14 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-ORDERS = ("fixed", "latin", "random")
-PRACTICE = "practice"
-"""The condition name of the practice session (in the log header and the progress file)."""
-NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
-"""Names of studies, conditions and participants (they become folder and file names)."""
 SESSION_KEYS = tunable()
 """A condition's configuration keys: the hyperparameters of :class:`SessionConfig`'s declaration."""
-LAYOUT_KEYS = ("layout", "size", "goal", "hazards", "shelves", "start")
-CONDITION_KEYS = ("name", "preset", *SESSION_KEYS, *LAYOUT_KEYS)
-STUDY_KEYS = ("name", "order", "instructions", "consent", "practice", "completion")
-QUESTION_KEYS = ("text", "scale", "labels")
-COMPLETION_KEYS = ("url", "code")
-MAX_URL = 2000
-"""The longest completion URL (what every browser takes)."""
-MAX_CODE = 100
-"""The longest completion code."""
-"""The keys of ``[study]``, of a condition (``[study.practice]`` has all but ``name``) and of a question."""
+CONDITION_KEYS = tuple(CONDITION.fields)
+STUDY_KEYS = tuple(STUDY.fields)
+QUESTION_KEYS = tuple(QUESTION.fields)
+COMPLETION_KEYS = tuple(COMPLETION.fields)
+"""The keys of a condition (``[study.practice]`` has all but ``name``), ``[study]``, a question and
+``[study.completion]``, as :mod:`.protocol_schema` declares them."""
 
 
 class ProtocolError(UserError):
@@ -82,9 +92,9 @@ class Question:
     """One questionnaire item, answered on a whole-number scale after each condition."""
 
     text: str
-    low: int = 1
-    high: int = 7
-    labels: tuple[str, str] = ("lowest", "highest")
+    low: int = SCALE[0]
+    high: int = SCALE[1]
+    labels: tuple[str, str] = LABELS
     """What the two ends of the scale mean (``labels = ["not at all", "completely"]``)."""
 
 
@@ -134,6 +144,8 @@ class Protocol:
     """``[study.completion]``: the link and code of the thank-you page (None without one)."""
     markdown: frozenset[str] = frozenset()
     """The texts (``instructions``, ``consent``) read from a ``.md`` file: shown as Markdown."""
+    tables: dict = field(default_factory=dict, compare=False)
+    """The protocol as TOML read it, checked against its declaration and with the defaults filled in."""
 
     @property
     def condition_names(self) -> tuple[str, ...]:
@@ -171,8 +183,6 @@ def _names_file(value: str, *suffixes: str) -> bool:
 
 def _read_text_file(base: Path, value: str, what: str, lines: _Lines, sources: list[Path]) -> str:
     """``[study]``'s ``what`` (its value): the text itself, or that of the .md/.txt file it names."""
-    if not value.strip():
-        raise lines.error(f"{what} must not be empty", "study", what)
     if not _names_file(value, ".md", ".txt"):
         return value
     path = (base / value) if not Path(value).is_absolute() else Path(value)
@@ -186,38 +196,6 @@ def _read_text_file(base: Path, value: str, what: str, lines: _Lines, sources: l
         raise lines.error(f"{what} file {value!r} is empty", "study", what)
     sources.append(path)
     return text
-
-
-def _completion(raw: object, lines: _Lines) -> Completion:
-    """``[study.completion]``: a ``url`` (http or https) and/or a ``code``, each bounded."""
-    where = ("study", "completion")
-    if not isinstance(raw, dict):
-        raise lines.error("[study.completion] must be a table with url and/or code", *where)
-    for key in raw:
-        if key not in COMPLETION_KEYS:
-            raise lines.error(f"unknown key {key!r} in [study.completion] (allowed: url, code)", *where, key)
-    if not raw:
-        raise lines.error("[study.completion] needs a url, a code or both", *where)
-    values: dict[str, str] = {}
-    for key, most in (("url", MAX_URL), ("code", MAX_CODE)):
-        if key not in raw:
-            continue
-        value = raw[key]
-        if not isinstance(value, str) or not value.strip() or value != value.strip():
-            raise lines.error(f"completion {key} must be a text without spaces around it, not {value!r:.60}",
-                              *where, key)
-        if len(value) > most:
-            raise lines.error(f"completion {key} is {len(value):,} characters long; at most {most:,}", *where, key)
-        if not value.isprintable():
-            raise lines.error(f"completion {key} must not hold control characters: '{shown(value)[:60]}'", *where, key)
-        values[key] = value
-    url = values.get("url")
-    if url is not None:
-        parts = urlsplit(url) if not re.search(r"\s", url) else None
-        if parts is None or parts.scheme.lower() not in ("http", "https") or not parts.netloc:
-            raise lines.error(f"completion url must be an http:// or https:// address without spaces, not {url[:60]!r}",
-                              *where, "url")
-    return Completion(**values)
 
 
 def _cell_value(value: object, what: str) -> tuple[int, int]:
@@ -305,23 +283,9 @@ _FLOAT_KEYS = tuple(f.name for f, _ in declared() if value_type(f) is float)
 """The keys whose whole numbers (``alpha = 1``) are read as floats, as the log records them."""
 
 
-def _condition(raw: object, lines: _Lines, where: tuple[str | int, ...], base: Path, sources: list[Path],
-               name: str | None = None) -> Condition:
-    """The condition (or, with ``name``, the practice) of the table at ``where``."""
-    table = ".".join(str(w) for w in where if isinstance(w, str))
-    if not isinstance(raw, dict):
-        raise lines.error(f"[{table}] must be a table", *where)
-    allowed = CONDITION_KEYS if name is None else tuple(k for k in CONDITION_KEYS if k != "name")
-    for key in raw:
-        if key not in allowed:
-            raise lines.error(f"unknown key {key!r} in [{table}] (allowed: {', '.join(allowed)})", *where, key)
-    if name is None:
-        name = raw.get("name")
-        if not isinstance(name, str) or not NAME_RE.fullmatch(name):
-            raise lines.error(f"every condition needs a name of 1-64 letters, digits, '.', '_' or '-', not {name!r}",
-                              *where, "name" if "name" in raw else None)
-        if name == PRACTICE:
-            raise lines.error("'practice' is reserved for [study.practice]", *where, "name")
+def _condition(raw: dict, lines: _Lines, where: tuple[str | int, ...], base: Path, sources: list[Path],
+               name: str) -> Condition:
+    """The condition (or the practice, ``name``) of the table at ``where``, its keys and name checked."""
     preset = raw.get("preset")
     if preset is not None and (not isinstance(preset, str) or preset not in PRESETS):
         raise lines.error(f"unknown preset {preset!r} (choose from {', '.join(PRESETS)})", *where, "preset")
@@ -381,80 +345,38 @@ def load_protocol(path: str | Path) -> Protocol:
     except RecursionError:  # tomllib reads nested arrays and tables by recursion
         raise ProtocolError(f"{p}:1: not valid TOML (arrays or tables nested too deeply)") from None
     lines = _Lines(p, text)
+    try:
+        check(raw, PROTOCOL)
+    except ShapeError as exc:
+        raise lines.error(str(exc), *exc.path) from None
+    tables = cast(dict, filled(raw, PROTOCOL))
+    study = tables["study"]
     base = p.parent
     sources: list[Path] = [p]
-    for key in raw:
-        if key not in ("study", "conditions", "questions"):
-            line = lines.line(key)
-            raise ProtocolError(f"{p}:{line}: unknown table {key!r} (a protocol has [study], [[conditions]], "
-                                "[[questions]])")
-    study = raw.get("study")
-    if not isinstance(study, dict):
-        raise ProtocolError(f"{p}:1: a protocol needs a [study] table with name and instructions")
-    for key in study:
-        if key not in STUDY_KEYS:
-            raise lines.error(f"unknown key {key!r} in [study] (allowed: {', '.join(STUDY_KEYS)})", "study", key)
-    name = study.get("name")
-    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
-        raise lines.error(f"[study] name must be 1-64 letters, digits, '.', '_' or '-', not {name!r}", "study",
-                          "name" if "name" in study else None)
-    order = study.get("order", "fixed")
-    if order not in ORDERS:
-        raise lines.error(f"order must be one of {', '.join(ORDERS)}, not {order!r}", "study", "order")
-    instructions = study.get("instructions")
-    if not isinstance(instructions, str):
-        raise lines.error("[study] needs instructions (text, or a .md file)", "study",
-                          "instructions" if "instructions" in study else None)
-    instructions = _read_text_file(base, instructions, "instructions", lines, sources)
-    consent = study.get("consent")
-    if consent is not None:
-        if not isinstance(consent, str):
-            raise lines.error("consent must be text or a .md file", "study", "consent")
-        consent = _read_text_file(base, consent, "consent", lines, sources)
-    completion = _completion(study["completion"], lines) if "completion" in study else None
+    instructions = _read_text_file(base, study["instructions"], "instructions", lines, sources)
+    consent = _read_text_file(base, study["consent"], "consent", lines, sources) if "consent" in study else None
+    completion = None
+    if "completion" in study:
+        completion = Completion(url=study["completion"].get("url"), code=study["completion"].get("code"))
     practice = None
     if "practice" in study:
-        practice = _condition(study["practice"], lines, ("study", "practice"), base, sources, name=PRACTICE)
-    conditions_raw = raw.get("conditions")
-    if not isinstance(conditions_raw, list) or not conditions_raw:
-        raise ProtocolError(f"{p}:1: a protocol needs at least one [[conditions]] table")
-    conditions = []
-    for i, c in enumerate(conditions_raw):
-        cond = _condition(c, lines, ("conditions", i), base, sources)
-        if any(cond.name == other.name for other in conditions):
-            raise lines.error(f"condition name {cond.name!r} is used twice", "conditions", i, "name")
-        conditions.append(cond)
-    questions = []
-    for i, q in enumerate(raw.get("questions", [])):
-        if not isinstance(q, dict):
-            raise lines.error("[[questions]] must be tables", "questions", i)
-        for key in q:
-            if key not in QUESTION_KEYS:
-                raise lines.error(f"unknown key {key!r} in [[questions]] (allowed: text, scale, labels)", "questions",
-                                  i, key)
-        qtext = q.get("text")
-        if not isinstance(qtext, str) or not qtext.strip():
-            raise lines.error("every question needs a text", "questions", i, "text" if "text" in q else None)
-        scale = q.get("scale", [1, 7])
-        if (not isinstance(scale, list) or len(scale) != 2
-                or not all(isinstance(v, int) and not isinstance(v, bool) for v in scale)
-                or not 0 <= scale[0] < scale[1] <= 9):
-            raise lines.error(f"scale must be [LOW, HIGH], whole numbers with 0 <= LOW < HIGH <= 9 (one key "
-                              f"each), not {scale!r}", "questions", i, "scale")
-        labels = q.get("labels", ["lowest", "highest"])
-        if (not isinstance(labels, list) or len(labels) != 2
-                or not all(isinstance(v, str) and v.strip() for v in labels)):
-            raise lines.error(f"labels must be two texts [LOW, HIGH], not {labels!r}", "questions", i, "labels")
-        questions.append(Question(qtext.strip(), scale[0], scale[1], (labels[0].strip(), labels[1].strip())))
+        practice = _condition(study["practice"], lines, ("study", "practice"), base, sources, PRACTICE)
+    conditions: list[Condition] = []
+    for i, c in enumerate(tables["conditions"]):
+        if any(c["name"] == other.name for other in conditions):
+            raise lines.error(f"condition name {c['name']!r} is used twice", "conditions", i, "name")
+        conditions.append(_condition(c, lines, ("conditions", i), base, sources, c["name"]))
+    questions = tuple(Question(q["text"].strip(), q["scale"][0], q["scale"][1],
+                               (q["labels"][0].strip(), q["labels"][1].strip())) for q in tables["questions"])
     digest = hashlib.sha256()
     for source in sources:
         digest.update(hashlib.sha256(source.read_bytes() if source != p else data).digest())
-    return Protocol(path=p, name=name, order=order, instructions=instructions.strip(),
+    return Protocol(path=p, name=study["name"], order=study["order"], instructions=instructions.strip(),
                     consent=consent.strip() if consent else None, practice=practice,
-                    conditions=tuple(conditions), questions=tuple(questions),
+                    conditions=tuple(conditions), questions=questions,
                     sha256=digest.hexdigest(), sources=tuple(sources), completion=completion,
                     markdown=frozenset(k for k in ("instructions", "consent")
-                                       if isinstance(study.get(k), str) and _names_file(study[k], ".md")))
+                                       if k in study and _names_file(study[k], ".md")), tables=tables)
 
 
 def balanced_latin_square(k: int) -> list[list[int]]:
@@ -499,6 +421,9 @@ def condition_order(protocol: Protocol, participant: str, index: int) -> list[st
 
 
 __all__ = [
+    "LAYOUT_KEYS",
+    "MAX_CODE",
+    "MAX_URL",
     "NAME_RE",
     "ORDERS",
     "PRACTICE",

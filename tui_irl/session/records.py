@@ -16,12 +16,11 @@ from __future__ import annotations
 import json
 import re
 import sys
-from pathlib import Path
 
 from tui_irl.base import limits
-from tui_irl.base.textsafe import shown
 from tui_irl.core.layout import MAX_SIDE
 from tui_irl.session import config as _config
+from tui_irl.session import shapes
 from tui_irl.session.logline import HASH_DIGITS, SCHEMA, TOOL
 from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Number, Record, Shape, Text, Whole
 
@@ -172,16 +171,8 @@ def schema_text() -> str:
 
 def write_schema(argv: list[str]) -> int:
     """``python -m tui_irl.session.records FILE``: write :func:`schema_text` to FILE; the exit status."""
-    if len(argv) != 1 or not argv[0].strip():
-        print("usage: python -m tui_irl.session.records FILE  (the log's JSON Schema, e.g. docs/log-schema.json)",
-              file=sys.stderr)
-        return 2
-    try:
-        Path(argv[0]).write_text(schema_text(), encoding="utf-8")
-    except OSError as exc:
-        print(f"tui-irl: error: cannot write {shown(argv[0])}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    return 0
+    return shapes.write_schema(argv, "tui_irl.session.records", "the log's JSON Schema, e.g. docs/log-schema.json",
+                               schema_text)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from __future__ import annotations
 import re
 
 from tui_irl.base.limits import MAX_COUNT, MAX_SEED
-from tui_irl.session.protocol import NAME_RE, ORDERS
+from tui_irl.session.protocol_schema import NAME, ORDERS, SCALE_BOUNDS
 from tui_irl.session.shapes import Exactly, Flag, ListOf, Maybe, Record, Shape, ShapeError, Text, Texts, Whole
 from tui_irl.session.shapes import at as _at
 from tui_irl.session.shapes import check as check
@@ -36,11 +36,10 @@ MAX_VISITS = 100
 
 
 # --- the declarations -----------------------------------------------------------------------------
-NAME = Text(pattern=NAME_RE, meaning="a name of 1-64 letters, digits, '.', '_' or '-'")
 FILE_NAME = Text(pattern=re.compile(r"(?!\.\.?$)[^/\\\x00]{1,255}"), meaning="a file name (no folder)")
 SHA256 = Text(pattern=re.compile(r"[0-9a-f]{64}"), meaning="64 hexadecimal digits")
 WHEN = Text(meaning="a time")
-SCALE = Whole(0, 9)  # the protocol's bounds of a question's scale
+SCALE = Whole(SCALE_BOUNDS.low, SCALE_BOUNDS.high)  # the protocol's bounds of a question's scale
 
 
 def _question_rule(q: dict, where: str) -> None:
