@@ -1,4 +1,5 @@
-"""The configuration is declared once: the options, bounds, protocol keys, export and log checks follow it."""
+"""The configuration, the log and the protocol are declared once: the options, bounds, protocol checks, export,
+log checks and published schemas follow them."""
 
 from __future__ import annotations
 
@@ -8,6 +9,11 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 import pytest
 
@@ -191,22 +197,181 @@ def test_a_field_added_in_one_place_reaches_the_cli_the_checks_the_export_and_th
                              "maximum": 1.0}
 
 
+SCHEMA_WRITERS = ["tui_irl.session.records", "tui_irl.session.protocol_schema"]
+"""The modules that write a published schema (``python -m MODULE FILE``)."""
+
+
+@pytest.mark.parametrize("module", SCHEMA_WRITERS)
 @pytest.mark.parametrize(("args", "message"), [
     (["/dev/full"], "tui-irl: error: cannot write /dev/full: No space left on device"),
-    ([], "usage: python -m tui_irl.session.records FILE"),
-    (["/nonexistent-folder/\x1b[31mlog-schema.json"], "cannot write /nonexistent-folder/\\x1b[31mlog-schema.json"),
+    ([], "usage: python -m {module} FILE"),
+    (["/nonexistent-folder/\x1b[31mschema.json"], "cannot write /nonexistent-folder/\\x1b[31mschema.json"),
 ], ids=["full-disk", "no-file", "missing-folder"])
-def test_writing_the_schema_fails_in_one_line(tmp_path, args, message):
-    done = subprocess.run([sys.executable, "-m", "tui_irl.session.records", *args], cwd=tmp_path,
+def test_writing_the_schema_fails_in_one_line(tmp_path, module, args, message):
+    done = subprocess.run([sys.executable, "-m", module, *args], cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
-    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+    assert message.format(module=module) in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
 
 
-def test_the_schema_is_written_where_it_is_asked(tmp_path):
-    from tui_irl.session.records import schema_text
+@pytest.mark.parametrize("module", SCHEMA_WRITERS)
+def test_the_schema_is_written_where_it_is_asked(tmp_path, module):
+    import importlib
 
-    done = subprocess.run([sys.executable, "-m", "tui_irl.session.records", str(tmp_path / "s.json")],
+    done = subprocess.run([sys.executable, "-m", module, str(tmp_path / "s.json")],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert json.loads((tmp_path / "s.json").read_text(encoding="utf-8")) == json.loads(schema_text())
+    expected = importlib.import_module(module).schema_text()
+    assert json.loads((tmp_path / "s.json").read_text(encoding="utf-8")) == json.loads(expected)
+
+
+# --- the protocol's tables --------------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parent.parent
+PROTOCOL = """\
+[study]
+name = "s"
+instructions = "Teach the robot."
+{study}
+[[conditions]]
+name = "a"
+
+[[questions]]
+text = "How well?"
+
+[[questions]]
+text = "How hard?"
+{question}
+"""
+
+
+def _load(tmp_path: Path, study: str = "", question: str = ""):
+    from tui_irl.session.protocol import load_protocol
+
+    path = tmp_path / "p.toml"
+    path.write_text(PROTOCOL.format(study=study, question=question), encoding="utf-8")
+    return path, load_protocol(path)
+
+
+def _refused(tmp_path: Path, study: str = "", question: str = "") -> str:
+    from tui_irl.session.protocol import ProtocolError
+
+    with pytest.raises(ProtocolError) as err:
+        _load(tmp_path, study, question)
+    return str(err.value).replace(str(tmp_path / "p.toml"), "P")
+
+
+def test_the_published_protocol_schema_is_the_one_the_declaration_makes():
+    from tui_irl.session.protocol_schema import schema_text
+
+    published = ROOT / "docs" / "protocol-schema.json"
+    assert published.read_text(encoding="utf-8") == schema_text(), (
+        "run: python -m tui_irl.session.protocol_schema docs/protocol-schema.json")
+
+
+def _every_key_protocol() -> str:
+    from test_protocol import protocol
+
+    return protocol((-1, ""), "")[0]
+
+
+def test_the_protocols_the_loader_takes_fit_the_schema():
+    jsonschema = pytest.importorskip("jsonschema")
+    from tui_irl.session.protocol_schema import protocol_schema
+
+    validator = jsonschema.Draft202012Validator(protocol_schema())
+    for text in (_every_key_protocol(), (ROOT / "examples" / "q-vs-sarsa.toml").read_text(encoding="utf-8")):
+        assert [e.message for e in validator.iter_errors(tomllib.loads(text))] == []
+
+
+@pytest.mark.parametrize(("change", "path"), [
+    (lambda d: d["study"].__setitem__("mood", 1), ""),
+    (lambda d: d["study"].pop("instructions"), ""),
+    (lambda d: d["study"].__setitem__("order", "zigzag"), "order"),
+    (lambda d: d["study"].__setitem__("name", "my study"), "name"),
+    (lambda d: d["study"]["completion"].__setitem__("url", "ftp://example.org/x"), "completion.url"),
+    (lambda d: d["questions"][1].__setitem__("scale", [1, 12]), "1.scale.1"),
+    (lambda d: d["questions"][0].__setitem__("labels", ["low"]), "0.labels"),
+    (lambda d: d["conditions"][1].__setitem__("colour", "red"), "1"),
+    (lambda d: d.__setitem__("conditions", []), "conditions"),
+], ids=["unknown-key", "missing", "order", "name", "url", "scale", "labels", "condition-key", "no-condition"])
+def test_the_protocol_schema_refuses_what_the_loader_refuses(tmp_path, change, path):
+    jsonschema = pytest.importorskip("jsonschema")
+    from tui_irl.session.protocol import ProtocolError, load_protocol
+    from tui_irl.session.protocol_schema import protocol_schema
+
+    document = tomllib.loads(_every_key_protocol())
+    written = tmp_path / "p.toml"
+    written.write_text(_as_toml(document), encoding="utf-8")
+    assert load_protocol(written).condition_names == ("c1", "c2")
+    change(document)
+    errors = list(jsonschema.Draft202012Validator(protocol_schema()).iter_errors(document))
+    assert errors and all(".".join(map(str, e.absolute_path)).endswith(path) for e in errors), (
+        [(list(e.absolute_path), e.message) for e in errors])
+    written.write_text(_as_toml(document), encoding="utf-8")
+    with pytest.raises(ProtocolError):
+        load_protocol(written)
+
+
+def _as_toml(document: dict) -> str:
+    """``document`` as TOML, each table inline: JSON's texts, numbers and lists are TOML's, and an
+    object is an inline table once its ``"key": `` is written ``"key" = `` (no text here holds ``": ``)."""
+    return "".join(f"{key} = {json.dumps(value, ensure_ascii=False)}\n".replace('": ', '" = ')
+                   for key, value in document.items())
+
+
+def test_a_protocol_field_added_in_one_place_reaches_the_checks_the_defaults_and_the_schema(tmp_path, monkeypatch):
+    from tui_irl.session import protocol_schema
+    from tui_irl.session.shapes import Flag, Whole
+
+    monkeypatch.setitem(protocol_schema.STUDY.fields, "minutes", Whole(1, 600))
+    monkeypatch.setitem(protocol_schema.STUDY.defaults, "minutes", 20)
+    monkeypatch.setitem(protocol_schema.STUDY.docs, "minutes", "the time a participant is told to set aside")
+    monkeypatch.setitem(protocol_schema.QUESTION.fields, "required", Flag())
+    monkeypatch.setitem(protocol_schema.QUESTION.defaults, "required", False)
+
+    # accepted, and in the protocol's checked tables (its default where it is left out)
+    _, taken = _load(tmp_path, study="minutes = 45\n", question="required = true\n")
+    assert taken.tables["study"]["minutes"] == 45
+    assert [q["required"] for q in taken.tables["questions"]] == [False, True]
+    assert _load(tmp_path)[1].tables["study"]["minutes"] == 20
+    # its bounds refused, naming its path and its line
+    assert _refused(tmp_path, study="minutes = 0\n") == "P:4: study.minutes must be a whole number from 1 to 600, not 0"
+    assert _refused(tmp_path, study="minutes = 6e2\n") == (
+        "P:4: study.minutes must be a whole number from 1 to 600, not 600.0")
+    assert _refused(tmp_path, question="required = 1\n") == "P:13: questions[1].required must be true or false, not 1"
+    # named among the keys a table allows
+    assert _refused(tmp_path, study="mood = 1\n").endswith("(allowed: name, order, instructions, consent, practice, "
+                                                            "completion, minutes)")
+    # and in the schema
+    schema = protocol_schema.protocol_schema()["properties"]
+    assert schema["study"]["properties"]["minutes"] == {
+        "description": "the time a participant is told to set aside", "type": "integer", "minimum": 1,
+        "maximum": 600, "default": 20}
+    assert schema["questions"]["items"]["properties"]["required"] == {"type": "boolean", "default": False}
+    assert "minutes" not in schema["study"]["required"] and "required" not in schema["questions"]["items"]["required"]
+
+
+@pytest.mark.parametrize(("protocol", "message"), [
+    ("questions = 3\n[study]\nname = \"s\"\ninstructions = \"i\"\n[[conditions]]\nname = \"a\"\n",
+     "P:1: questions must be at most 100,000 [[questions]] tables, not 3"),
+    ("[study]\nname = \"s\"\ninstructions = \"i\"\ncompletion.url = \"https://[::1\"\n[[conditions]]\nname = \"a\"\n",
+     "P:4: study.completion.url must be an http:// or https:// address without spaces, not 'https://[::1'"),
+    ("[study]\nname = \"s\"\ninstructions = \"i\"\n\"\\u001b[2J\\u202e" + "k" * 5000 + "\" = 1\n",
+     "P:4: study has an unknown key '\\x1b[2J\\u202ekkkkkkkkkkkkkkkkkkkkkkk... (allowed: name, order, "
+     "instructions, consent, practice, completion)"),
+    ("[study]\nname = \"s\"\ninstructions = \"i\"\n[[conditions]]\nname = \"a\"\n[[questions]]\ntext = \"q\"\n"
+     "scale = [true, 3]\n", "P:8: questions[0].scale must be [LOW, HIGH], whole numbers with 0 <= LOW < HIGH <= 9, "
+     "not [True, 3]"),
+    ("[study]\nname = \"s\"\ninstructions = \"  \\n \"\n[[conditions]]\nname = \"a\"\n",
+     "P:3: study.instructions must be a text that is not blank, or the name of a .md or .txt file, not '  \\n '"),
+], ids=["questions-not-tables", "unclosed-ipv6-url", "hostile-key", "true-as-a-number", "blank-instructions"])
+def test_a_hostile_protocol_is_one_line_naming_the_field(tmp_path, protocol, message):
+    from tui_irl.session.protocol import ProtocolError, load_protocol
+
+    path = tmp_path / "p.toml"
+    path.write_text(protocol, encoding="utf-8")
+    with pytest.raises(ProtocolError) as err:
+        load_protocol(path)
+    assert str(err.value).replace(str(path), "P") == message

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from tui_irl.core.layout import MAX_SIDE
 from tui_irl.session.config import PRESETS, tunable
 from tui_irl.session.records import config_shape
-from tui_irl.session.shapes import Either, ListOf, Record, Shape, ShapeError, Span, Text, Whole, write_schema
+from tui_irl.session.shapes import MAX_ITEMS, Either, ListOf, Record, Shape, ShapeError, Span, Text, Whole, write_schema
 
 ORDERS = ("fixed", "latin", "random")
 PRACTICE = "practice"
@@ -157,8 +157,8 @@ QUESTION = Record({
 })
 """A ``[[questions]]`` table."""
 PROTOCOL = Record({
-    "study": STUDY, "conditions": ListOf(CONDITION, least=1, meaning="at least one [[conditions]] table"),
-    "questions": ListOf(QUESTION, meaning="[[questions]] tables"),
+    "study": STUDY, "conditions": ListOf(CONDITION, least=1, meaning=f"1 to {MAX_ITEMS:,} [[conditions]] tables"),
+    "questions": ListOf(QUESTION, meaning=f"at most {MAX_ITEMS:,} [[questions]] tables"),
 }, defaults={"questions": []}, closed=True, want="a table", docs={
     "study": "a [study] table, with name and instructions",
     "conditions": "at least one [[conditions]] table",
