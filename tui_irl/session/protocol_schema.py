@@ -44,7 +44,6 @@ SCALE_BOUNDS = Span(0, 9)
 SCALE = (1, 7)
 LABELS = ("lowest", "highest")
 """A question's scale and the words of its ends when the protocol gives none."""
-LAYOUT_KEYS = ("layout", "size", "goal", "hazards", "shelves", "start")
 
 
 @dataclass(frozen=True)
@@ -88,19 +87,20 @@ CODE = Text(pattern=re.compile(r"\S(?:.*\S)?"), most=MAX_CODE, printable=True,
 CELL = Either((Text(meaning='"ROW,COL"'), ListOf(Whole(0, MAX_SIDE - 1), least=2, most=2, meaning="[ROW, COL]")))
 
 
-def _layout_key_shapes() -> dict[str, Shape]:
-    cells = ListOf(CELL, meaning="a list of cells")
-    return {"layout": Text(meaning="a built-in layout's name or a layout file beside the protocol"),
-            "size": Either((Whole(1, MAX_SIDE), Text(meaning='"ROWSxCOLS"'))), "goal": CELL, "hazards": cells,
-            "shelves": cells, "start": Either((CELL, Text(choices=("random",))))}
-
-
+CELLS = ListOf(CELL, meaning="a list of cells")
+LAYOUT_SHAPES: dict[str, Shape] = {
+    "layout": Text(meaning="a built-in layout's name or a layout file beside the protocol"),
+    "size": Either((Whole(1, MAX_SIDE), Text(meaning='"ROWSxCOLS"'))), "goal": CELL, "hazards": CELLS,
+    "shelves": CELLS, "start": Either((CELL, Text(choices=("random",)))),
+}
 LAYOUT_DOCS = {
     "layout": "a built-in layout (paper, shelves-6x6, ...) or a layout file, relative to the protocol",
     "size": "the grid: 4 (square) or \"5x7\"", "goal": "the goal cell: \"ROW,COL\" or [ROW, COL]",
     "hazards": "the hazard cells", "shelves": "the shelf cells (walls)",
     "start": "the start cell, or \"random\" (a random free cell each episode)",
 }
+"""A condition's layout keys (the layout checks their values), their shapes and what they mean."""
+LAYOUT_KEYS = tuple(LAYOUT_SHAPES)
 
 
 def _condition(*, named: bool) -> Record:
@@ -109,7 +109,7 @@ def _condition(*, named: bool) -> Record:
     fields: dict[str, Shape] = {"name": CONDITION_NAME} if named else {}
     fields["preset"] = Configured(Text(choices=tuple(PRESETS)))
     fields.update({key: Configured(config.fields[key]) for key in tunable()})
-    fields.update({key: Configured(shape) for key, shape in _layout_key_shapes().items()})
+    fields.update({key: Configured(shape) for key, shape in LAYOUT_SHAPES.items()})
     docs = {"name": "the condition's name (in logs, the progress file and the report)",
             "preset": "the preset the other keys change (default: paper-q, or paper-sarsa with algo = \"sarsa\")",
             **{key: config.docs[key] for key in tunable()}, **LAYOUT_DOCS}
