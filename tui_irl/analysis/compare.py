@@ -22,6 +22,7 @@ import dataclasses
 import functools
 import hashlib
 import json
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -153,9 +154,25 @@ class Group:
 
 
 def run_from_log(log: SessionLog) -> Run:
-    """A run from a session log."""
+    """A run from a session log: its configuration and :func:`~tui_irl.analysis.metrics.session_metrics`.
+
+    The label is the log's file name without ``.jsonl``; ``source`` its path.
+    """
     return Run(label=log.path.stem, config=log.config, metrics=session_metrics(log), source=str(log.path),
                parent=log.parent)
+
+
+def as_run(run: Run | SessionLog) -> Run:
+    """``run`` itself, or the run of a session log (:func:`run_from_log`).
+
+    Raises:
+        TypeError: for anything else (a path: read it with ``read_log`` first).
+    """
+    if isinstance(run, Run):
+        return run
+    if isinstance(run, SessionLog):
+        return run_from_log(run)
+    raise TypeError(f"compare takes runs or session logs (read_log(path)), not {type(run).__name__}")
 
 
 def _key_value(config: SessionConfig, name: str):
@@ -242,14 +259,24 @@ def parse_group_by(text: str | None) -> tuple[str, ...]:
     return names
 
 
-def compare(runs: list[Run], group_by: tuple[str, ...] = DEFAULT_GROUP_BY, *, seed: int = 0) -> list[Group]:
+def compare(runs: Iterable[Run | SessionLog], group_by: tuple[str, ...] | None = None, *,
+            seed: int = 0) -> list[Group]:
     """Group ``runs`` and compute every row's statistics for each group.
 
     Args:
-        runs: the runs, in the order their groups' columns should appear.
-        group_by: configuration fields that define a group; ``()`` makes each run a group.
+        runs: in the order their groups' columns should appear: each a :class:`Run` or a
+            session log as :func:`~tui_irl.session.log.read_log` returns it (made a run by
+            :func:`run_from_log`).
+        group_by: configuration fields that define a group; ``()`` makes each run a group; None
+            (the default), as ``tui-irl compare`` does: :func:`default_group_by` of the runs.
         seed: seed of the bootstrap (groups of 30 runs or more).
+
+    Raises:
+        TypeError: for a run that is neither a :class:`Run` nor a session log.
     """
+    runs = [as_run(r) for r in runs]
+    if group_by is None:
+        group_by = default_group_by(runs)
     groups: list[Group] = []
     if not group_by:
         names = [run_name(r.config) for r in runs]

@@ -58,6 +58,7 @@ from tui_irl.session.study import (
     VERIFIED,
     answers_check,
     balanced_latin_square,
+    check_study_folder,
     cut_short,
     participant_files,
     read_json,
@@ -402,7 +403,7 @@ def participant_kind(data: dict) -> str:
 
 
 def build_report(folder: str | Path, *, participants: str | None = None, correction: str = "holm") -> StudyReport:
-    """Read a study folder into a :class:`StudyReport`.
+    """Read the study in ``folder`` (the study's own folder, ``STUDIES_DIR/<study name>``) into a report.
 
     ``participants``: who is analysed — ``people``, ``simulated`` or ``all``; by default the
     people, or the simulated participants of a study without any person (every title says
@@ -412,14 +413,14 @@ def build_report(folder: str | Path, *, participants: str | None = None, correct
     Raises:
         UserError: if the folder is not a study folder or no participant selected completed a condition.
     """
+    root = check_study_folder(folder)
     if participants is None:
-        folder_kinds = _kinds(Path(folder))
+        folder_kinds = _kinds(root)
         participants = "people" if "person" in folder_kinds.values() or not folder_kinds else "simulated"
     if participants not in SELECTIONS:
         raise UserError(f"participants must be one of {', '.join(SELECTIONS)}, not {participants!r}")
     if correction not in inference.CORRECTIONS:
         raise UserError(f"correction must be one of {', '.join(inference.CORRECTIONS)}, not {correction!r}")
-    root = Path(folder)
     if not (root / STUDY_FILE).is_file():
         raise UserError(f"{root}: not a study folder (no {STUDY_FILE}; give STUDIES_DIR/<study name>)")
     registry = read_json(root / STUDY_FILE, STUDY_FORMAT)

@@ -19,7 +19,7 @@ Use::
             if kind == "session":
                 config, header = person.start(entry, seed=1)   # header: the log's study object
                 writer = open_log(config, person.folder, study=header)
-                person.running(entry, writer.path)
+                person.running(entry, writer)     # the writer, or its path
                 ... train, close the log ...
                 person.complete(entry)            # or person.interrupt(entry)
             else:
@@ -51,6 +51,7 @@ import stat
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tui_irl.base import locks
 from tui_irl.base.atomic import describe, write_atomic
@@ -81,6 +82,9 @@ from tui_irl.session.study_files import (
     ShapeError,
     check,
 )
+
+if TYPE_CHECKING:
+    from tui_irl.session.writer import LogWriter
 
 STUDY_FILE = "study.json"
 PROGRESS_FILE = "progress.json"
@@ -135,6 +139,14 @@ def check_folder(path: str | Path, what: str) -> Path:
     if not stat.S_ISDIR(mode):
         raise StudyError(f"{what} {_abridged(path)}: not a folder")
     return path
+
+
+def _same_folder(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name the same folder (``b`` may not exist yet)."""
+    try:
+        return a.resolve() == b.resolve()
+    except (OSError, RuntimeError):
+        return False
 
 
 def _abridged(path: str | Path) -> str:
@@ -544,9 +556,26 @@ class Participant:
                   "position": entry["position"], "protocol_sha256": protocol.sha256}
         return config, header
 
-    def running(self, entry: dict, log: str | Path) -> None:
-        """Record that ``entry``'s session is being written to ``log`` (in :attr:`folder`)."""
-        entry.update(status=RUNNING, log=Path(log).name, started=_now())
+    def running(self, entry: dict, log: str | os.PathLike | LogWriter) -> None:
+        """Record that ``entry``'s session is being written to ``log``.
+
+        Args:
+            entry: the entry :meth:`next_item` gave.
+            log: the session's log: the :class:`~tui_irl.session.writer.LogWriter` that
+                :func:`~tui_irl.session.writer.open_log` returned for :attr:`folder`, its path, or
+                the file's name in :attr:`folder`.
+
+        Raises:
+            StudyError: for a log outside the participant's folder (the study would not find it).
+        """
+        path = log if isinstance(log, (str, os.PathLike)) else getattr(log, "path", None)
+        if not isinstance(path, (str, os.PathLike)):
+            raise TypeError(f"log must be a LogWriter or a path, not {type(log).__name__}")
+        path = Path(path)
+        if path.parent != Path() and not _same_folder(path.parent, self.folder):
+            raise StudyError(f"session log {_abridged(path)} is not in participant {self.id}'s folder "
+                             f"{_abridged(self.folder)}: open it with open_log(config, participant.folder, study=…)")
+        entry.update(status=RUNNING, log=path.name, started=_now())
         self.save()
 
     def complete(self, entry: dict, seed: int | None = None) -> None:
@@ -594,6 +623,36 @@ class Participant:
         self.close()
 
 
+def check_study_folder(study_folder: str | Path | Study) -> Path:
+    """``study_folder`` as a study's folder (``STUDIES_DIR/<study name>``), or a :class:`StudyError`.
+
+    The error names the folder and, for a common mistake — the studies folder itself, a
+    participant's folder, a file — the folder to give instead.
+    """
+    if isinstance(study_folder, Study):
+        return study_folder.folder
+    if not isinstance(study_folder, (str, os.PathLike)):
+        raise TypeError(f"study_folder must be a path or a Study, not {type(study_folder).__name__}")
+    hint = "give the study's folder, STUDIES_DIR/<study name>"
+    try:
+        root = check_folder(study_folder, "study folder")
+    except StudyError as exc:  # a file, a path under a file, a path too long
+        raise StudyError(f"{exc} ({hint})") from None
+    if not _exists(root):
+        raise StudyError(f"{_abridged(root)}: no such study folder ({hint})")
+    if _exists(root / STUDY_FILE) or list(root.glob(f"*/{PROGRESS_FILE}")):
+        return root
+    if _exists(root / PROGRESS_FILE):
+        raise StudyError(f"{_abridged(root)}: a participant's folder, not a study's: give the study's folder, "
+                         f"{_abridged(root.parent)}")
+    studies = sorted(p.parent.name for p in root.glob(f"*/{STUDY_FILE}"))
+    if studies:
+        shown_names = ", ".join(studies[:5]) + (", …" if len(studies) > 5 else "")
+        raise StudyError(f"{_abridged(root)}: a folder of studies, not a study's folder: give one of them, "
+                         f"{_abridged(root / studies[0])} ({shown_names})")
+    raise StudyError(f"{_abridged(root)}: not a study folder (no {STUDY_FILE}, no participants; {hint})")
+
+
 def participant_files(folder: Path) -> list[Path]:
     """The progress files of a study folder, in order of arrival where ``study.json`` says it."""
     found = {p.parent.name: p for p in folder.glob(f"*/{PROGRESS_FILE}")}
@@ -604,25 +663,28 @@ def participant_files(folder: Path) -> list[Path]:
     return [found[p] for p in order]
 
 
-def study_status(folder: str | Path) -> list[dict]:
-    """Per participant: index, order, and for each condition ``done``, ``interrupted`` or ``to do``.
+def study_status(study_folder: str | Path | Study) -> list[dict]:
+    """Per participant of the study in ``study_folder``: order, and each condition's state.
 
-    Each row: ``{"participant", "index", "finished", "conditions": {name: state}, "interrupted": n,
-    "practice": state or None, "running": bool, "simulated": bool}``; a condition that was
-    interrupted and not yet done again reads ``interrupted``; ``running`` tells whether a live
-    process holds its lock; ``simulated``, whether a teacher stood in for the participant
-    (``study run --headless``).
+    Args:
+        study_folder: the study's own folder, ``STUDIES_DIR/<study name>`` (the one that holds
+            ``study.json`` and a folder per participant: :attr:`Study.folder`), or the
+            :class:`Study`.
+
+    Returns:
+        A row per participant, in order of arrival: ``{"participant", "index", "order",
+        "finished", "conditions": {name: state}, "interrupted": n, "practice": state or None,
+        "running": bool, "simulated": bool}``. A state is ``done``, ``questionnaire`` (done, not
+        yet answered), ``running``, ``interrupted`` (interrupted and not yet done again, or a
+        log cut short) or ``to do``; ``running`` tells whether a live process holds the
+        participant's lock; ``simulated``, whether a teacher stood in for the participant
+        (``study run --headless``).
 
     Raises:
-        StudyError: if the folder is not a study folder.
+        StudyError: if the folder is not a study's folder; the message says which folder to give
+            instead when it is the studies folder, a participant's folder or a file.
     """
-    root = Path(folder)
-    if not _exists(root):
-        raise StudyError(f"{_abridged(root)}: no such study folder")
-    if not root.is_dir():
-        raise StudyError(f"{_abridged(root)}: not a folder")
-    if not _exists(root / STUDY_FILE) and not list(root.glob(f"*/{PROGRESS_FILE}")):
-        raise StudyError(f"{root}: not a study folder (no {STUDY_FILE}, no participants)")
+    root = check_study_folder(study_folder)
     rows = []
     for path in participant_files(root):
         data = read_json(path, PROGRESS_FORMAT)
@@ -665,6 +727,7 @@ __all__ = [
     "answers_digest",
     "balanced_latin_square",
     "check_folder",
+    "check_study_folder",
     "check_query",
     "condition_order",
     "cut_short",

@@ -71,7 +71,9 @@ class LogWriter:
     """Writes one session's log.
 
     The file is created whole — the header is in it from the moment it has its name — and an
-    existing file is never overwritten.
+    existing file is never overwritten. A writer is a context manager: ``with open_log(config)
+    as writer:`` closes the file however the block ends (the ``end`` record is written by the
+    session's ``close()``, which comes first).
 
     Args:
         path: the file to create.
@@ -232,6 +234,23 @@ class LogWriter:
             if exc.errno not in (errno.EINVAL, errno.EROFS):  # a file system that does not sync
                 self._fail(f"cannot write session log {self.path}: {describe(exc)}")
         self._release()
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        """Close the log however the block ends (:meth:`close`; the ``end`` record is the session's).
+
+        A block that raised keeps its exception: a write failure at the close is then only in
+        :attr:`failure`.
+        """
+        if exc_type is None:
+            self.close()
+            return
+        try:
+            self.close()
+        except LogWriteError:
+            pass
 
     def __del__(self) -> None:  # a writer dropped without close: keep what it has
         if not getattr(self, "closed", True) and self.failure is None:
