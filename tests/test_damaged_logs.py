@@ -286,15 +286,22 @@ FILE_DAMAGE = {
 }
 
 
+CHAIN_BREAKS = ("swapped-lines", "repeated-line", "removed-line", "hash-changed")
+"""Damage whose first finding is the hash chain: lines that read, but not as they were written."""
+
+
 @pytest.mark.parametrize("damage", list(FILE_DAMAGE))
-def test_every_kind_of_file_damage_is_one_line_and_exit_2(tmp_path, capsys, original, damage):
+def test_every_kind_of_file_damage_is_one_line_exit_2_or_1_where_the_chain_breaks(tmp_path, capsys, original, damage):
     edit, line, names = FILE_DAMAGE[damage]
     lines = original.split(b"\n")[:-1]
     edit(lines)
     log = tmp_path / "damaged.jsonl"
     log.write_bytes(b"\n".join(lines) + b"\n")
     text = _check_refused(capsys, log, line, names)
-    assert text.startswith("tui-irl: error: "), text  # a file that cannot be read is exit 2
+    if damage in CHAIN_BREAKS:  # replay --verify: a difference, exit 1 (replay --headless refuses it, exit 2)
+        assert text.startswith(f"{log}:{line}: differs at its hash chain"), text
+    else:
+        assert text.startswith("tui-irl: error: "), text  # a file that cannot be read is exit 2
 
 
 @pytest.mark.parametrize("damage", ["deep-nesting", "crlf", "duplicate-key", "garbage-line"])

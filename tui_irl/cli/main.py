@@ -35,11 +35,18 @@ _COMMANDS = {
 
 
 def _with_default_command(argv: list[str]) -> list[str]:
+    """``argv`` with ``train`` in front when it starts with an option (or is empty).
+
+    A first word that is no subcommand is refused (exit status 2) with the subcommands named.
+    """
     if not argv:
         return ["train"]
     first = argv[0]
-    if first in SUBCOMMANDS or first in ("-h", "--help", "--version"):
+    if first in SUBCOMMANDS or first in ("-h", "--help", "-V", "--version"):
         return argv
+    if not first.startswith("-"):
+        build_parser().error(f"unknown command {first!r}: choose from {', '.join(SUBCOMMANDS)} "
+                             "(options alone run train)")
     return ["train", *argv]
 
 

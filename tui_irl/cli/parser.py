@@ -34,7 +34,7 @@ def build_parser() -> Parser:
         description="A terminal laboratory for interactive reinforcement learning. "
         "With no subcommand, runs 'train'.",
     )
-    top.add_argument("--version", action="version", version=f"tui-irl {__version__}")
+    top.add_argument("-V", "--version", action="version", version=f"tui-irl {__version__}")
     sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
 
     train = sub.add_parser(
@@ -59,7 +59,8 @@ def build_parser() -> Parser:
         "replay", help="replay a recorded session in the app, verify it, or summarise it",
         description="Open a recorded session in the replay screen (play, step both ways, jump, "
         "branch into a new live session). --verify rebuilds it and checks every step bit for bit "
-        "(exit 0 identical, 1 different); --headless prints its summary.",
+        "(exit 0 identical; 1 a difference, a broken hash chain included; 2 a log it cannot read); "
+        "--headless prints its summary.",
     )
     replay.add_argument("log", metavar="LOG", help="a session log (.jsonl)")
     replay.add_argument("--verify", action="store_true", help="rebuild the session and check every record")

@@ -11,7 +11,8 @@ from tui_irl.base.textsafe import shown
 from tui_irl.cli.apps import interactive, run_app
 from tui_irl.cli.common import load_log
 from tui_irl.cli.jsonout import summary_document, write_json
-from tui_irl.session.replay import verify
+from tui_irl.session.log import LogTampered
+from tui_irl.session.replay import VerifyReport, verify
 
 LONG_REPLAY_STEPS = 50_000
 """A verify of this many steps takes a second or more: a terminal is told what is going on."""
@@ -20,24 +21,21 @@ LONG_REPLAY_STEPS = 50_000
 def replay(args: argparse.Namespace) -> int:
     """``tui-irl replay``: ``--verify`` checks a log bit for bit; otherwise print its summary.
 
-    With ``--format json`` either is one JSON document, and the app never opens.
+    With ``--format json`` either is one JSON document, and the app never opens. ``--verify``
+    exits 0 for an identical log, 1 for a difference — a record the replay does not make, or a
+    hash chain that breaks (a line changed after it was written) — and 2 for a log it cannot read.
     """
-    log = load_log(args.log)
     as_json = args.format == "json"
     if args.verify:
+        try:
+            log = load_log(args.log)
+        except LogTampered as exc:  # found before any record is replayed: the first difference
+            found = VerifyReport(False, 0, 0, 0, f"its hash chain, which breaks here: {exc.reason}", exc.line)
+            return _verified(exc.path, found, as_json)
         with spinner(f"replaying {len(log.steps):,} steps…", enabled=len(log.steps) >= LONG_REPLAY_STEPS):
             report = verify(log)
-        if as_json:
-            write_json(verify_document(log.path, report))
-            return 0 if report.ok else 1
-        notes = "".join(f"; {note}" for note in report.notes)
-        if report.ok:
-            print(f"{shown(log.path)}: identical — {report.steps} steps, {report.episodes} episode "
-                  f"summaries and {report.undos} undos replayed bit for bit{notes}")
-            return 0
-        where = f"{log.path}:{report.line}" if report.line else str(log.path)
-        print(f"{shown(where)}: differs at {shown(report.message)}{notes}")
-        return 1
+        return _verified(log.path, report, as_json)
+    log = load_log(args.log)
     if args.headless or as_json or not interactive():
         metrics = session_metrics(log)
         title = f"{log.path.name}: {session_title(log.config)}"
@@ -50,6 +48,21 @@ def replay(args: argparse.Namespace) -> int:
     from tui_irl.app.app import make_replay_app  # start-up time: Textual loads only when the app opens
 
     return run_app(make_replay_app(log, sessions_dir=args.sessions_dir, window=args.window))
+
+
+def _verified(path: Path, report: VerifyReport, as_json: bool) -> int:
+    """Print what ``replay --verify`` found; its exit status (0 identical, 1 a difference)."""
+    if as_json:
+        write_json(verify_document(path, report))
+        return 0 if report.ok else 1
+    notes = "".join(f"; {note}" for note in report.notes)
+    if report.ok:
+        print(f"{shown(path)}: identical — {report.steps} steps, {report.episodes} episode "
+              f"summaries and {report.undos} undos replayed bit for bit{notes}")
+        return 0
+    where = f"{path}:{report.line}" if report.line else str(path)
+    print(f"{shown(where)}: differs at {shown(report.message)}{notes}")
+    return 1
 
 
 def verify_document(path: Path, report) -> dict:

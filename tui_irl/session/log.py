@@ -64,6 +64,22 @@ class NotASessionLog(LogFormatError):
     """
 
 
+class LogTampered(LogFormatError):
+    """A hash-chained log whose chain breaks: a line was changed, removed or moved after it was written.
+
+    ``replay --verify`` reports it as a difference (exit status 1); every other reader refuses
+    the log as it refuses a damaged one.
+    """
+
+    reason = "this line, or one before it, was changed, removed or moved"
+
+    def __init__(self, path: Path, line: int) -> None:
+        super().__init__(f"{path}:{line}: the hash chain breaks here: {self.reason}")
+        self.path = path
+        self.line = line
+        """The first line whose digest does not hold."""
+
+
 def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
@@ -491,7 +507,7 @@ def _load(p: Path, data: bytes) -> SessionLog:
             if rec["type"] == "resume" and (not records or records[-1]["type"] != "end"):
                 raise LogFormatError(f"{where}: a resume record must follow an end record")
         if schema >= CHAINED:
-            previous = _chain(raw, rec, previous, where, schema)
+            previous = _chain(raw, rec, previous, p, number, schema)
         if number > 1:
             rec["_line"] = number
             records.append(rec)
@@ -505,17 +521,15 @@ def _load(p: Path, data: bytes) -> SessionLog:
     return log
 
 
-def _chain(raw: bytes, rec: dict, previous: bytes, where: str, schema: int) -> bytes:
-    """Check a chained line's digest against the chain; the digest for the next line."""
+def _chain(raw: bytes, rec: dict, previous: bytes, p: Path, number: int, schema: int) -> bytes:
+    """Check line ``number``'s digest against the chain; the digest for the next line."""
+    where = f"{p}:{number}"
     parts = split_hash(raw)
     if parts is None or rec.get("hash") != parts[1] or len(parts[1]) != HASH_DIGITS:
         raise LogFormatError(f"{where}: field 'hash' must end the line as 32 hex digits (schema {schema})")
     body, carried = parts
     if digest(previous, body) != carried:
-        raise LogFormatError(
-            f"{where}: the hash chain breaks here: this line, or one before it, was changed, "
-            "removed or moved"
-        )
+        raise LogTampered(p, number)
     del rec["hash"]  # checked: the records read back are the same in both schemas
     return carried.encode()
 
