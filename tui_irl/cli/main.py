@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from tui_irl.base.errors import UserError
+from tui_irl.base.files import shortened
 from tui_irl.base.textsafe import shown
 from tui_irl.cli.parser import SUBCOMMANDS, build_parser
 
@@ -45,7 +46,7 @@ def _with_default_command(argv: list[str]) -> list[str]:
     if first in SUBCOMMANDS or first in ("-h", "--help", "-V", "--version"):
         return argv
     if not first.startswith("-"):
-        build_parser().error(f"unknown command {first!r}: choose from {', '.join(SUBCOMMANDS)} "
+        build_parser().error(f"unknown command {shortened(first)!r}: choose from {', '.join(SUBCOMMANDS)} "
                              "(options alone run train)")
     return ["train", *argv]
 
@@ -108,8 +109,6 @@ def _main(argv: list[str]) -> int:
             raise
         # The options' paths are checked as they are parsed (tui_irl.cli.options.path); this is a
         # path made from one, a log's or a figure's name in a folder near the limit.
-        from tui_irl.base.files import shortened
-
         name = os.fsdecode(exc.filename) if exc.filename is not None else "a path"
         print(f"tui-irl: error: {shown(shortened(name))}: the path is too long for the system "
               f"({exc.strerror})", file=sys.stderr)
