@@ -22,13 +22,13 @@ def _exit(capsys, *argv: str) -> tuple[int, str, str]:
     return done.value.code, out.out, out.err
 
 
-@pytest.mark.parametrize("word", ["bogus", "trian", "log.jsonl", "\x1b[31mred"])
+@pytest.mark.parametrize("word", ["bogus", "trian", "log.jsonl", "\x1b[31mred", "é" * 10_000])
 def test_an_unknown_subcommand_is_one_line_naming_the_subcommands(capsys, word):
     status, out, err = _exit(capsys, word, "--episodes", "2")
     assert status == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith("tui-irl: error: unknown command ")
     assert f"choose from {', '.join(SUBCOMMANDS)}" in err
-    assert "\x1b" not in err and "unrecognized" not in err
+    assert "\x1b" not in err and "unrecognized" not in err and len(err) < 300
 
 
 def test_options_alone_still_run_train(capsys, tmp_path):
