@@ -9,6 +9,7 @@ grade a learned greedy policy.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +58,7 @@ def model_arrays(P: dict, n_states: int, n_actions: int) -> tuple[np.ndarray, np
 
 
 def value_iteration(
-    env,
+    env: Any,
     gamma: float,
     *,
     tol: float = 1e-12,

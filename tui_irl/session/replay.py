@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 
 from tui_irl.session.log import SessionLog
 from tui_irl.session.logline import CHAINED, SELF_CONTAINED
-from tui_irl.session.loop import STEP_FIELDS, Episode, Session, Step
+from tui_irl.session.loop import STEP_FIELDS, Episode, Session, Sink, Step
 from tui_irl.session.model_teacher import FittedRates as Rates
 from tui_irl.session.writer import open_log
 
@@ -128,7 +128,7 @@ class _Checker:
         self._compare(rec, {"episodes": episodes}, ("episodes",))
 
 
-def rebuild(log: SessionLog, *, sink=None, until: Callable[[dict], bool] | None = None,
+def rebuild(log: SessionLog, *, sink: Sink | None = None, until: Callable[[dict], bool] | None = None,
             frames: int | None = None) -> Session:
     """Rebuild the session of ``log`` by feeding it the logged decisions (no checks).
 

@@ -58,6 +58,7 @@ from tui_irl.base.atomic import describe, write_atomic
 from tui_irl.base.errors import UserError
 from tui_irl.base.files import UnreadableFile, make_folders, path_too_long, read_regular, shortened
 from tui_irl.base.textsafe import shown
+from tui_irl.session.config import SessionConfig
 from tui_irl.session.logline import digest, json_line, split_hash
 from tui_irl.session.protocol import (
     NAME_RE,
@@ -539,7 +540,7 @@ class Participant:
             self.save()
         return None
 
-    def start(self, entry: dict, *, seed: int, teacher: str | None = None):
+    def start(self, entry: dict, *, seed: int, teacher: str | None = None) -> tuple[SessionConfig, dict]:
         """The configuration and the header's ``study`` object of ``entry``'s session.
 
         Returns:
