@@ -23,8 +23,6 @@ plugins:
           paths: [.]
           options:
             docstring_style: google
-            docstring_options:
-              warn_missing_types: false
             show_source: false
             show_root_heading: true
             show_root_full_path: false

@@ -23,7 +23,6 @@ import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 RUN, OUTPUT = "<!-- run -->", "<!-- output -->"

@@ -267,7 +267,7 @@ def constant_docs(module) -> list[tuple[str, object, str]]:
     tree = ast.parse(Path(module.__file__).read_text(encoding="utf-8"))
     found = []
     body = tree.body
-    for node, after in zip(body, [*body[1:], None]):
+    for node, after in zip(body, [*body[1:], None], strict=True):
         if not isinstance(node, ast.Assign):
             continue
         names = [t.id for t in node.targets if isinstance(t, ast.Name)]
