@@ -31,7 +31,7 @@ COUNT = Whole(0, INT64)
 CELL = Whole(0, INT64)
 """A cell of the layout (``row * cols + col``): the reader checks it against the header's layout."""
 ACTION = Whole(0, N_ACTIONS - 1)
-"""An action: 0 up, 1 right, 2 down, 3 left."""
+"""An action: 0 up, 1 down, 2 left, 3 right."""
 RATE = Number(0.0, 1.0)
 FINITE = Number()
 Q_ROW = ListOf(FINITE, least=N_ACTIONS, most=N_ACTIONS)
@@ -49,7 +49,7 @@ STEP = Record({
 }, closed=True, docs={
     "step": "the step's number in the session (undone steps are numbered again)",
     "t": "the step's number in its episode", "state": "the robot's cell before the step",
-    "action": "the proposed action: 0 up, 1 right, 2 down, 3 left",
+    "action": "the proposed action: 0 up, 1 down, 2 left, 3 right",
     "explored": "whether the proposal was exploratory (ε-greedy's random choice)",
     "epsilon": "ε in effect", "who": "who decided: human or teacher:<name>",
     "feedback": "whether the decider gave feedback (a teacher may stay silent)",
