@@ -15,6 +15,8 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
+hooks:
+  - tools/mkdocs_hooks.py
 plugins:
   - search
   - mkdocstrings:
