@@ -128,7 +128,7 @@ def test_quitting_while_an_update_waits_makes_it_with_the_waiting_proposal(sessi
 
 # --- each record's q: the row after its own update -------------------------------------------
 def reference_rows(path):
-    """Replay a SARSA-under-veto log from its raw lines by the rules the README documents,
+    """Replay a SARSA-under-veto log from its raw lines by the rules docs/explanation/feedback-modes.md documents,
     with its own numpy Q-table (nothing of tui-irl): a veto moves Q(s, a) towards h alone at
     once; an executed step's update waits for the next executed action a′ and is made then,
     with Q(s′, a′) as it is at that moment; a record's row is its cell's row as the records
