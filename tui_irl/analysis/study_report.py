@@ -9,8 +9,8 @@ Statistics:
 
 * per condition, across participants: n, mean, sd and the 95 % **t-interval** of the mean
   (``mean ± t₀.₉₇₅,ₙ₋₁ · sd / √n``), which keeps its coverage at small n far better than the
-  percentile bootstrap (``benchmarks/bench_study_coverage.py`` measures both; the README has
-  the figures);
+  percentile bootstrap (``benchmarks/bench_study_coverage.py`` measures both; the figures are
+  in docs/how-to/studies.md, "Why a t-interval");
 * with more than two conditions, the Friedman test per metric;
 * every pair of conditions, within participants (those who completed both): the mean
   difference with its paired t-interval, the Wilcoxon signed-rank p-value (two-sided, zero

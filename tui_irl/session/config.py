@@ -40,7 +40,7 @@ from tui_irl.session.teacher import parse_teacher
 ALGORITHMS = ("q", "sarsa")
 """Learning rules (:data:`tui_irl.core.agents.AGENTS` implements each)."""
 MODES = ("replace", "shape", "veto")
-"""Feedback modes: how an accept or reject enters learning (see the README's "Feedback modes")."""
+"""Feedback modes: how an accept or reject enters learning (see docs/explanation/feedback-modes.md)."""
 TEACHER_HELP = (
     "simulated teacher NAME[:PARAM][@BUDGET]: none (plain RL), oracle, noisy:P, probabilistic:P, "
     "early:N, importance:T, mistake:T, model:PATH (a person fitted to the logs PATH names); @BUDGET caps "

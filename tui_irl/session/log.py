@@ -1,6 +1,6 @@
 """Reading session logs: JSON Lines, schema 3, 2 (both hash-chained) or 1, validated as they are read.
 
-Schema 3 (documented in full in the README, "Session log format")::
+Schema 3 (documented in full in docs/reference/log-format.md)::
 
     {"type":"header","schema":3,"tool":"tui-irl","version":...,"created":...,"seed":...,
      "config":{...},"parent":null,"hash":"…"}
