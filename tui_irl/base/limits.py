@@ -5,7 +5,7 @@ session's configuration (through :class:`~tui_irl.session.config.SessionConfig`,
 header) is checked by the rules here (:class:`Whole`, :class:`Number`), so that the commands agree
 and a value that passes cannot overflow an int64 counter or a float total later on. The bounds of
 the configuration's fields are declared with those fields; :data:`OPTION_BOUNDS` holds the other
-options'. The bounds are listed in the README ("Reliability").
+options'. The bounds are listed in docs/reference/bounds.md (generated from here and the declarations).
 
 Standard library only: the command line imports it before anything heavy.
 """

@@ -219,7 +219,7 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
     study = sub.add_parser(
         "study", help="human-subject studies: run participants through a protocol, status, report",
         description="Run a study: participants do every condition of a protocol (TOML) in a "
-        "counterbalanced order, with a questionnaire after each; see the README's 'Running a study'.",
+        "counterbalanced order, with a questionnaire after each; see docs/how-to/studies.md.",
     )
     actions = study.add_subparsers(dest="study_command", metavar="ACTION", parser_class=parser_class, required=True)
     run = actions.add_parser("run", help="run one participant (in the app, or --headless with a teacher)",
@@ -276,8 +276,8 @@ def add_study_parser(sub, parser_class: type, teacher_help: str) -> None:
         "export", help="every session analysed as one long table (CSV) for R, statsmodels, JASP or SPSS",
         description="A row per participant × condition × metric, and per questionnaire answer: participant, "
         "simulated, condition, position, metric, value, the answer's check and question, the session's seed, "
-        "log and every configuration field. The sessions are those the report analyses; see the README's "
-        "'The report'.")
+        "log and every configuration field. The sessions are those the report analyses; see "
+        "docs/how-to/studies.md, 'The report'.")
     export.add_argument("folder", metavar="STUDY_DIR", help="a study's folder (STUDIES_DIR/<study name>)")
     export.add_argument("-o", "--output", metavar="FILE", help="write the CSV to FILE (default: stdout)")
     export.add_argument("--participants", choices=SELECTIONS,
