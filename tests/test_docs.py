@@ -142,7 +142,7 @@ def test_generated_reference_pages_are_up_to_date():
 def test_the_command_line_page_has_every_option_of_every_subcommand():
     generator = load_generator()
     page = (DOCS / "reference" / "cli.md").read_text(encoding="utf-8")
-    for parser in generator.subcommands(generator._parser()):
+    for parser in generator.subcommands(generator.build_parser()):
         assert f"`{parser.prog}`" in page
         for action in generator.parser_actions(parser):
             for option in action.option_strings:
