@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -46,7 +46,7 @@ def _contains(n: int, x: object) -> bool:
     if type(x) is int:  # the common case, first
         return 0 <= x < n
     if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
-        return 0 <= x < n
+        return bool(0 <= x < n)
     if isinstance(x, np.ndarray) and x.shape == () and np.issubdtype(x.dtype, np.integer):
         return 0 <= int(x) < n
     return False
@@ -107,7 +107,7 @@ class Warehouse:
     every Gymnasium environment).
     """
 
-    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+    metadata: dict[str, Any] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
     def __init__(
         self,
@@ -187,17 +187,22 @@ class Warehouse:
     @property
     def np_random(self) -> np.random.Generator:
         """The generator start cells are drawn from (seeded by ``reset(seed=...)``)."""
-        if self._np_random is None:
-            self._seed(None)
-        return self._np_random
+        rng = self._np_random
+        if rng is None:
+            rng = self._seed(None)
+        return rng
 
     @np_random.setter
     def np_random(self, value: np.random.Generator) -> None:
         self._np_random, self._np_random_seed = value, -1
 
-    def _seed(self, seed: int | None) -> None:
+    def _seed(self, seed: int | None) -> np.random.Generator:
+        """Seed a new generator with ``seed`` (None: fresh entropy); returns it."""
         ss = np.random.SeedSequence(seed)
-        self._np_random, self._np_random_seed = np.random.Generator(np.random.PCG64(ss)), int(ss.entropy)
+        rng = np.random.Generator(np.random.PCG64(ss))
+        # numpy types ``entropy`` for every kind of seed; one made of an int or None is an int.
+        self._np_random, self._np_random_seed = rng, cast(int, ss.entropy)
+        return rng
 
     @property
     def unwrapped(self) -> Warehouse:

@@ -17,7 +17,10 @@ from __future__ import annotations
 
 import sys
 from importlib.util import find_spec
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
+
+if TYPE_CHECKING:
+    from importlib.abc import Loader
 
 ENV_ID = "tui_irl/Warehouse-v0"
 """The id under which :class:`~tui_irl.core.env.WarehouseEnv` is registered with Gymnasium."""
@@ -73,7 +76,9 @@ class _Finder:
             return None
         if spec is None or spec.loader is None:
             return None
-        spec.loader = _Loader(spec.loader)
+        # typeshed types a spec's loader as importlib.abc.Loader; the import system needs only
+        # create_module and exec_module, and importing importlib.abc here would cost start-up time.
+        spec.loader = cast("Loader", _Loader(spec.loader))
         return spec
 
 

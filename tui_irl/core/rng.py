@@ -15,7 +15,22 @@ numbers it has handed out; restoring it advances the generator from its start (P
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any, Protocol, TypeGuard
+
 import numpy as np
+
+
+class _Advancing(Protocol):
+    """A bit generator that can jump ahead (numpy's PCG64, PCG64DXSM, Philox)."""
+
+    state: Mapping[str, Any]
+
+    def advance(self, delta: int) -> object: ...
+
+
+def _can_advance(bits: object) -> TypeGuard[_Advancing]:
+    return hasattr(bits, "advance")
 
 
 class UniformStream:
@@ -32,16 +47,18 @@ class UniformStream:
             draws.
     """
 
-    __slots__ = ("rng", "block", "waiting", "random", "_start", "_drawn")
+    __slots__ = ("rng", "block", "waiting", "random", "_bits", "_start", "_drawn")
 
     def __init__(self, rng: np.random.Generator, block: int = 256) -> None:
-        if not hasattr(rng.bit_generator, "advance"):
+        bits = rng.bit_generator
+        if not _can_advance(bits):
             raise TypeError("UniformStream needs a bit generator that can advance (PCG64, numpy's default)")
         self.rng = rng
+        self._bits = bits
         self.block = int(block)
         self.waiting: list[float] = []
         self.random = self.waiting.pop
-        self._start = rng.bit_generator.state
+        self._start = bits.state
         self._drawn = 0
 
     def reserve(self, n: int) -> None:
@@ -66,7 +83,7 @@ class UniformStream:
         The generator is set to where it started and advanced past ``position`` numbers (each
         ``random()`` is one step of PCG64), so a snapshot costs one integer.
         """
-        bits = self.rng.bit_generator
+        bits = self._bits
         bits.state = self._start
         bits.advance(position)
         self.waiting.clear()

@@ -99,7 +99,7 @@ def train(
             else:
                 agent.update(s, a, float(reward), s2, bool(terminated))
                 a2 = None if (terminated or truncated) else agent.act(s2)[0]
-            if terminated or truncated:
+            if terminated or truncated or a2 is None:  # a2 is None only then
                 break
             s, a = s2, a2
         returns[ep] = total
