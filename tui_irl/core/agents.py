@@ -16,6 +16,7 @@ which the vectorised many-seed engine applies too.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -104,7 +105,7 @@ class TabularAgent:
         self.epsilon_decay = _check("epsilon_decay", epsilon_decay, 0.0, 1.0, low_open=True)
         self.epsilon_min = _check("epsilon_min", epsilon_min, 0.0, 1.0)
         self.rng = rng
-        self.uniform = rng.random
+        self.uniform: Callable[[], float] = rng.random
         self.q = np.zeros((self.n_states, self.n_actions), dtype=np.float64)
 
     @property

@@ -10,6 +10,7 @@ app's first screen draws) without importing it. ``WarehouseEnv``, the Gymnasium 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
@@ -153,7 +154,7 @@ class Warehouse:
                 self.P[s][a] = [(1.0, nxt, reward, done)]
         if rng is not None:
             self.np_random = rng
-        self.uniform = None
+        self.uniform: Callable[[], float] | None = None
         """If set, a function giving uniform numbers in [0, 1) that start cells are drawn with
         instead of ``np_random.random`` (a session's shared stream of the same generator)."""
         self.start: Cell | None = None if start is None else lay.cell(self._start_state(start))

@@ -15,7 +15,7 @@ numbers it has handed out; restoring it advances the generator from its start (P
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, Protocol, TypeGuard
 
 import numpy as np
@@ -57,7 +57,7 @@ class UniformStream:
         self._bits = bits
         self.block = int(block)
         self.waiting: list[float] = []
-        self.random = self.waiting.pop
+        self.random: Callable[[], float] = self.waiting.pop
         self._start = bits.state
         self._drawn = 0
 

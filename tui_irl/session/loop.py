@@ -55,7 +55,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -81,7 +81,7 @@ _RESERVE = 16
 next action 2, a new episode's start cell 1 and first proposal 2)."""
 
 
-def _finite_reward(value: object) -> float:
+def _finite_reward(value: Any) -> float:
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -151,9 +151,9 @@ class Step(NamedTuple):
     delta: float
     """ΔQ(state, action) of the update (not logged: it is q minus the proposal's row)."""
 
-    def as_record(self) -> dict:
+    def as_record(self) -> dict[str, Any]:
         """The step's log record as a dict (``type`` first, as the log writes it)."""
-        rec = {"type": "step"}
+        rec: dict[str, Any] = {"type": "step"}
         rec.update(zip(STEP_FIELDS, self[:-1], strict=True))
         return rec
 
@@ -183,9 +183,9 @@ class Episode(NamedTuple):
     decisions: int
     """All decisions, vetoed ones included."""
 
-    def as_record(self) -> dict:
+    def as_record(self) -> dict[str, Any]:
         """The episode's log record as a dict."""
-        rec = {"type": "episode"}
+        rec: dict[str, Any] = {"type": "episode"}
         rec.update(zip(self._fields, self, strict=True))
         return rec
 
@@ -213,11 +213,11 @@ class Sink(Protocol):
     teacher then decides by.
     """
 
-    def step(self, step: Step) -> None: ...
-    def undo(self, step: int, episode: int, t: int, state: int) -> None: ...
-    def episode(self, episode: Episode) -> None: ...
-    def end(self, session: Session, reason: str) -> None: ...
-    def resume(self, session: Session, episodes: int) -> None: ...
+    def step(self, step: Step, /) -> None: ...
+    def undo(self, step: int, episode: int, t: int, state: int, /) -> None: ...
+    def episode(self, episode: Episode, /) -> None: ...
+    def end(self, session: Session, reason: str, /) -> None: ...
+    def resume(self, session: Session, episodes: int, /) -> None: ...
 
 
 class _Pending:

@@ -34,7 +34,7 @@ from tui_irl.base.errors import UserError
 from tui_irl.base.files import path_too_long, shortened
 from tui_irl.core.env import Warehouse
 from tui_irl.core.layout import Layout
-from tui_irl.core.planning import value_iteration
+from tui_irl.core.planning import Plan, value_iteration
 from tui_irl.session.teacher import Teacher, TeacherSpec, parse_teacher
 
 MIN_DECISIONS = 5
@@ -177,8 +177,7 @@ def _fit(paths: tuple[str, ...], _mtimes: tuple[int, ...]) -> HumanModel:
     from tui_irl.session.log import read_log_and_digest
 
     pooled = np.zeros(4, np.int64)
-    counts: np.ndarray | None = None
-    first_layout: str | None = None
+    first: tuple[str, np.ndarray] | None = None  # the first log's layout, and the counts of the logs on it
     plans: dict[str, np.ndarray] = {}
     used = []
     digests = []
@@ -205,17 +204,18 @@ def _fit(paths: tuple[str, ...], _mtimes: tuple[int, ...]) -> HumanModel:
         np.add.at(here[:, 2], states[~is_opt], accepted[~is_opt])
         np.add.at(here[:, 3], states[~is_opt], 1)
         pooled += here.sum(axis=0)
-        if first_layout is None:
-            first_layout, counts = layout_key(c.layout), here
-        elif layout_key(c.layout) == first_layout:
-            counts = counts + here
+        if first is None:
+            first = layout_key(c.layout), here
+        elif layout_key(c.layout) == first[0]:
+            first = first[0], first[1] + here
         used.append(path)
         digests.append(sha256)
-    if counts is None:
+    if first is None:
         raise UserError(f"teacher model: none of the {len(paths)} logs holds a human decision to fit")
+    first_layout, counts = first
     return HumanModel(sources=tuple(used), layout=first_layout, counts=counts,
-                      pooled=tuple(int(x) for x in pooled), decisions=int(pooled[1] + pooled[3]),
-                      digests=tuple(digests))
+                      pooled=(int(pooled[0]), int(pooled[1]), int(pooled[2]), int(pooled[3])),
+                      decisions=int(pooled[1] + pooled[3]), digests=tuple(digests))
 
 
 def session_rates(spec: str, layout: Layout) -> FittedRates:
@@ -226,7 +226,7 @@ def session_rates(spec: str, layout: Layout) -> FittedRates:
     Raises:
         UserError: as :func:`fit_model`.
     """
-    return fit_model(parse_teacher(spec).path).rates(layout, layout.n_cells)
+    return fit_model(parse_teacher(spec).logs).rates(layout, layout.n_cells)
 
 
 class ModelTeacher(Teacher):
@@ -236,13 +236,14 @@ class ModelTeacher(Teacher):
     names are fitted now.
     """
 
-    def __init__(self, spec: TeacherSpec, plan, rng, reward_size: float, *, layout: Layout | None = None,
-                 rates: FittedRates | None = None) -> None:
+    def __init__(self, spec: TeacherSpec, plan: Plan | None, rng: np.random.Generator, reward_size: float, *,
+                 layout: Layout | None = None, rates: FittedRates | None = None) -> None:
         super().__init__(spec, plan, rng, reward_size)
+        optimal = self._plan().optimal
         if rates is None:
-            rates = fit_model(spec.path).rates(layout, plan.optimal.shape[0])
+            rates = fit_model(spec.logs).rates(layout, optimal.shape[0])
         self.rates = rates
-        self.table = rates.accept_table(plan.optimal)
+        self.table = rates.accept_table(optimal)
         """Accept probability by ``(state, action)``."""
 
     def chance(self, state, action):  # noqa: D102

@@ -82,7 +82,7 @@ class _LogEnds(Exception):
 class _Checker:
     """A sink that compares what the rebuilt session reports with the next logged record."""
 
-    def __init__(self, records: deque, complete: bool):
+    def __init__(self, records: deque, complete: bool) -> None:
         self.records = records
         self.complete = complete
         self.steps = 0
@@ -229,9 +229,9 @@ def verify(log: SessionLog) -> VerifyReport:
     except _LogEnds:
         pass
     except Mismatch as exc:
-        rec = exc.args[1] if len(exc.args) > 1 else None
+        differing = exc.args[1] if len(exc.args) > 1 else None
         return VerifyReport(False, checker.steps, checker.episodes, log.undos, exc.args[0],
-                            rec.get("_line") if rec else None, notes=_notes(log))
+                            differing.get("_line") if differing else None, notes=_notes(log))
     return VerifyReport(True, checker.steps, checker.episodes, log.undos, notes=_notes(log))
 
 

@@ -18,6 +18,8 @@ from tui_irl.base.errors import UserError
 from tui_irl.base.limits import BoundsError, ascii_only
 
 if TYPE_CHECKING:  # annotations only: the configuration checks a teacher's name without numpy
+    from collections.abc import Callable
+
     import numpy as np
 
     from tui_irl.core.planning import Plan
@@ -36,6 +38,17 @@ class TeacherSpec:
     budget: int | None = None
     path: str | None = None
     """``model``'s logs: a file, a folder or a glob."""
+
+    @property
+    def logs(self) -> str:
+        """``model``'s logs (:attr:`path`).
+
+        Raises:
+            TeacherSpecError: for a teacher that names none.
+        """
+        if self.path is None:
+            raise TeacherSpecError(f"teacher {self} names no logs to fit")
+        return self.path
 
     def __str__(self) -> str:
         text = self.name
@@ -74,6 +87,7 @@ def _split(spec: str) -> tuple[str, str | None, str | None]:
     ``@`` starts the budget only if a whole number follows it.
     """
     name = spec.partition(":")[0].partition("@")[0]
+    budget: str | None
     body, at, budget = spec.rpartition("@")
     if not at or (name == "model" and not _WHOLE.fullmatch(budget)):
         body, budget = spec, None
@@ -94,28 +108,27 @@ def parse_teacher(spec: str) -> TeacherSpec:
     if not _NAME.fullmatch(name) or name not in _PARAMS:
         raise TeacherSpecError(f"unknown teacher {spec!r} (choose from {forms}; add @BUDGET)")
     kind = _PARAMS[name]
-    param: float | None = None
-    if kind is None and param_text is not None:
-        raise TeacherSpecError(f"teacher {name!r} takes no parameter (got {spec!r})")
-    if kind is not None:
-        if param_text is None or not param_text.strip():
-            example = {"probability": "0.2", "count": "200", "threshold": "2", "path": "sessions/"}[kind]
-            raise TeacherSpecError(f"teacher {name!r} needs a {kind}, as in {name}:{example}")
+    if kind is None:
+        if param_text is not None:
+            raise TeacherSpecError(f"teacher {name!r} takes no parameter (got {spec!r})")
+        return TeacherSpec(name, None, _budget(name, budget_text))
+    if param_text is None or not param_text.strip():
+        example = {"probability": "0.2", "count": "200", "threshold": "2", "path": "sessions/"}[kind]
+        raise TeacherSpecError(f"teacher {name!r} needs a {kind}, as in {name}:{example}")
     if kind == "path":
         return TeacherSpec(name, None, _budget(name, budget_text), path=param_text.strip())
-    if kind is not None:
-        try:
-            param = float(ascii_only(param_text))
-        except BoundsError as exc:
-            raise TeacherSpecError(f"teacher {name!r}: {kind} {exc}") from None
-        except ValueError:
-            raise TeacherSpecError(f"teacher {name!r}: {kind} must be a number, not {param_text!r}") from None
-        if kind == "probability" and not 0.0 <= param <= 1.0:  # also refuses nan
-            raise TeacherSpecError(f"teacher {name!r}: probability must be in [0, 1], not {param_text}")
-        if kind == "count" and not (math.isfinite(param) and param >= 0 and param == int(param)):
-            raise TeacherSpecError(f"teacher {name!r}: count must be a whole number ≥ 0, not {param_text}")
-        if kind == "threshold" and not (math.isfinite(param) and param >= 0):
-            raise TeacherSpecError(f"teacher {name!r}: threshold must be a finite number ≥ 0, not {param_text}")
+    try:
+        param = float(ascii_only(param_text))
+    except BoundsError as exc:
+        raise TeacherSpecError(f"teacher {name!r}: {kind} {exc}") from None
+    except ValueError:
+        raise TeacherSpecError(f"teacher {name!r}: {kind} must be a number, not {param_text!r}") from None
+    if kind == "probability" and not 0.0 <= param <= 1.0:  # also refuses nan
+        raise TeacherSpecError(f"teacher {name!r}: probability must be in [0, 1], not {param_text}")
+    if kind == "count" and not (math.isfinite(param) and param >= 0 and param == int(param)):
+        raise TeacherSpecError(f"teacher {name!r}: count must be a whole number ≥ 0, not {param_text}")
+    if kind == "threshold" and not (math.isfinite(param) and param >= 0):
+        raise TeacherSpecError(f"teacher {name!r}: threshold must be a finite number ≥ 0, not {param_text}")
     return TeacherSpec(name, param, _budget(name, budget_text))
 
 
@@ -152,9 +165,11 @@ class Teacher:
         self.who = f"teacher:{spec.name}"
         self.plan = plan
         self.rng = rng
-        self.uniform = rng.random
+        self.uniform: Callable[[], float] = rng.random
         """Where ``noisy`` and ``probabilistic`` draw their numbers (a session's shared stream)."""
         self.h = float(reward_size)
+        self.param = math.nan if spec.param is None else spec.param
+        """The spec's parameter (nan for a teacher that takes none)."""
         self.budget = spec.budget
         self.used = 0
         self._silent = (ACCEPT, 0.0, False)
@@ -210,6 +225,15 @@ class Teacher:
         """True to accept, False to reject, None to stay silent (``lucky``: the draw's outcome)."""
         raise NotImplementedError
 
+    def _plan(self) -> Plan:
+        if self.plan is None:
+            raise ValueError(f"teacher {self.name} judges by Q* and has no plan of the environment")
+        return self.plan
+
     def optimal(self, state: int, action: int) -> bool:
         """Whether ``action`` is optimal in ``state`` by Q*."""
-        return bool(self.plan.optimal[state, action])
+        return bool(self._plan().optimal[state, action])
+
+    def spread(self, state: int) -> float:
+        """How much the choice matters in ``state``: Q*'s :meth:`~tui_irl.core.planning.Plan.spread`."""
+        return self._plan().spread(state)

@@ -54,7 +54,7 @@ def load_teacher_spec(spec: str) -> TeacherSpec:
     """
     parsed = parse_teacher(spec)
     if parsed.name == "model":
-        fit_model(parsed.path)
+        fit_model(parsed.logs)
     return parsed
 
 
@@ -100,7 +100,7 @@ class Early(Teacher):
     """The oracle for the first ``param`` decisions of the session."""
 
     def speaks(self, step):  # noqa: D102
-        return step < self.spec.param
+        return step < self.param
 
     def judge(self, state, action, lucky):  # noqa: D102
         return self.optimal(state, action)
@@ -110,14 +110,14 @@ class Importance(Teacher):
     """The oracle where the Q*-spread of the state exceeds ``param``."""
 
     def judge(self, state, action, lucky):  # noqa: D102
-        return self.optimal(state, action) if self.plan.spread(state) > self.spec.param else None
+        return self.optimal(state, action) if self.spread(state) > self.param else None
 
 
 class Mistake(Teacher):
     """Rejects non-optimal actions where the Q*-spread exceeds ``param``; silent otherwise."""
 
     def judge(self, state, action, lucky):  # noqa: D102
-        if self.plan.spread(state) > self.spec.param and not self.optimal(state, action):
+        if self.spread(state) > self.param and not self.optimal(state, action):
             return False
         return None
 

@@ -11,12 +11,16 @@ at most that many row writes. Stepping back is as cheap as stepping forward.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import numpy as np
 
 from tui_irl.session.log import SessionLog
 
 CHECKPOINT_EVERY = 256
+
+Episodes: TypeAlias = tuple[dict, "Episodes"] | None
+"""Finished episodes as a linked list, the last first: ``None`` or ``(record, rest)``."""
 
 
 @dataclass(frozen=True)
@@ -31,12 +35,12 @@ class Frame:
     """Q(state, ·) before the frame."""
     after: tuple[float, ...]
     """Q(state, ·) after the frame."""
-    episodes: object
+    episodes: Episodes
     """The finished episodes after the frame, as a linked list: ``None`` or ``(record, rest)``."""
     n_episodes: int
 
 
-def _episode_list(node) -> list[dict]:
+def _episode_list(node: Episodes) -> list[dict]:
     out = []
     while node is not None:
         out.append(node[0])
@@ -53,7 +57,7 @@ class Timeline:
         frames: list[Frame] = []
         rows = np.zeros((self.n_states, 4))
         stack: list[Frame] = []  # frames of the steps in force (undo pops them)
-        episodes = None
+        episodes: Episodes = None
         n_episodes = 0
         last_step: Frame | None = None
         for rec in log.records:

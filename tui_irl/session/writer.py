@@ -27,14 +27,14 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 from tui_irl.base.atomic import create_whole, describe, write_all
 from tui_irl.base.errors import UserError
 from tui_irl.base.version import __version__
 from tui_irl.session.config import SessionConfig
 from tui_irl.session.logline import SCHEMA, TOOL, LineFormatter, json_line
-from tui_irl.session.loop import Episode, Step
+from tui_irl.session.loop import Episode, Session, Step
 from tui_irl.session.teachers import parse_teacher
 
 if TYPE_CHECKING:
@@ -126,7 +126,7 @@ class LogWriter:
         self._add = self._buf.append
         self._format_step = self._fmt.step
 
-    def resume(self, session, episodes: int) -> None:
+    def resume(self, session: Session, episodes: int) -> None:
         """Open the closed log again to record more episodes (a ``resume`` record comes first).
 
         Raises:
@@ -144,28 +144,28 @@ class LogWriter:
         self.flush()
 
     # --- records ----------------------------------------------------------------------------
-    def step(self, st: Step) -> None:
+    def step(self, step: Step) -> None:
         """Record a ``step`` (written at once unless the last write is under a millisecond old)."""
-        self._add(self._format_step(st))
+        self._add(self._format_step(step))
         if _clock() - self._flushed >= FLUSH_SECONDS:
             self.flush()
 
     def undo(self, step: int, episode: int, t: int, state: int) -> None:
         """Record an ``undo``: the step with this index was taken back."""
-        self._buf.append(self._fmt.undo(step, episode, t, state))
+        self._add(self._fmt.undo(step, episode, t, state))
         self.flush()
 
     def row_changed(self, state: int) -> None:
         """The next ``step`` of ``state`` changes more than its own Q entry (a SARSA update landed)."""
         self._fmt.forget(state)
 
-    def episode(self, ep: Episode) -> None:
+    def episode(self, episode: Episode) -> None:
         """Record an ``episode`` summary (at once, too, if the step that ended it just went out)."""
-        self._buf.append(self._fmt.episode(ep))
+        self._add(self._fmt.episode(episode))
         if len(self._buf) == 1 or _clock() - self._flushed >= FLUSH_SECONDS:
             self.flush()
 
-    def end(self, session, reason: str) -> None:
+    def end(self, session: Session, reason: str) -> None:
         """Record the closing ``end`` (with the final Q-table) and close the log."""
         if not self.closed and self.failure is None:
             self._buf.append(self._fmt.record({
@@ -200,11 +200,12 @@ class LogWriter:
     def _fail(self, failure: str) -> None:
         """Stop for good: every later record is refused with ``failure`` (no check on the hot path)."""
         self.failure = failure
-        self.step = self.undo = self.episode = self._refuse  # type: ignore[method-assign]
+        self._add = self._refuse
         self._release()
         raise LogWriteError(failure) from None
 
-    def _refuse(self, *args) -> None:
+    def _refuse(self, line: str) -> NoReturn:
+        """What :meth:`step`, :meth:`undo` and :meth:`episode` add a record by, once writing failed."""
         raise LogWriteError(self.failure)
 
     sync = flush
