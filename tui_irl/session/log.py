@@ -257,10 +257,10 @@ def _check_record(rec: object, where: str, schema: int) -> dict:
     if not isinstance(rec, dict):
         raise LogFormatError(f"{where}: a record must be a JSON object")
     kind = rec.get("type")
-    spec = _RECORDS.get(kind) if isinstance(kind, str) else None
-    if spec is None:
+    if not isinstance(kind, str) or kind not in _RECORDS:
         raise LogFormatError(f"{where}: unknown record type {_show(kind)} "
                              f"(field 'type' must be {', '.join(_RECORDS)})")
+    spec = _RECORDS[kind]
     _check_keys(rec, _KEY_ORDER_2[kind] if schema >= CHAINED else _KEY_ORDER[kind], where, kind)
     _check_fields(rec, spec, where, kind)
     for key in _NONNEGATIVE.get(kind, ()):
@@ -490,18 +490,19 @@ def _load(p: Path, data: bytes) -> SessionLog:
             if not isinstance(rec, dict) or rec.get("type") != "header" or rec.get("tool") != TOOL:
                 raise NotASessionLog(f"{where}: not a tui-irl session log (line 1 is not a header: its "
                                      "'type' must be \"header\" and its 'tool' \"tui-irl\")")
-            schema = rec.get("schema")
-            if isinstance(schema, bool) or schema not in SCHEMAS:
+            found = rec.get("schema")
+            if isinstance(found, bool) or found not in SCHEMAS:
                 raise LogFormatError(
-                    f"{where}: unknown log schema {_show(schema)} (header field 'schema': this tui-irl "
+                    f"{where}: unknown log schema {_show(found)} (header field 'schema': this tui-irl "
                     f"reads schemas {', '.join(map(str, SCHEMAS[:-1]))} and {SCHEMAS[-1]})"
                 )
+            schema = rec["schema"]  # one of SCHEMAS
             config = _check_header(rec, where)
             header = rec
         else:
             if isinstance(rec, dict) and rec.get("type") == "header":
                 raise LogFormatError(f"{where}: a second header inside the log")
-            _check_record(rec, where, schema)
+            rec = _check_record(rec, where, schema)
             if records and records[-1]["type"] == "end" and rec["type"] != "resume":
                 raise LogFormatError(f"{where}: record after the end record")
             if rec["type"] == "resume" and (not records or records[-1]["type"] != "end"):

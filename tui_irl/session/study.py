@@ -520,23 +520,33 @@ class Participant:
                 "answers": None if condition != PRACTICE and self.study.protocol.questions else [],
                 "answers_hash": None}
 
+    def _progress(self) -> dict:
+        """The progress file's contents.
+
+        Raises:
+            StudyError: if the participant has not begun.
+        """
+        if self.data is None:
+            raise StudyError(f"participant {self.id} has not begun")
+        return self.data
+
     def save(self) -> None:
         """Write the progress file atomically."""
-        self.data["updated"] = _now()
-        write_json_atomic(self.file, self.data)
+        data = self._progress()
+        data["updated"] = _now()
+        write_json_atomic(self.file, data)
 
     # --- the flow -----------------------------------------------------------------------------------
     def next_item(self) -> tuple[str, dict] | None:
         """What comes next: ``("session", entry)``, ``("questions", entry)``, or None when finished."""
-        if self.data is None:
-            raise StudyError(f"participant {self.id} has not begun")
-        for entry in self.data["sessions"]:
+        data = self._progress()
+        for entry in data["sessions"]:
             if entry["status"] != DONE:
                 return "session", entry
             if entry["answers"] is None:
                 return "questions", entry
-        if self.data["finished"] is None:
-            self.data["finished"] = _now()
+        if data["finished"] is None:
+            data["finished"] = _now()
             self.save()
         return None
 
@@ -610,7 +620,7 @@ class Participant:
             if a is not None and (isinstance(a, bool) or not isinstance(a, int) or not q.low <= a <= q.high):
                 raise StudyError(f"answer {a!r} to {q.text!r} is not on its scale {q.low}-{q.high}")
         entry["answers"] = list(answers)
-        entry["answers_hash"] = answers_digest(self.data, entry, self.folder)
+        entry["answers_hash"] = answers_digest(self._progress(), entry, self.folder)
         self.save()
 
     def close(self) -> None:
