@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from tui_irl.analysis.export import write_atomic
 from tui_irl.analysis.metrics import running_mean
 from tui_irl.base.errors import UserError
 from tui_irl.core.env import ACTION_NAMES
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 NAMES = ("steps_per_episode", "reward_per_episode", "mean_q_per_action", "metrics")
 
@@ -143,7 +147,8 @@ def _metrics(plt, groups: list[Group]):
             st = g.stats[name]
             if st is None:
                 continue
-            err = None if st.ci_low is None else [[(st.mean - st.ci_low) * scale], [(st.ci_high - st.mean) * scale]]
+            ci = st.ci
+            err = None if ci is None else [[(st.mean - ci[0]) * scale], [(ci[1] - st.mean) * scale]]
             ax.barh(i, st.mean * scale, xerr=err, capsize=3, color=f"C{i % 10}", height=0.7)
         ax.set_title(label, fontsize="medium", wrap=True)
         ax.set_xlabel("per cent" if kind == "share" else "")
@@ -156,7 +161,7 @@ def _metrics(plt, groups: list[Group]):
     return fig
 
 
-def figures(groups: list[Group]) -> dict[str, object]:
+def figures(groups: list[Group]) -> dict[str, Figure]:
     """The four figures (matplotlib Figure objects), by name.
 
     Up to five groups share one plot, told apart by colour and legend; from

@@ -193,6 +193,8 @@ def greedy_success(q: np.ndarray, env: Warehouse) -> np.ndarray:
     """
     nxt, go, hit = greedy_chain(q, env)
     n = env.n_states
+    if env.max_steps is None:
+        raise ValueError("greedy_success needs an environment with a step limit (max_steps)")
     steps = int(env.max_steps)
     if n <= DENSE_MAX_STATES:
         chain = np.zeros((n + 1, n + 1))

@@ -52,6 +52,13 @@ class Stat:
     """The interval's method: :data:`T_INTERVAL` below :data:`BOOTSTRAP_MIN_RUNS` runs,
     :data:`BOOTSTRAP` from there on, None for a single run (no interval)."""
 
+    @property
+    def ci(self) -> tuple[float, float] | None:
+        """The confidence interval as ``(low, high)``, None for a single run."""
+        if self.ci_low is None or self.ci_high is None:
+            return None
+        return self.ci_low, self.ci_high
+
     def as_dict(self) -> dict:
         return {"n": self.n, "mean": self.mean, "std": self.std, "interval": self.interval,
                 "ci_low": self.ci_low, "ci_high": self.ci_high, "iqm": self.iqm}

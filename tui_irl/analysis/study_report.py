@@ -819,8 +819,8 @@ def to_csv(rep: StudyReport) -> str:
             r = t.result
             row(section, "friedman", t.metric, replace(empty, n=t.n), *(None,) * 7,
                 *((r.chi2, r.df, r.p) if r else (None, None, None)))
-    for m, v in rep.by_position().items():
-        for pos, s in v.items():
+    for m, positions in rep.by_position().items():
+        for pos, s in positions.items():
             row("position", str(pos), m, s)
     for q in rep.questionnaire():
         for c, s in q["per_condition"].items():
@@ -875,8 +875,8 @@ def write_figures(rep: StudyReport, folder: str | Path, *, force: bool = False) 
                 ax.set_xlabel("position")
             stats_ = columns[m]
             means = [np.nan if s.mean is None else s.mean * scale for s in stats_]
-            lo = [0 if s.ci_low is None else (s.mean - s.ci_low) * scale for s in stats_]
-            hi = [0 if s.ci_high is None else (s.ci_high - s.mean) * scale for s in stats_]
+            lo = [0 if s.ci_low is None or s.mean is None else (s.mean - s.ci_low) * scale for s in stats_]
+            hi = [0 if s.ci_high is None or s.mean is None else (s.ci_high - s.mean) * scale for s in stats_]
             ax.errorbar(x, means, yerr=[lo, hi], color="tab:blue", marker="o", capsize=4, lw=2)
             ax.set_title(_label(m), fontsize=10)
             ax.set_ylabel(UNITS[m])

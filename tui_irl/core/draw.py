@@ -9,6 +9,8 @@ greedy, magenta when exploratory).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from tui_irl.core.layout import Cell, Layout
@@ -65,7 +67,7 @@ def draw_frame(
     action: int | None = None,
     explored: bool = False,
     values: np.ndarray | None = None,
-    policy: np.ndarray | None = None,
+    policy: Sequence[int | None] | None = None,
 ) -> np.ndarray:
     """Draw one state of the warehouse.
 
@@ -100,8 +102,10 @@ def draw_frame(
                 cell[pad : size - pad, pad : size - pad] = BLACK
             elif (r, c) in layout.shelves:
                 cell[:] = BROWN
-            elif policy is not None and (r, c) != robot and policy[layout.index((r, c))] is not None:
-                _arrow(img, top, left, size, int(policy[layout.index((r, c))]), POLICY, 0.06)
+            elif policy is not None and (r, c) != robot:
+                greedy = policy[layout.index((r, c))]
+                if greedy is not None:
+                    _arrow(img, top, left, size, int(greedy), POLICY, 0.06)
     # Grid lines on top of the cell fills.
     line = max(1, size // 50)
     for r in range(layout.rows + 1):

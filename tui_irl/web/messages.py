@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+from typing import Literal, TypeAlias
 
 WEB_DRIVER_MODULE = "textual.drivers.web_driver"
 """The module ``TEXTUAL_DRIVER`` names when textual-serve (or textual-web) runs the app."""
@@ -36,7 +37,14 @@ def terminal_size(width: object, height: object) -> tuple[int, int] | None:
     return None if w is None or h is None else (w, h)
 
 
-def browser_message(text: str) -> tuple[str, object] | None:
+BrowserMessage: TypeAlias = (
+    tuple[Literal["stdin", "ping"], str] | tuple[Literal["resize"], tuple[int, int]]
+    | tuple[Literal["blur", "focus"], None]
+)
+"""A browser's message as :func:`browser_message` gives it: ``(kind, payload)``."""
+
+
+def browser_message(text: str) -> BrowserMessage | None:
     """A browser's websocket message as ``(kind, payload)``; None unless it is one the page sends.
 
     The page sends ``["stdin", text]``, ``["resize", {"width": W, "height": H}]``,
@@ -49,11 +57,15 @@ def browser_message(text: str) -> tuple[str, object] | None:
     if not isinstance(message, list) or not message or not isinstance(message[0], str):
         return None
     kind, payload = message[0], message[1] if len(message) > 1 else None
-    if kind in ("stdin", "ping") and isinstance(payload, str):
-        return kind, payload
+    if kind == "stdin" and isinstance(payload, str):
+        return "stdin", payload
+    if kind == "ping" and isinstance(payload, str):
+        return "ping", payload
     if kind == "resize" and isinstance(payload, dict):
         size = terminal_size(payload.get("width"), payload.get("height"))
-        return None if size is None else (kind, size)
-    if kind in ("blur", "focus"):
-        return kind, None
+        return None if size is None else ("resize", size)
+    if kind == "blur":
+        return "blur", None
+    if kind == "focus":
+        return "focus", None
     return None

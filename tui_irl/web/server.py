@@ -157,8 +157,9 @@ class SessionService(AppService):
             try:
                 await asyncio.wait_for(asyncio.shield(task), STOP_SECONDS)
             except asyncio.TimeoutError:
-                with contextlib.suppress(ProcessLookupError):
-                    self._process.kill()
+                if self._process is not None:
+                    with contextlib.suppress(ProcessLookupError):
+                        self._process.kill()
                 await task
         if self._process is not None:
             await self._process.wait()
@@ -265,7 +266,7 @@ class SessionServer(Server):
             pass
         finally:
             await service.stop()
-            if watching is not None:
+            if watching is not None and visit.watch is not None:
                 watching.cancel()
                 self.say(visit.watch.end())
             del self.services[service]
@@ -290,22 +291,19 @@ class SessionServer(Server):
         async for message in websocket:
             if message.type != WSMsgType.TEXT:
                 continue
-            parsed = browser_message(message.data)
-            if parsed is None:
-                continue
-            kind, payload = parsed
-            if kind == "stdin":
-                data = payload.encode("utf-8", "ignore")  # lone surrogates dropped
-                if data:  # an empty packet would stall the app's reading of its input
-                    await app_service.send_bytes(data)
-            elif kind == "resize":
-                await app_service.set_terminal_size(*payload)
-            elif kind == "ping":
-                await websocket.send_json(["pong", payload])
-            elif kind == "blur":
-                await app_service.blur()
-            else:
-                await app_service.focus()
+            match browser_message(message.data):
+                case ("stdin", text):
+                    data = text.encode("utf-8", "ignore")  # lone surrogates dropped
+                    if data:  # an empty packet would stall the app's reading of its input
+                        await app_service.send_bytes(data)
+                case ("resize", (width, height)):
+                    await app_service.set_terminal_size(width, height)
+                case ("ping", text):
+                    await websocket.send_json(["pong", text])
+                case ("blur", _):
+                    await app_service.blur()
+                case ("focus", _):
+                    await app_service.focus()
 
     async def run(self) -> None:
         """Listen until SIGINT, SIGTERM or SIGHUP, then stop every session (each closes its log).

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Callable
+from typing import IO
 
 from tui_irl.window.protocol import encode
 from tui_irl.window.pygame_check import broken, spec_problem
@@ -52,7 +53,7 @@ class WindowClient:
 
     def __init__(self, on_message: Callable[[dict], None]) -> None:
         self.on_message = on_message
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen[bytes] | None = None
         self._latest: bytes | None = None
         self._queue: list[bytes] = []
         self._wake = threading.Condition()
@@ -69,12 +70,14 @@ class WindowClient:
             OSError: if the process cannot start.
         """
         env = {**os.environ, "PYGAME_HIDE_SUPPORT_PROMPT": "1"}
-        self.proc = subprocess.Popen(
+        self.proc = proc = subprocess.Popen(
             [sys.executable, "-m", "tui_irl.window.process"], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env,
         )
-        threading.Thread(target=self._read, daemon=True, name="window-reader").start()
-        threading.Thread(target=self._write, daemon=True, name="window-writer").start()
+        if proc.stdin is None or proc.stdout is None:  # never: both are pipes (the type cannot say so)
+            raise OSError("the window process has no pipes")
+        threading.Thread(target=self._read, args=(proc, proc.stdout), daemon=True, name="window-reader").start()
+        threading.Thread(target=self._write, args=(proc.stdin,), daemon=True, name="window-writer").start()
 
     def show(self, state: dict) -> None:
         """Have the window draw ``state`` (replacing any state not yet sent)."""
@@ -94,7 +97,7 @@ class WindowClient:
             self._stopping = True
             self._wake.notify()
         proc = self.proc
-        if proc is not None:
+        if proc is not None and proc.stdin is not None:
             try:
                 proc.stdin.close()
             except OSError:
@@ -104,8 +107,7 @@ class WindowClient:
             except subprocess.TimeoutExpired:
                 proc.kill()
 
-    def _write(self) -> None:
-        proc = self.proc
+    def _write(self, stdin: IO[bytes]) -> None:
         while True:
             with self._wake:
                 while self._latest is None and not self._queue and not self._stopping:
@@ -115,15 +117,14 @@ class WindowClient:
                 data = (self._latest or b"") + b"".join(self._queue)
                 self._latest, self._queue = None, []
             try:
-                proc.stdin.write(data)
-                proc.stdin.flush()
+                stdin.write(data)
+                stdin.flush()
             except (OSError, ValueError):  # the window is gone; the reader says so
                 return
 
-    def _read(self) -> None:
-        proc = self.proc
+    def _read(self, proc: subprocess.Popen[bytes], stdout: IO[bytes]) -> None:
         said_why = False
-        for line in proc.stdout:
+        for line in stdout:
             try:
                 msg = json.loads(line)
             except ValueError:
