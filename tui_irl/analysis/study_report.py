@@ -823,8 +823,9 @@ def to_csv(rep: StudyReport) -> str:
         for pos, s in positions.items():
             row("position", str(pos), m, s)
     for q in rep.questionnaire():
-        for c, s in q["per_condition"].items():
-            row("question", c, q["text"], Summary(s["n"], s["mean"], s["sd"], s["ci_low"], s["ci_high"]))
+        for c, given in q["per_condition"].items():
+            row("question", c, q["text"],
+                Summary(given["n"], given["mean"], given["sd"], given["ci_low"], given["ci_high"]))
     for check in (VERIFIED, UNPROTECTED, FAILED):
         for c in rep.conditions:
             n = sum(a["check"] == check and a["condition"] == c for a in rep.answer_checks)
