@@ -44,6 +44,28 @@ def test_a_failed_write_stops_the_writer_for_good(sessions):
     assert verify(log).ok
 
 
+
+def test_after_a_failed_write_every_kind_of_record_is_refused(sessions):
+    config = SessionConfig(episodes=50, seed=4)
+    writer = open_log(config, sessions)
+    session = Session(config, sink=writer)
+    first = session.teacher_step()
+    while session.episode == 0:
+        session.teacher_step()
+    episode = session.episodes[0]
+    writer.flush()
+    size = writer.path.stat().st_size
+    _break(writer)
+    with pytest.raises(LogWriteError, match="the disk is full"):
+        writer.undo(first.step, first.episode, first.t, first.state)
+    for record in (lambda: writer.step(first), lambda: writer.episode(episode),
+                   lambda: writer.undo(first.step, first.episode, first.t, first.state)):
+        with pytest.raises(LogWriteError, match="the disk is full"):
+            record()
+    assert writer.path.stat().st_size == size
+    assert verify(read_log(writer.path)).ok
+
+
 @pytest.mark.asyncio
 async def test_the_app_stops_taking_decisions_and_keeps_saying_why(sessions):
     app = make_app(SessionConfig(episodes=50, seed=4, alpha=0.5), sessions_dir=sessions)
