@@ -205,6 +205,8 @@ class _Tally:
 class Sink(Protocol):
     """Where a session reports what happens (the log writer; replay's checker).
 
+    The session passes every argument by position, so a sink may name its parameters as it likes.
+
     A sink may also have ``row_changed(state)``: the session calls it when a waiting SARSA
     update lands on an entry whose last record showed another value (a veto of that entry came
     in between), so the next record of ``state`` changes two entries (the log writer then writes
