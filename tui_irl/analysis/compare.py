@@ -274,18 +274,18 @@ def compare(runs: Iterable[Run | SessionLog], group_by: tuple[str, ...] | None =
     Raises:
         TypeError: for a run that is neither a :class:`Run` nor a session log.
     """
-    runs = [as_run(r) for r in runs]
+    given = [as_run(r) for r in runs]
     if group_by is None:
-        group_by = default_group_by(runs)
+        group_by = default_group_by(given)
     groups: list[Group] = []
     if not group_by:
-        names = [run_name(r.config) for r in runs]
+        names = [run_name(r.config) for r in given]
         twice = {n for n in names if names.count(n) > 1}
         groups = [Group(label=f"{n} ({r.label})" if n in twice else n, key={}, runs=[r])
-                  for n, r in zip(names, runs, strict=True)]
+                  for n, r in zip(names, given, strict=True)]
     else:
         by_key: dict[str, Group] = {}
-        for r in runs:
+        for r in given:
             key = {name: _key_value(r.config, name) for name in group_by}
             ident = repr(sorted(key.items()))
             if ident not in by_key:
