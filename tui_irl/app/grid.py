@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from rich.style import Style
@@ -21,6 +22,9 @@ GREEDY = Style(color="yellow1", bold=True)
 EXPLORE = Style(color="magenta1", bold=True)
 POLICY = Style(color="grey62")
 PLAIN = Style()
+
+Put = Callable[[int, int, str, Style], None]
+"""Writes a text in a style at a line and column of the grid being drawn."""
 
 HEADS = ("▲", "▼", "◀", "▶")
 SHAFT_GREEDY = ("┃", "┃", "━", "━")
@@ -109,19 +113,19 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
             on_row, on_col = y % (ch + 1) == 0, x % (cw + 1) == 0
             if on_row or on_col:
                 if on_row and on_col:
-                    top, bottom, left, right = y == 0, y == h - 1, x == 0, x == w - 1
-                    c = "┼"
-                    if top:
-                        c = "┌" if left else "┐" if right else "┬"
-                    elif bottom:
-                        c = "└" if left else "┘" if right else "┴"
-                    elif left:
-                        c = "├"
-                    elif right:
-                        c = "┤"
+                    at_top, at_bottom, at_left, at_right = y == 0, y == h - 1, x == 0, x == w - 1
+                    joint = "┼"
+                    if at_top:
+                        joint = "┌" if at_left else "┐" if at_right else "┬"
+                    elif at_bottom:
+                        joint = "└" if at_left else "┘" if at_right else "┴"
+                    elif at_left:
+                        joint = "├"
+                    elif at_right:
+                        joint = "┤"
                 else:
-                    c = "─" if on_row else "│"
-                chars[y][x] = c
+                    joint = "─" if on_row else "│"
+                chars[y][x] = joint
     values = state.values or ()
     low, high = min(values, default=0.0), max(values, default=0.0)
     scale = state.scale or scale_for(values)
@@ -164,11 +168,11 @@ def render_grid(state: GridState, width: int, height: int) -> list[Line]:
                     arrows = "".join(POLICY_ARROWS[a] for a in best)[:cw]
                     put(top + mid if ch > 1 else top, left + (cw - len(arrows)) // 2, arrows, style)
     if state.robot is not None and state.action is not None:
-        _arrow(state, put, cw, ch)
+        _arrow(state.robot, state.action, state.explored, put, cw, ch)
     return [merge(list(zip(chars[y], styles[y], strict=True))) for y in range(h)]
 
 
-def _put_robot(put, y: int, left: int, cw: int, text: str, fill: Style, robot: Style) -> None:
+def _put_robot(put: Put, y: int, left: int, cw: int, text: str, fill: Style, robot: Style) -> None:
     """The robot in the middle of its cell's line ``y``, or beside the line's text.
 
     On the goal or a hazard the line reads ``● goal`` (or ``●G`` where the cell is narrow): no
@@ -183,12 +187,11 @@ def _put_robot(put, y: int, left: int, cw: int, text: str, fill: Style, robot: S
     put(y, left + cw // 2, "●", robot)
 
 
-def _arrow(state: GridState, put, cw: int, ch: int) -> None:
-    """The proposal: a shaft from the robot to the cell border, and a head on the border."""
-    r, c = state.robot
-    a = state.action
-    style = EXPLORE if state.explored else GREEDY
-    shaft = (SHAFT_EXPLORE if state.explored else SHAFT_GREEDY)[a]
+def _arrow(robot: tuple[int, int], a: int, explored: bool, put: Put, cw: int, ch: int) -> None:
+    """The proposal ``a`` from the cell ``robot``: a shaft to the cell border, and a head on the border."""
+    r, c = robot
+    style = EXPLORE if explored else GREEDY
+    shaft = (SHAFT_EXPLORE if explored else SHAFT_GREEDY)[a]
     top, left = r * (ch + 1) + 1, c * (cw + 1) + 1
     y, x = top + ch // 2, left + cw // 2
     if a == 3:  # RIGHT

@@ -18,6 +18,8 @@ from textual.widget import Widget
 
 Run = tuple[str, Style]
 Line = tuple[Run, ...]
+Cell = tuple[str, Style | None, int]
+"""A terminal cell of a line: ``(character, style, part)``; the style None pads a line past its end."""
 
 
 def merge(runs: list[Run]) -> Line:
@@ -40,13 +42,13 @@ def fit(text: str, room: int) -> str:
     return set_cell_size(text, max(0, room - 1)) + "…"
 
 
-def cells(line: Line) -> list[tuple[str, Style, int]]:
+def cells(line: Line) -> list[Cell]:
     """The terminal cells of ``line``: ``(character, style, part)``, two cells for a wide character.
 
     ``part`` is 0 for a character's first (or only) cell and 1 for the second cell of a wide one,
     so that two lines compare column by column as the terminal shows them.
     """
-    out: list[tuple[str, Style, int]] = []
+    out: list[Cell] = []
     for text, style in line:
         for c in text:
             width = cell_len(c)
@@ -76,7 +78,7 @@ def changed_span(a: Line, b: Line) -> tuple[int, int]:
     """
     ca, cb = cells(a), cells(b)
     n = max(len(ca), len(cb))
-    blank = (" ", None, 0)
+    blank: Cell = (" ", None, 0)
     ca += [blank] * (n - len(ca))
     cb += [blank] * (n - len(cb))
     start = 0
