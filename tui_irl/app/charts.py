@@ -12,7 +12,7 @@ it costs tens of milliseconds that the app's first screen, drawn before any char
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from rich.console import Console
 from rich.segment import Segment
@@ -53,7 +53,9 @@ def episode_axis(plt: Plot, episodes: int, width: int) -> None:
     """An x axis of whole episodes from 1, with round ticks that fit ``width``."""
     ticks = episode_ticks(episodes, width)
     plt.xlim(1, max(episodes, MIN_EPISODES))
-    plt.xticks(ticks, [str(t) for t in ticks])
+    # textual-plotext's stubs of plotext ask for a list[float], which refuses a list[int]
+    # (a list is invariant); plotext takes any numbers.
+    plt.xticks(cast("list[float]", ticks), [str(t) for t in ticks])
     plt.xlabel("episode")
 
 
@@ -186,7 +188,7 @@ class StepsChart(Chart):
         episode_axis(plt, len(steps), width)
         top = max(max(steps), 1)
         step = nice_step(top, max(2, self.size.height // 3))
-        ticks = list(range(0, top + step, step))
+        ticks: list[float] = list(range(0, top + step, step))  # ints, so the labels read "5", not "5.0"
         plt.ylim(0, ticks[-1])
         plt.yticks(ticks, [str(t) for t in ticks])  # whole steps
 

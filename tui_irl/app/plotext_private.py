@@ -28,7 +28,9 @@ def themed_plot(name: str, surface: tuple, foreground: tuple) -> type[Plot]:
     foreground colour as text.
     """
     if name not in themes:
-        themes[name] = _rgbify_theme(surface, surface, foreground, "default", _sequence)
+        # A copy of the default colours, typed as the colours it holds (textual-plotext leaves
+        # ``_sequence`` inferred as a list of RGB tuples, which its own function refuses).
+        themes[name] = _rgbify_theme(surface, surface, foreground, "default", list(_sequence))
     return Plot
 
 
