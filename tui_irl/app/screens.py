@@ -24,6 +24,11 @@ from tui_irl.app.textual_private import GuardedCommandPalette
 if TYPE_CHECKING:  # the metrics (numpy, the planner) are imported when a summary is made
     from tui_irl.analysis.metrics import SessionMetrics
 
+if TYPE_CHECKING:  # to type checkers the mixin below is the screen it is mixed into; at run time a plain class
+    from textual.screen import Screen as _ScreenMixin
+else:
+    _ScreenMixin = object
+
 TRAIN_KEYS = (
     ("a, enter", "accept the proposal (your reward +size, or the one set with + or -)"),
     ("r", "reject the proposal (your reward −size, or the one set)"),
@@ -44,7 +49,7 @@ TRAIN_KEYS = (
 )
 
 
-class DismissedOnce:
+class DismissedOnce(_ScreenMixin):
     """A screen that is dismissed once.
 
     Keys typed ahead (two escapes, ``c`` twice) that reach it after it was dismissed do nothing,
@@ -53,7 +58,7 @@ class DismissedOnce:
 
     _dismissed = False
 
-    def dismiss(self, result=None) -> AwaitComplete:
+    def dismiss(self, result: object = None) -> AwaitComplete:
         if self._dismissed:
             return AwaitComplete.nothing()
         self._dismissed = True
@@ -84,7 +89,7 @@ class Palette(DismissedOnce, GuardedCommandPalette):
 class HelpScreen(Dialog):
     """Every key of the screen below it."""
 
-    BINDINGS = [Binding("escape,question_mark,q", "dismiss", "close")]
+    BINDINGS = [Binding("escape,question_mark,q", "close", "close")]
 
     def __init__(self, keys: tuple[tuple[str, str], ...] = ()) -> None:
         super().__init__()
@@ -117,7 +122,7 @@ class HelpScreen(Dialog):
             yield Static(note)
         yield KeysFooter(compact=True)
 
-    def action_dismiss(self) -> None:
+    def action_close(self) -> None:
         self.dismiss(None)
 
 
