@@ -8,6 +8,7 @@ replay screens give it their state (attributes down) and add their own keys.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 from textual import events
 from textual.app import ComposeResult
@@ -27,6 +28,11 @@ from tui_irl.app.panels import DIM, ProposalPanel, ProposalState, QTable, Status
 from tui_irl.core.layout import Layout
 from tui_irl.session.loop import Proposal
 from tui_irl.window.protocol import state_message
+
+if TYPE_CHECKING:  # the app's module makes the screens (tui_irl.app.app.make_app): no import at run time
+    from textual import getters
+
+    from tui_irl.app.app import IRLApp
 
 CHART_SECONDS = 0.25
 """Charts redraw at most this often (and only when an episode has ended)..."""
@@ -79,6 +85,9 @@ class Pace:
 class BoardScreen(Screen):
     """A screen showing one session's state; subclasses say what the state is."""
 
+    if TYPE_CHECKING:  # Textual's typed ``app``: the app a board runs in
+        app = getters.app(IRLApp)
+
     heat: reactive[bool] = reactive(False)
     view: reactive[str] = reactive("table")
 
@@ -92,8 +101,11 @@ class BoardScreen(Screen):
         self._keys: tuple | None = None
 
     # --- what a subclass provides ---------------------------------------------------------------
-    moving = False
-    """True while the session moves by itself (auto-run, playback): charts redraw less often."""
+    @property
+    def moving(self) -> bool:
+        """True while the session moves by itself (auto-run, playback): charts redraw less often."""
+        return False
+
     EXTRA_LINES = 0
     """Lines :meth:`compose_extra` takes."""
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Group as Lines
 from rich.segment import Segment
@@ -22,6 +23,7 @@ from textual.widgets.selection_list import Selection
 from tui_irl.analysis.compare import (
     DEFAULT_GROUP_BY,
     TABLE2_ROWS,
+    Run,
     branch_warnings,
     compare,
     default_group_by,
@@ -39,6 +41,11 @@ from tui_irl.base.errors import UserError
 from tui_irl.core.env import ACTION_NAMES
 from tui_irl.session.log import read_log
 from tui_irl.session.writer import sessions_dir
+
+if TYPE_CHECKING:  # the app's module opens this screen (through the training screen): no import at run time
+    from textual import getters
+
+    from tui_irl.app.app import IRLApp
 
 PICKED, NOT_PICKED = "[x] ", "[ ] "
 """What a session's row starts with: picked or not, told apart by the glyph, not by colour."""
@@ -122,6 +129,9 @@ def narrow_table(groups, title: str):
 class CompareScreen(Screen):
     """Sessions of a folder to pick from, and their comparison."""
 
+    if TYPE_CHECKING:  # Textual's typed ``app``: the app this screen runs in
+        app = getters.app(IRLApp)
+
     BINDINGS = [
         Binding("c", "compare", "compare"),
         Binding("g", "grouping", "group by"),
@@ -135,7 +145,7 @@ class CompareScreen(Screen):
 
         self.folder = Path(folder) if folder else sessions_dir()
         self.by_session = False
-        self._runs: dict[str, object] = {}
+        self._runs: dict[str, Run] = {}
         self._charts_shown = False
         """On a narrow terminal: the charts instead of the table."""
 
@@ -201,7 +211,7 @@ class CompareScreen(Screen):
             items.append((str(path), label, run))
         self.app.call_from_thread(self._loaded, items, problems)
 
-    def _loaded(self, items, problems) -> None:
+    def _loaded(self, items: list[tuple[str, str, Run]], problems: list[str]) -> None:
         picks = self.query_one(SelectionList)
         self._runs = {key: run for key, _, run in items}
         picks.clear_options()

@@ -195,7 +195,11 @@ class Controller:
             read_log,  # start-up time: the log reader and the metrics load after the first screen
         )
 
-        log = read_log(self.writer.path) if self.writer is not None else self.memory.log()
+        if self.writer is not None:
+            log = read_log(self.writer.path)
+        else:
+            assert self.memory is not None  # without a log file the records are kept in memory
+            log = self.memory.log()
         self.metrics = session_metrics(log)
         return self.metrics
 

@@ -17,6 +17,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
 from textual.reactive import reactive
+from textual.timer import Timer
 from textual.widgets import Input, Static
 
 from tui_irl.analysis.metrics import running_mean
@@ -131,7 +132,7 @@ class ReplayScreen(BoardScreen):
         self.sessions_dir = sessions_dir
         self.speed_index = SPEEDS.index(10)
         self._pace = Pace()
-        self._timer = None
+        self._timer: Timer | None = None
         self._total_episodes = max((f.rec["episode"] + 1 for f in self.timeline.frames), default=0)
         """Episodes begun in the log (the last may be cut off), for the jump dialog."""
 
@@ -194,9 +195,9 @@ class ReplayScreen(BoardScreen):
         algo = "Q-learning" if cfg.algo == "q" else "SARSA"
         play = f"▶ {self.speed}/s" if self.playing else f"⏸ {self.speed}/s"
         tl = self.timeline
-        moment = self.moment()
-        where = "" if moment is None else (f" · ep {tl.episode(self.position) + 1} · step {moment[0]}"
-                                           f" · ε {moment[1]:.3f}")
+        moment, episode = self.moment(), tl.episode(self.position)  # both None before the first record
+        where = "" if moment is None or episode is None else (f" · ep {episode + 1} · step {moment[0]}"
+                                                              f" · ε {moment[1]:.3f}")
         name = str(self.session_log.path) if self.has_class("-wide") else self.session_log.path.name
         line1 = f"replay · {algo} · {cfg.mode} · {cfg.teacher}{where} · {play}"
         last = tl.last(self.position)

@@ -17,6 +17,7 @@ during start-up, before the first screen is up (:meth:`ServedDriver._leave`).
 from __future__ import annotations
 
 import os
+from typing import Protocol, runtime_checkable
 
 from textual import events, messages
 from textual.drivers.web_driver import WebDriver
@@ -26,6 +27,13 @@ from tui_irl.web.messages import served, terminal_size
 
 SETTLE_SECONDS = 0.05
 """How often an app whose browser left during start-up looks again whether its screen is up."""
+
+
+@runtime_checkable
+class EndsForAReason(Protocol):
+    """An app that closes its sessions with the reason it holds (:class:`~tui_irl.app.app.IRLApp`)."""
+
+    end_reason: str
 
 
 def _braille_as_quadrants() -> dict[int, str]:
@@ -110,7 +118,8 @@ class ServedDriver(WebDriver):
 
     def _leave(self) -> None:
         app = driver_app(self)
-        app.end_reason = "disconnected"
+        if isinstance(app, EndsForAReason):  # the app's sessions close as disconnected
+            app.end_reason = "disconnected"
         screen = app.screen_stack[-1] if app.screen_stack else None
         if screen is not None and not screen.is_mounted:
             # The browser left while this screen was being set up (at start-up): taken down

@@ -19,6 +19,7 @@ import re
 import shlex
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from markdown_it import MarkdownIt
 from rich.text import Text
@@ -39,6 +40,9 @@ from tui_irl.base.errors import UserError
 from tui_irl.base.textsafe import shown, shown_lines
 from tui_irl.session.study import Participant
 from tui_irl.web.messages import served
+
+if TYPE_CHECKING:
+    from textual import getters
 
 DEFAULT_STUDIES = Path("studies")
 """The studies folder a command without ``--studies-dir`` (and without ``$TUI_IRL_STUDIES``) uses."""
@@ -89,6 +93,9 @@ class StudyPage(Screen[object]):
     A text longer than the screen scrolls (the arrow and page keys; the footer says so) between
     the title and the keys, which stay in sight.
     """
+
+    if TYPE_CHECKING:  # Textual's typed ``app``: the study's app (defined below, hence the lambda)
+        app = getters.app(lambda: StudyApp)
 
     DEFAULT_CSS = """
     StudyPage { align: center middle; }
@@ -240,9 +247,9 @@ class QuestionnaireScreen(StudyPage):
     DEFAULT_CSS = """
     QuestionnaireScreen > .questionnaire--earlier { text-style: bold reverse; }
     """
-    BINDINGS = [Binding(str(d), f"answer({d})", str(d), show=False) for d in range(10)] + [
-        Binding("enter", "keep", "keep the answer"), Binding("backspace", "back", "back"),
-        Binding("q", "leave", "leave")]
+    BINDINGS = [*(Binding(str(d), f"answer({d})", str(d), show=False) for d in range(10)),
+                Binding("enter", "keep", "keep the answer"), Binding("backspace", "back", "back"),
+                Binding("q", "leave", "leave")]
 
     def __init__(self, questions, heading: str) -> None:
         self.questions = list(questions)
@@ -347,6 +354,9 @@ class ThankYouScreen(StudyPage):
 class StudyTrainScreen(TrainScreen):
     """The training screen for one session of a study: it ends with the episode budget."""
 
+    if TYPE_CHECKING:  # Textual's typed ``app``: the study's app (defined below, hence the lambda)
+        app = getters.app(lambda: StudyApp)
+
     def check_action(self, action: str, parameters: tuple) -> bool | None:
         if action == "sessions":  # a participant does not browse the recorded sessions
             return False
@@ -390,7 +400,12 @@ class StudyApp(IRLApp):
             return
         text = self.comeback + ("\n\nThis session will start again from its first episode." if mid_condition
                                 else "\n\nThe study goes on where it stopped.")
-        self.push_screen(LeaveDialog(text), lambda yes: leave() if yes else None)
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                leave()
+
+        self.push_screen(LeaveDialog(text), answered)
 
     def on_mount(self) -> None:
         super().on_mount()
@@ -401,7 +416,7 @@ class StudyApp(IRLApp):
         else:
             self._after_consent(True)
 
-    def _after_consent(self, agreed: bool | None) -> None:
+    def _after_consent(self, agreed: object) -> None:
         if not agreed:
             self.exit(0)
             return
@@ -445,7 +460,8 @@ class StudyApp(IRLApp):
             self.exit_status = 2
             self.exit(2)
             return
-        self.person.running(entry, controller.log_path)
+        assert controller.writer is not None  # a study's sessions are logged (no log=False above)
+        self.person.running(entry, controller.writer.path)
         self.controllers.append(controller)
         self.entry = entry
         self.push_screen(StudyTrainScreen(controller), lambda done: self._trained(entry, seed, done))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from textual.binding import Binding
 from textual.reactive import reactive
+from textual.timer import Timer
 
 from tui_irl.app.board import BOARD_BINDINGS, BoardScreen, Pace
 from tui_irl.app.controller import Controller
@@ -54,7 +55,7 @@ class TrainScreen(BoardScreen):
         super().__init__()
         self.controller = controller
         self._pace = Pace()
-        self._timer = None
+        self._timer: Timer | None = None
         self.decided = False
         """Whether a decision has been made on this screen (the first-run hint shows until then)."""
 

@@ -51,7 +51,7 @@ class WindowClient:
             process ended without saying why.
     """
 
-    def __init__(self, on_message: Callable[[dict], None]) -> None:
+    def __init__(self, on_message: Callable[[dict], object]) -> None:
         self.on_message = on_message
         self.proc: subprocess.Popen[bytes] | None = None
         self._latest: bytes | None = None
