@@ -56,7 +56,7 @@ def render_charts(groups: list[Group], width: int = 100, height: int = 15, color
     out.append(plt.build())
     for name, label, kind in TABLE2_ROWS:
         start(label + (" (%)" if kind == "share" else ""))
-        values = [(g.stats[name].mean if g.stats[name] else 0.0) * (100 if kind == "share" else 1) for g in groups]
+        values = [(s.mean if s else 0.0) * (100 if kind == "share" else 1) for s in (g.stats[name] for g in groups)]
         plt.bar([str(i + 1) for i in range(len(groups))], values, orientation="horizontal", width=0.3)
         plt.plotsize(width, 4 + 2 * len(groups))
         out.append(plt.build())

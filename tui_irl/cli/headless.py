@@ -112,7 +112,11 @@ def train_headless(config: SessionConfig, sessions_dir: str | Path | None, *, lo
     if status:
         err.print(f"interrupted after {session.step_count} steps and {len(session.episodes)} "
                   "episodes; the log is closed")
-    metrics = session_metrics(memory.log() if memory is not None else read_log(writer.path))
+    if memory is not None:
+        metrics = session_metrics(memory.log())
+    else:
+        assert writer is not None  # a session without its records in memory has them in its log
+        metrics = session_metrics(read_log(writer.path))
     if as_json:
         write_json(summary_document(metrics, config, title=session_title(config),
                                     log=None if writer is None else writer.path, end=reason))

@@ -21,6 +21,7 @@ import argparse
 import re
 import sys
 from collections.abc import Callable
+from typing import NoReturn, TypeVar
 
 from tui_irl.base import limits
 from tui_irl.base.files import path_too_long, shortened
@@ -123,7 +124,7 @@ class Parser(argparse.ArgumentParser):
         if message:
             (file or sys.stderr).write(message)
 
-    def error(self, message: str) -> None:  # noqa: D102
+    def error(self, message: str) -> NoReturn:  # noqa: D102
 
         self.exit(2, f"{self.prog}: error: {shown(message)} (see {self.prog} --help)\n")
 
@@ -133,7 +134,10 @@ def parser_actions(parser: argparse.ArgumentParser) -> list[argparse.Action]:
     return list(parser._actions)
 
 
-def check_text_options(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+ParserT = TypeVar("ParserT", bound=argparse.ArgumentParser)
+
+
+def check_text_options(parser: ParserT) -> ParserT:
     """Give every text option and argument of ``parser`` and its subcommands its type.
 
     :func:`path` for a file or folder (:data:`PATH_OPTIONS`), :func:`host` for ``--host``,

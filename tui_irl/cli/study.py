@@ -16,7 +16,7 @@ from pathlib import Path
 
 from rich import box
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TaskID, TextColumn
 from rich.table import Table
 
 from tui_irl.analysis.export import write_atomic
@@ -153,7 +153,11 @@ def _run_headless(args: argparse.Namespace, person) -> int:
                 with progress_bar(TextColumn(title), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
                                   console=err, enabled=not args.no_progress) as bar:
                     task = bar.add_task("run", total=config.episodes)
-                    reason = teach_to_end(session, stop, lambda done, task=task: bar.update(task, completed=done))
+
+                    def advanced(done: int, task: TaskID = task) -> None:
+                        bar.update(task, completed=done)
+
+                    reason = teach_to_end(session, stop, advanced)
             except UserError as exc:  # the log cannot be written (a full disk): stopped, as by a signal
                 raise UserError(f"{exc}{_set_aside(person, entry, session)}") from None
             except BaseException:  # a crash keeps its traceback; its condition is set aside all the same

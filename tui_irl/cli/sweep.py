@@ -8,7 +8,7 @@ import sys
 
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from tui_irl.analysis.compare import DEFAULT_GROUP_BY, compare, run_from_log
+from tui_irl.analysis.compare import DEFAULT_GROUP_BY, Run, compare, run_from_log
 from tui_irl.analysis.sweep import agent_steps_per_second, combinations, sweep_bytes
 from tui_irl.analysis.sweep import sweep as run_sweep
 from tui_irl.app.term import console, progress_bar
@@ -70,7 +70,7 @@ def _check_sweep_memory(configs, n_seeds: int) -> None:
                         f"{MAX_SWEEP_BYTES / 2**30:.0f} GiB limit; use fewer seeds or episodes")
 
 
-def _sweep_with_logs(configs, seeds, sessions_dir, report) -> tuple[list, str | None]:
+def _sweep_with_logs(configs, seeds, sessions_dir, report) -> tuple[list[Run], str | None]:
     """Each run by the one-session loop, with its own log (which replays and verifies).
 
     A stop signal ends the run under way at its next step, its log closed with reason
@@ -79,7 +79,8 @@ def _sweep_with_logs(configs, seeds, sessions_dir, report) -> tuple[list, str | 
     Returns:
         The runs, and what was interrupted (None if nothing was).
     """
-    runs, done = [], 0
+    runs: list[Run] = []
+    done = 0
     total = len(configs) * len(seeds)
     with stop_signals() as stop:
         for number, (config, seed) in enumerate(itertools.product(configs, seeds), start=1):
@@ -89,7 +90,11 @@ def _sweep_with_logs(configs, seeds, sessions_dir, report) -> tuple[list, str | 
             c = config.replace(seed=seed)
             writer = open_log(c, sessions_dir)
             session = Session(c, sink=writer, undo_depth=0)
-            if teach_to_end(session, stop, lambda n, before=done: report(before + n)) == "interrupted":
+
+            def advanced(n: int, before: int = done) -> None:
+                report(before + n)
+
+            if teach_to_end(session, stop, advanced) == "interrupted":
                 return runs, (f"interrupted in run {number} of {total} after {session.step_count} steps and "
                               f"{len(session.episodes)} episodes; its log {shown(writer.path)} is closed"
                               f"{finished if runs else ''}")
