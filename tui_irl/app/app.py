@@ -14,12 +14,16 @@ import gc
 import signal
 import sys
 import traceback
+from collections.abc import Callable, Iterator
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 from textual import on
-from textual.app import SystemCommand
+from textual.app import App, SystemCommand
+from textual.driver import Driver
 from textual.message import Message
+from textual.notifications import SeverityLevel
 from textual.screen import Screen
 from textual.worker import WorkerFailed
 
@@ -32,6 +36,9 @@ from tui_irl.base.errors import UserError
 from tui_irl.session.config import SessionConfig
 from tui_irl.web.messages import served
 from tui_irl.window.client import WindowClient, unavailable
+
+if TYPE_CHECKING:  # a replay's log is read before the app is made
+    from tui_irl.session.log import SessionLog
 
 SWITCH_INTERVAL = 0.001
 """How often Python hands the GIL between the event loop and a chart being drawn in a thread
@@ -46,8 +53,8 @@ TEXTUAL_DUPLICATES = ("Keys", "Quit")
 """Textual's palette commands that the app's own help and quit replace."""
 
 
-class IRLApp(CrashHookedApp):
-    """tui-irl in the terminal; ``first`` makes the screen it opens on."""
+class IRLApp(CrashHookedApp[int]):
+    """tui-irl in the terminal; ``first`` makes the screen it opens on; ``run()`` returns the exit status."""
 
     CSS_PATH = "app.tcss"
     TITLE = "tui-irl"
@@ -60,7 +67,7 @@ class IRLApp(CrashHookedApp):
             super().__init__()
             self.data = data
 
-    def __init__(self, first, *, window: bool = False) -> None:
+    def __init__(self, first: Callable[[], Screen], *, window: bool = False) -> None:
         super().__init__(driver_class=served_driver())
         self._first = first
         self.controllers: list[Controller] = []
@@ -84,7 +91,7 @@ class IRLApp(CrashHookedApp):
         """The session being trained (None in a replay that has not branched)."""
         return self.controllers[-1] if self.controllers else None
 
-    def get_driver_class(self):
+    def get_driver_class(self) -> type[Driver]:
         """Textual's driver; on Linux one safe for a terminal that closes (:class:`.HangupSafeDriver`)."""
         driver = super().get_driver_class()
         if driver.__name__ == "LinuxDriver":
@@ -166,8 +173,8 @@ class IRLApp(CrashHookedApp):
         self.close_quietly(controller, reason)
         self.exit(self.exit_status)
 
-    def notify(self, message: str, *, title: str = "", severity="information", timeout: float | None = None,
-               markup: bool = True) -> None:
+    def notify(self, message: str, *, title: str = "", severity: SeverityLevel = "information",
+               timeout: float | None = None, markup: bool = True) -> None:
         """A notice; its text (a file name, a log's warning) is shown as text, never as markup."""
         super().notify(printable(message), title=printable(title), severity=severity, timeout=timeout,
                        markup=False)
@@ -212,6 +219,7 @@ class IRLApp(CrashHookedApp):
         if kind in ("closed", "error", "gone") and self.window is not None:
             self.window.close()
             self.window = None
+            severity: SeverityLevel
             if kind == "closed":
                 text, severity = "the pygame window was closed; w opens it again", "information"
             elif kind == "error":
@@ -238,7 +246,8 @@ class IRLApp(CrashHookedApp):
         """
         from tui_irl.app.screens import Palette  # start-up time: not needed for the first screen
 
-        if self.use_command_palette and not Palette.is_open(self):
+        # Textual types is_open's app as App[object], which an App[int] is not (App is invariant).
+        if self.use_command_palette and not Palette.is_open(cast("App[object]", self)):
             self.push_screen(Palette())
 
     def search_themes(self) -> None:
@@ -249,7 +258,7 @@ class IRLApp(CrashHookedApp):
 
         self.push_screen(Palette(providers=[ThemeProvider], placeholder="Search for themes…"))
 
-    def get_system_commands(self, screen: Screen):
+    def get_system_commands(self, screen: Screen) -> Iterator[SystemCommand]:
         # One help and one quit: the screens' own (with the session's keys and a clean close)
         # stand in for Textual's "Keys" panel and its immediate "Quit".
         for command in super().get_system_commands(screen):
@@ -279,7 +288,7 @@ def make_app(config: SessionConfig, *, sessions_dir: str | Path | None = None, l
     return app
 
 
-def make_replay_app(log, *, sessions_dir: str | Path | None = None, window: bool = False) -> IRLApp:
+def make_replay_app(log: SessionLog, *, sessions_dir: str | Path | None = None, window: bool = False) -> IRLApp:
     """The app replaying a recorded session (a :class:`~tui_irl.session.log.SessionLog`)."""
     from tui_irl.app.replay import ReplayScreen  # start-up time: training never loads the replay screen
 

@@ -8,8 +8,12 @@ from __future__ import annotations
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tui_irl.base.textsafe import shown
+
+if TYPE_CHECKING:  # Textual is not imported here
+    from tui_irl.app.app import IRLApp
 
 CRASH_STATUS = 1
 """The exit status after an exception inside the app (2 is a user error, 130 an interruption)."""
@@ -34,7 +38,7 @@ def save_traceback(text: str, log_path: Path | None) -> Path | None:
         return None
 
 
-def report_crash(app) -> int:
+def report_crash(app: IRLApp) -> int:
     """One line on stderr for an app an exception ended: the error, the log, the traceback file.
 
     Returns:
@@ -46,7 +50,7 @@ def report_crash(app) -> int:
     saved = save_traceback(app.crash_traceback, log_path)
     lines = str(error).strip().splitlines()
     what = f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
-    if log_path is None:
+    if c is None or log_path is None:
         log = "no session log"
     elif c.session.cut_mid_step:
         log = f"session log {log_path} kept up to its last complete step (the crash came half-way through one)"

@@ -26,6 +26,7 @@ person's session.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TypeVar
 
 from textual import work
 from textual.app import App
@@ -69,7 +70,11 @@ def send_packets_through(driver: WebDriver, write: Callable[[bytes], int]) -> No
     driver._write = write  # type: ignore[assignment]
 
 
-class CrashHookedApp(App):
+ResultT = TypeVar("ResultT")
+"""What the app's ``run()`` returns."""
+
+
+class CrashHookedApp(App[ResultT]):
     """An app told of every exception no handler caught, before Textual ends the app for it."""
 
     def crashed(self, error: Exception) -> None:

@@ -6,10 +6,14 @@ Textual loads only when a command makes its app (``tui_irl.app.app``), not here.
 from __future__ import annotations
 
 import sys
+from typing import TYPE_CHECKING
 
 from tui_irl.app.crash import report_crash
 from tui_irl.base.textsafe import shown
 from tui_irl.web.messages import served
+
+if TYPE_CHECKING:  # Textual loads with the app, not with this module
+    from tui_irl.app.app import IRLApp
 
 
 def interactive() -> bool:
@@ -17,7 +21,7 @@ def interactive() -> bool:
     return (sys.stdout.isatty() and sys.stdin.isatty()) or served()
 
 
-def run_app(app) -> int:
+def run_app(app: IRLApp) -> int:
     """Run the app, then say where its logs went (or what went wrong).
 
     Served, the standard output is the browser's screen, so the log's path goes to the
