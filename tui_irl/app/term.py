@@ -12,6 +12,8 @@ from rich.text import Text
 from tui_irl.base.textsafe import shown
 
 if TYPE_CHECKING:  # annotations only: the app's first screen does without the metrics
+    from rich.progress import Progress, ProgressColumn, TaskID
+
     from tui_irl.analysis.metrics import SessionMetrics
 
 
@@ -104,14 +106,16 @@ class _NoBar:
     def __exit__(self, *exc) -> None:
         return None
 
-    def add_task(self, *args, **kwargs) -> int:
-        return 0
+    def add_task(self, *args, **kwargs) -> TaskID:
+        from rich.progress import TaskID  # start-up time: the first screen loads rich's tables only
+
+        return TaskID(0)
 
     def update(self, *args, **kwargs) -> None:
         return None
 
 
-def progress_bar(*columns, console: Console, enabled: bool = True):
+def progress_bar(*columns: str | ProgressColumn, console: Console, enabled: bool = True) -> Progress | _NoBar:
     """A transient rich progress bar on ``console``, drawn only on a terminal and when enabled.
 
     Off a terminal (a script's log, a pipe) there is no bar: nothing to animate, and no blank
