@@ -19,7 +19,7 @@ import re
 import shlex
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 from markdown_it import MarkdownIt
 from rich.text import Text
@@ -87,7 +87,11 @@ def _parser() -> MarkdownIt:
     return MarkdownIt("gfm-like", {"html": False})
 
 
-class StudyPage(Screen[object]):
+ResultT = TypeVar("ResultT")
+"""What a page is dismissed with (besides None, when the participant leaves)."""
+
+
+class StudyPage(Screen[ResultT]):
     """A page of text with a title and the keys that go on.
 
     A text longer than the screen scrolls (the arrow and page keys; the footer says so) between
@@ -185,7 +189,7 @@ class LeaveDialog(Dialog):
         self.dismiss(False)
 
 
-class ConsentScreen(StudyPage):
+class ConsentScreen(StudyPage[bool]):
     """The consent text; ``y`` agrees (dismissed with True), ``n`` leaves (False)."""
 
     BINDINGS = [Binding("y", "agree", "I agree"), Binding("n,q,escape", "decline", "leave")]
@@ -201,7 +205,7 @@ class ConsentScreen(StudyPage):
         self.dismiss(False)
 
 
-class InstructionsScreen(StudyPage):
+class InstructionsScreen(StudyPage[bool]):
     """The study's instructions; ``enter`` goes on."""
 
     BINDINGS = [Binding("enter,space", "go", "start"), Binding("q", "leave", "leave")]
@@ -214,7 +218,7 @@ class InstructionsScreen(StudyPage):
         self.dismiss(True)
 
 
-class BreakScreen(StudyPage):
+class BreakScreen(StudyPage[bool]):
     """Before a session: which one it is ("condition 2 of 3"), and a break; ``enter`` starts it."""
 
     BINDINGS = [Binding("enter", "go", "start"), Binding("q", "leave", "leave")]
@@ -235,7 +239,7 @@ class BreakScreen(StudyPage):
         self.dismiss(True)
 
 
-class QuestionnaireScreen(StudyPage):
+class QuestionnaireScreen(StudyPage[list[int | None]]):
     """The questions after a condition, one at a time; digit keys answer, backspace goes back.
 
     Back at a question answered before, the earlier answer is marked on the scale and named with
@@ -338,7 +342,7 @@ def thanks(protocol) -> str:
     return text
 
 
-class ThankYouScreen(StudyPage):
+class ThankYouScreen(StudyPage[None]):
     """The end of the study."""
 
     BINDINGS = [Binding("enter,q,escape", "leave", "leave")]
@@ -416,7 +420,7 @@ class StudyApp(IRLApp):
         else:
             self._after_consent(True)
 
-    def _after_consent(self, agreed: object) -> None:
+    def _after_consent(self, agreed: bool | None) -> None:
         if not agreed:
             self.exit(0)
             return
