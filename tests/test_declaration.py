@@ -164,9 +164,11 @@ try:
 except LogFormatError as exc:
     out["reader_refuses"] = str(exc).replace(str(broken), "LOG")
 out["csv"] = "momentum" in CSV_COLUMNS
-main(["compare", str(log_path), "--format", "csv", "-o", str(folder / "c.csv")])
+main(["compare", str(log_path), "--format", "csv", "-o", str(folder / "c.csv"), "--episodes-csv", str(folder / "e.csv")])
 rows = (folder / "c.csv").read_text().splitlines()
 out["csv_value"] = rows[1].split(",")[rows[0].split(",").index("momentum")]
+rows = (folder / "e.csv").read_text().splitlines()
+out["episodes_csv"] = [row.split(",")[rows[0].split(",").index("momentum")] for row in rows[1:]]
 out["schema"] = log_schema()["$defs"]["header"]["properties"]["config"]["properties"]["momentum"]
 print(json.dumps(out))
 '''
@@ -193,6 +195,7 @@ def test_a_field_added_in_one_place_reaches_the_cli_the_checks_the_export_and_th
     assert got["log"] == [0, 0.5, 0.5]
     assert got["reader_refuses"] == "LOG:1: config field 'momentum' must be a number, not 'fast'"
     assert got["csv"] is True and got["csv_value"] == "0.5"
+    assert got["episodes_csv"] == ["0.5", "0.5"]  # one row per episode of the 2
     assert got["schema"] == {"description": "momentum of the update", "type": "number", "minimum": 0.0,
                              "maximum": 1.0}
 

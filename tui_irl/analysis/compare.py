@@ -2,9 +2,9 @@
 
 A *run* is one session's metrics with its configuration (from a log, or one agent of a sweep).
 Runs that share the values of the ``group_by`` fields — by default algorithm, feedback mode,
-teacher and every other setting in which the runs differ (:func:`default_group_by`: runs of
-α = 0.001 and α = 0.5 are two columns, labelled ``… · alpha 0.001`` and ``… · alpha 0.5``) —
-form a *group*; each group is a column of the comparison, with the mean, standard
+teacher and every other setting in which runs alike in those three differ (:func:`default_group_by`:
+runs of α = 0.001 and α = 0.5 are two columns, labelled ``… · alpha 0.001`` and ``… · alpha 0.5``)
+— form a *group*; each group is a column of the comparison, with the mean, standard
 deviation, 95 % confidence interval of the mean (none for one run, the t-interval below 30 runs,
 a seeded percentile bootstrap from 30: :func:`~tui_irl.analysis.stats.interval`) and (from 5
 runs) interquartile mean of every metric. Grouping by ``session`` gives one column per run,
@@ -22,7 +22,7 @@ import dataclasses
 import functools
 import hashlib
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,6 +135,8 @@ class Run:
     """The log it was read from, or None (a sweep's run)."""
     parent: dict | None = None
     """For a branch, its log header's ``parent``: ``{"log": path, "step": n, "frame": f}``."""
+    episode_records: Callable[[], list[dict]] = list
+    """Its finished episodes as the log's ``episode`` records, made when asked (a sweep's from its arrays)."""
 
 
 @dataclass
@@ -158,8 +160,9 @@ def run_from_log(log: SessionLog) -> Run:
 
     The label is the log's file name without ``.jsonl``; ``source`` its path.
     """
+    episodes = log.episodes
     return Run(label=log.path.stem, config=log.config, metrics=session_metrics(log), source=str(log.path),
-               parent=log.parent)
+               parent=log.parent, episode_records=lambda: episodes)
 
 
 def as_run(run: Run | SessionLog) -> Run:
@@ -185,17 +188,41 @@ def _key_value(config: SessionConfig, name: str):
 
 
 def default_group_by(runs: list[Run]) -> tuple[str, ...]:
-    """Algorithm, mode and teacher, then every other setting whose value differs among ``runs``.
+    """Algorithm, mode and teacher, then every setting that differs among runs alike in those three.
 
     Runs pooled into a column share every setting but the seed (and the names of
-    :data:`LABEL_FIELDS`, and the window's cell size, which no metric depends on).
+    :data:`LABEL_FIELDS`, and the window's cell size, which no metric depends on). A setting that
+    follows from the three (the ε of the algorithm's preset in a sweep of Q-learning and SARSA)
+    splits no column and is left out of the columns' labels.
     """
-    differing = tuple(
+    alike: dict[str, list[Run]] = {}
+    for r in runs:
+        alike.setdefault(repr([_key_value(r.config, name) for name in DEFAULT_GROUP_BY]), []).append(r)
+    return DEFAULT_GROUP_BY + tuple(
         name for name in GROUP_FIELDS
-        if name not in DEFAULT_GROUP_BY and name not in LABEL_FIELDS
-        and len({repr(_key_value(r.config, name)) for r in runs}) > 1
+        if name not in DEFAULT_GROUP_BY and name not in LABEL_FIELDS and _differs(alike.values(), name)
     )
-    return DEFAULT_GROUP_BY + differing
+
+
+def _differs(run_sets, name: str) -> bool:
+    """Whether setting ``name`` takes two values among the runs of one of ``run_sets``."""
+    return any(len({repr(_key_value(r.config, name)) for r in runs}) > 1 for runs in run_sets)
+
+
+def pooled_settings(groups: list[Group], group_by: tuple[str, ...]) -> list[str]:
+    """The settings (seed, names and cell size aside) in which the runs of one of ``groups`` differ."""
+    return [name for name in GROUP_FIELDS
+            if name not in group_by and name not in LABEL_FIELDS and _differs([g.runs for g in groups], name)]
+
+
+def grouping_note(groups: list[Group], group_by: tuple[str, ...]) -> str:
+    """What the columns are, in words: the settings that split them, and any other in which a column's runs differ."""
+    if not group_by:
+        return "Columns: one per session."
+    pooled = pooled_settings(groups, group_by)
+    rest = (f"the runs of a column differ in {', '.join(pooled)} too" if pooled
+            else "the runs of a column share every other setting (seed, preset, name and cell_size aside)")
+    return f"Columns: runs grouped by {', '.join(group_by)}; {rest}."
 
 
 def branch_warnings(runs: list[Run]) -> list[str]:

@@ -1,24 +1,41 @@
 """Writing a comparison: CSV, JSON and Markdown files, atomically and never over another file.
 
-* **CSV** — tidy and self-contained: one row per run × metric, with the run's group and the
-  hyperparameters of its configuration: ``group, run, source``, the configuration's exported
-  fields (:data:`CONFIG_COLUMNS`, from its declaration: ``algo, mode, teacher, seed, preset``,
-  the agent's numbers, ``layout``), then ``episodes, metric, unit, value``
-  (:data:`CSV_COLUMNS`). ``layout`` is the built-in layout's name or ``custom-RxC-<hash>``;
-  ``preset`` is empty when none was used. ``unit`` says what ``value`` is measured in:
+* **CSV** — tidy and self-contained: one row per run × metric, with the run's group and every
+  field of its configuration: ``group, run, source``, the configuration's fields
+  (:data:`CONFIG_COLUMNS`, from its declaration, :func:`~tui_irl.session.config.exported`:
+  ``algo, mode, teacher, seed, preset``, the agent's numbers, ``max_steps, reward_size, layout,
+  episodes`` (the budget), ``goal_reward, hazard_reward, step_reward, cell_size, name``), then
+  ``finished_episodes, metric, unit, value`` (:data:`CSV_COLUMNS`). ``source`` is the log the
+  run was read from, or ``sweep (no log)`` (:data:`NO_LOG`) for a sweep's run. ``layout`` is the
+  built-in layout's name or ``custom-RxC-<hash>``; ``preset`` and ``name`` are empty when unset.
+  ``unit`` says what ``value`` is measured in:
   ``fraction`` for every rate and share (0 to 1), ``reward``, ``steps``, ``decisions`` or ``ms``
   otherwise (:data:`~tui_irl.analysis.compare.UNITS`). ``value`` is empty where a metric does
   not apply, such as response time without a person. Then the group's 95 % interval of the
   metric's mean, the same on each of the group's rows: ``interval`` (its method: ``t`` below 30
   runs, ``bootstrap`` from 30, empty for one run and no interval), ``ci_low``, ``ci_high``.
   Other statistics are left to the reader's tools.
-* **JSON** — the tool and version, how runs were grouped, the interval rule and the bootstrap's
-  seed and resamples, the row names and their units, and per group its label and key, the
-  statistics of every metric (``n``, ``mean``, ``std``, ``interval``, ``ci_low``, ``ci_high``,
-  ``iqm``; ``interval`` and the bounds null for one run), and its runs with their
-  configurations and metrics.
+* **Per-episode CSV** (``--episodes-csv``) — long: one row per finished episode of every run, in
+  the order of the CSV's runs: ``group, run, source`` as above (the three together name one
+  run), the fields of the log's ``episode`` record (:data:`EPISODE_COLUMNS`): ``episode``
+  (0-based), ``steps`` (executed), ``env_reward`` (the episode's return: its total environment
+  reward, undiscounted), ``human_reward``, ``outcome`` (``goal``, ``hazard`` or ``timeout``),
+  ``episode_epsilon`` (ε during the episode), ``explored`` (share of its steps that explored),
+  ``feedback``, ``decisions``; then every configuration field as in the CSV. A runs × episodes
+  matrix, what rliable's interval estimates and performance profiles take, is one pivot:
+  ``df.pivot_table(index=["group", "run", "source"], columns="episode", values="env_reward")``.
+* **JSON** — the tool and version, how runs were grouped (``group_by``, and ``pooled``: the
+  settings in which the runs of a column still differ, empty for the default grouping), the
+  interval rule and the bootstrap's seed and resamples, the row names and their units, and per
+  group its label and key, the statistics of every metric (``n``, ``mean``, ``std``,
+  ``interval``, ``ci_low``, ``ci_high``, ``iqm``; ``interval`` and the bounds null for one run),
+  and its runs with their configurations and metrics.
 * **Markdown** — the comparison table, one column per group, its header naming the interval's
   method: ``mean ± std [ci_low, ci_high]``, and the IQM from 5 runs.
+
+In both CSVs numbers are written with ``repr`` (they read back as the same double) and texts
+from a log or a file name as text (:func:`text_cell`: control characters escaped, a ``'``
+before a first ``=``, ``+``, ``-`` or ``@``).
 """
 
 from __future__ import annotations
@@ -29,19 +46,22 @@ import io
 import json
 import os
 import stat as _stat
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from tui_irl.analysis.compare import ROWS, UNITS, Group, layout_name, metric_value
+from tui_irl.analysis.compare import ROWS, UNITS, Group, layout_name, metric_value, pooled_settings
 from tui_irl.analysis.stats import BOOTSTRAP_MIN_RUNS, BOOTSTRAP_RESAMPLES, LEVEL, METHOD_LABELS, Stat, method
 from tui_irl.base import atomic
 from tui_irl.base.atomic import describe
 from tui_irl.base.errors import UserError
+from tui_irl.base.textsafe import shown
 from tui_irl.base.version import __version__
 from tui_irl.session.config import SessionConfig, exported
+from tui_irl.session.records import RECORDS
 
 
-def write_atomic(path: Path, data: bytes, *, force: bool = False) -> None:
-    """Write ``data`` to ``path`` all at once (:func:`tui_irl.base.atomic.write_atomic`).
+def write_atomic(path: Path, data: bytes | Iterable[bytes], *, force: bool = False) -> None:
+    """Write ``data`` (bytes, or chunks of them) to ``path`` all at once (:func:`tui_irl.base.atomic.write_atomic`).
 
     A reader sees the old file or the whole new one; the file gets the mode any new file of the
     user's gets, ``0o666`` less the umask. The folder is made if it is missing.
@@ -124,19 +144,49 @@ def iqm_cell(stat: Stat | None, kind: str) -> str:
 
 CONFIG_COLUMNS = exported()
 """The configuration's columns: the fields its declaration exports (:func:`~tui_irl.session.config.exported`)."""
-CSV_COLUMNS = ("group", "run", "source", *CONFIG_COLUMNS, "episodes", "metric", "unit", "value", "interval",
-               "ci_low", "ci_high")
+CSV_COLUMNS = ("group", "run", "source", *CONFIG_COLUMNS, "finished_episodes", "metric", "unit", "value",
+               "interval", "ci_low", "ci_high")
 """The CSV's header (see the module docstring)."""
+EPISODE_FIELDS = tuple(name for name in RECORDS["episode"].fields if name != "type")
+"""The fields of the log's ``episode`` record (:data:`~tui_irl.session.records.RECORDS`)."""
+EPISODE_COLUMNS = tuple(f"episode_{name}" if name in CONFIG_COLUMNS else name for name in EPISODE_FIELDS)
+"""Their columns: each field's name, ``episode_`` before one a configuration column has (``episode_epsilon``)."""
+EPISODES_CSV_COLUMNS = ("group", "run", "source", *EPISODE_COLUMNS, *CONFIG_COLUMNS)
+"""The per-episode CSV's header (see the module docstring)."""
+NO_LOG = "sweep (no log)"
+"""The ``source`` of a run that was not read from a log (a sweep's without ``--logs``)."""
+_FORMULA_STARTS = ("=", "+", "-", "@")
+
+
+def text_cell(value: object) -> str:
+    """A text from a log or a file name as a CSV cell, shown as text.
+
+    Control characters are escaped (:func:`~tui_irl.base.textsafe.shown`), and a ``'`` goes before a
+    first ``=``, ``+``, ``-`` or ``@``, so that a spreadsheet never reads the cell as a formula.
+    """
+    text = shown(value)
+    return "'" + text if text.startswith(_FORMULA_STARTS) else text
 
 
 def config_cell(config: SessionConfig, name: str) -> object:
-    """A configuration field as its CSV cell: numbers as Python writes them, the layout by name."""
+    """A configuration field as its CSV cell: numbers as Python writes them, the layout by name, texts as text."""
     value = getattr(config, name)
     if name == "layout":
         return layout_name(value)
+    return _cell(value)
+
+
+def _cell(value: object) -> object:
     if value is None:
         return ""
-    return repr(value) if isinstance(value, float) else value
+    if isinstance(value, float):
+        return repr(value)
+    return text_cell(value) if isinstance(value, str) else value
+
+
+def _run_cells(g: Group, r) -> list[object]:
+    """The cells that say which run a row is of: its group, label and source."""
+    return [text_cell(g.label), text_cell(r.label), NO_LOG if r.source is None else text_cell(r.source)]
 
 
 def to_csv(groups: list[Group]) -> str:
@@ -146,7 +196,7 @@ def to_csv(groups: list[Group]) -> str:
     writer.writerow(CSV_COLUMNS)
     for g in groups:
         for r in g.runs:
-            run = [g.label, r.label, r.source or "", *(config_cell(r.config, name) for name in CONFIG_COLUMNS),
+            run = [*_run_cells(g, r), *(config_cell(r.config, name) for name in CONFIG_COLUMNS),
                    r.metrics.episodes]
             for name, _, _ in ROWS:
                 value = metric_value(r.metrics, name)
@@ -157,6 +207,23 @@ def to_csv(groups: list[Group]) -> str:
     return out.getvalue()
 
 
+def episodes_csv(groups: list[Group]) -> Iterator[str]:
+    """The per-episode CSV (see the module docstring), a run's rows at a time."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(EPISODES_CSV_COLUMNS)
+    for g in groups:
+        for r in g.runs:
+            run = _run_cells(g, r)
+            config = [config_cell(r.config, name) for name in CONFIG_COLUMNS]
+            for rec in r.episode_records():
+                writer.writerow([*run, *(_cell(rec.get(name)) for name in EPISODE_FIELDS), *config])
+            yield out.getvalue()
+            out.seek(0)
+            out.truncate()
+    yield out.getvalue()
+
+
 def to_json(groups: list[Group], *, group_by: tuple[str, ...], seed: int) -> str:
     """The JSON document (see the module docstring)."""
     doc = {
@@ -164,6 +231,7 @@ def to_json(groups: list[Group], *, group_by: tuple[str, ...], seed: int) -> str
         "version": __version__,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z"),
         "group_by": list(group_by) or ["session"],
+        "pooled": pooled_settings(groups, group_by) if group_by else [],
         "intervals": {"level": LEVEL, "t": f"2 to {BOOTSTRAP_MIN_RUNS - 1} runs: mean ± t(0.975, n − 1) · sd / √n",
                       "bootstrap": f"from {BOOTSTRAP_MIN_RUNS} runs: percentile bootstrap of the mean",
                       "none": "one run: no interval"},
@@ -191,19 +259,23 @@ def to_json(groups: list[Group], *, group_by: tuple[str, ...], seed: int) -> str
     return json.dumps(doc, indent=1) + "\n"
 
 
-def to_markdown(groups: list[Group]) -> str:
-    """The comparison table in Markdown."""
-    head = "| Metric | " + " | ".join(column_header(g.label, g.n) for g in groups) + " |"
+def to_markdown(groups: list[Group], *, note: str | None = None) -> str:
+    """The comparison table in Markdown; ``note`` (what the columns are) goes under it."""
+    labels = [shown(g.label) for g in groups]  # a run's label is its log's file name
+    head = "| Metric | " + " | ".join(column_header(label, g.n) for label, g in zip(labels, groups, strict=True)) + " |"
     rule = "|---|" + "---|" * len(groups)
     lines = [head, rule]
     for name, label, kind in ROWS:
         lines.append(f"| {label} | " + " | ".join(cell(g.stats[name], kind, n=g.n) for g in groups) + " |")
     if any(g.n >= 5 for g in groups):
         lines.append("")
-        lines.append("| IQM | " + " | ".join(g.label for g in groups) + " |")
+        lines.append("| IQM | " + " | ".join(labels) + " |")
         lines.append(rule)
         for name, label, kind in ROWS:
             lines.append(f"| {label} | " + " | ".join(iqm_cell(g.stats[name], kind) for g in groups) + " |")
     lines.append("")
+    if note:
+        lines.append(shown(note))
+        lines.append("")
     lines.append(f"Cells: mean ± standard deviation [{INTERVALS}].")
     return "\n".join(lines) + "\n"

@@ -8,6 +8,7 @@ comparison is made and exported exactly as ``tui-irl compare`` makes it.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable, Sequence
 
@@ -84,7 +85,8 @@ def runs_from_batch(result: BatchResult) -> list[Run]:
             reward_per_episode=result.env_reward[i].tolist(),
         )
         label = f"{config.algo}-{config.mode}-{config.teacher}-s{seed}"
-        runs.append(Run(label=label, config=config.replace(seed=int(seed)), metrics=metrics, source=None))
+        runs.append(Run(label=label, config=config.replace(seed=int(seed)), metrics=metrics, source=None,
+                        episode_records=functools.partial(result.episode_records, i)))
     return runs
 
 

@@ -23,6 +23,7 @@ import contextlib
 import errno
 import os
 import secrets
+from collections.abc import Iterable
 from pathlib import Path
 
 MODE = 0o666
@@ -97,11 +98,12 @@ def _open_unnamed(folder: Path) -> int | None:
         raise
 
 
-def write_atomic(path: Path, data: bytes, *, replace: bool = False) -> None:
+def write_atomic(path: Path, data: bytes | Iterable[bytes], *, replace: bool = False) -> None:
     """Write ``data`` to ``path`` whole, as the module says: temporary file, sync, name, sync folder.
 
-    With ``replace`` an existing file at ``path`` is replaced (``rename``); without it the file is
-    linked into place, which never replaces anything.
+    ``data`` is the bytes, or chunks of them made as they are written (a file larger than
+    memory should hold at once). With ``replace`` an existing file at ``path`` is replaced
+    (``rename``); without it the file is linked into place, which never replaces anything.
 
     Raises:
         FileExistsError: if ``path`` exists and ``replace`` is not set (even if it came meanwhile).
@@ -112,7 +114,8 @@ def write_atomic(path: Path, data: bytes, *, replace: bool = False) -> None:
     fd, temp = _hidden(path)
     try:
         try:
-            write_all(fd, data)
+            for chunk in [data] if isinstance(data, (bytes, bytearray, memoryview)) else data:
+                write_all(fd, chunk)
             _sync(fd)
         finally:
             os.close(fd)

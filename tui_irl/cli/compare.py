@@ -6,9 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from tui_irl.analysis.compare import branch_warnings, default_group_by, parse_group_by, run_from_log
+from tui_irl.analysis.compare import branch_warnings, default_group_by, grouping_note, parse_group_by, run_from_log
 from tui_irl.analysis.compare import compare as make_groups
-from tui_irl.analysis.export import to_csv, to_json, to_markdown, write_atomic
+from tui_irl.analysis.export import episodes_csv, to_csv, to_json, to_markdown, write_atomic
 from tui_irl.analysis.figures import write_figures
 from tui_irl.app.term import comparison_table, console
 from tui_irl.base.errors import UserError
@@ -21,8 +21,7 @@ from tui_irl.session.log import NotASessionLog
 def compare(args: argparse.Namespace) -> int:
     """``tui-irl compare``: the comparison as a table (with charts), CSV, JSON or Markdown."""
     group_by = parse_group_by(args.group_by)
-    if args.output and args.format == "table":
-        raise UserError("-o needs --format csv, json or md")
+    check_outputs(args)
     runs = []
     for p, listed in log_paths(args.logs):
         try:
@@ -47,20 +46,40 @@ def compare(args: argparse.Namespace) -> int:
     return emit(groups, args, group_by, f"Comparison of {len(runs)} sessions", seed=args.seed)
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse outputs that cannot go together, before any work is done."""
+    if args.output and args.format == "table":
+        raise UserError("-o needs --format csv, json or md")
+    if args.output and args.episodes_csv and _same_file(args.output, args.episodes_csv):
+        raise UserError(f"-o and --episodes-csv name the same file, {shown(args.output)}")
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except (OSError, RuntimeError, ValueError):
+        return a == b
+
+
 def emit(groups, args: argparse.Namespace, group_by: tuple[str, ...], title: str, *, seed: int) -> int:
-    """Print or write a comparison as ``--format``, ``-o`` and ``--figures`` ask."""
+    """Print or write a comparison as ``--format``, ``-o``, ``--episodes-csv`` and ``--figures`` ask."""
     if args.figures:
         written = write_figures(groups, args.figures, force=args.force)
         print(f"figures: {len(written)} files in {shown(args.figures)}", file=sys.stderr)
+    if args.episodes_csv:
+        write_atomic(Path(args.episodes_csv), (chunk.encode() for chunk in episodes_csv(groups)), force=args.force)
+        print(f"wrote {shown(args.episodes_csv)}", file=sys.stderr)
+    note = grouping_note(groups, group_by)
     if args.format == "table":
         out = console()
         out.print(comparison_table(groups, title))
+        out.print(note, markup=False, highlight=False)
         if not args.no_charts and not args.figures:
             out.file.write(render_charts(groups, width=min(out.width, 120), color=out.is_terminal))
         return 0
     text = {"csv": lambda: to_csv(groups),
             "json": lambda: to_json(groups, group_by=group_by, seed=seed),
-            "md": lambda: to_markdown(groups)}[args.format]()
+            "md": lambda: to_markdown(groups, note=note)}[args.format]()
     if args.output:
         write_atomic(Path(args.output), text.encode(), force=args.force)
         print(f"wrote {shown(args.output)}", file=sys.stderr)

@@ -25,6 +25,8 @@ SELECTIONS = ("people", "simulated", "all")
 """``study report --participants`` (``study_report.SELECTIONS``; not imported: scipy stays unloaded for --help)."""
 CORRECTIONS = ("holm", "bonferroni", "none")
 """``study report --correction`` (``inference.CORRECTIONS``)."""
+EPISODES_CSV_HELP = ("also write every run's episodes to FILE, one CSV row each with the run's configuration "
+                     "(long, for pandas and rliable)")
 
 
 
@@ -96,6 +98,7 @@ def build_parser() -> Parser:
                          help="table (the terminal, with charts; default), csv, json or md")
     compare.add_argument("-o", "--output", metavar="FILE", help="write csv/json/md to FILE (default: stdout)")
     compare.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
+    compare.add_argument("--episodes-csv", metavar="FILE", help=EPISODES_CSV_HELP)
     compare.add_argument("--group-by", metavar="FIELDS",
                          help="comma-separated configuration fields (default: algo, mode, teacher and every "
                          "other setting in which the sessions differ), or session")
@@ -118,6 +121,7 @@ def build_parser() -> Parser:
                    help="the comparison: table (default), csv, json or md")
     g.add_argument("-o", "--output", metavar="FILE", help="write the comparison (csv/json/md) to FILE")
     g.add_argument("--figures", metavar="DIR", help="write the figures (PNG and SVG) into DIR")
+    g.add_argument("--episodes-csv", metavar="FILE", help=EPISODES_CSV_HELP)
     g.add_argument("--logs", action="store_true", help="keep a session log per run (the one-session loop)")
     g.add_argument("--sessions-dir", metavar="DIR", help="where --logs go (default: $TUI_IRL_SESSIONS or ./sessions)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")

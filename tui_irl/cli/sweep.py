@@ -8,7 +8,7 @@ import sys
 
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from tui_irl.analysis.compare import DEFAULT_GROUP_BY, Run, compare, run_from_log
+from tui_irl.analysis.compare import Run, compare, default_group_by, run_from_log
 from tui_irl.analysis.sweep import agent_steps_per_second, combinations, sweep_bytes
 from tui_irl.analysis.sweep import sweep as run_sweep
 from tui_irl.app.term import console, progress_bar
@@ -16,7 +16,7 @@ from tui_irl.base.errors import UserError
 from tui_irl.base.limits import MAX_SEED, MAX_SWEEP_BYTES
 from tui_irl.base.textsafe import shown
 from tui_irl.cli.common import overrides, warn_unreachable
-from tui_irl.cli.compare import emit
+from tui_irl.cli.compare import check_outputs, emit
 from tui_irl.cli.headless import INTERRUPTED, stop_signals, teach_to_end
 from tui_irl.session.config import default_preset, preset_values
 from tui_irl.session.log import read_log
@@ -30,8 +30,7 @@ def sweep(args: argparse.Namespace) -> int:
     if args.seed_start + args.seeds - 1 > MAX_SEED:
         raise UserError(f"--seed-start {args.seed_start} with --seeds {args.seeds} goes past the largest "
                         f"seed, {MAX_SEED}")
-    if args.output and args.format == "table":
-        raise UserError("-o needs --format csv, json or md")
+    check_outputs(args)
     base = overrides(args, skip=("algo", "mode", "teacher", "name"))
     configs = combinations(base, args.algo, args.mode, args.teacher,
                            lambda algo: preset_values(args.preset or default_preset(algo)))
@@ -57,8 +56,9 @@ def sweep(args: argparse.Namespace) -> int:
         return INTERRUPTED
     where = f" at {rate:,.0f} agent-steps/s" if rate else ", one log per run"
     err.print(f"{len(runs)} runs: {len(configs)} combinations × {len(seeds)} seeds{where}")
-    groups = compare(runs, DEFAULT_GROUP_BY)
-    return emit(groups, args, DEFAULT_GROUP_BY, f"Sweep of {len(seeds)} seeds per combination", seed=0)
+    group_by = default_group_by(runs)  # every setting in which the runs differ splits them, as compare does
+    groups = compare(runs, group_by)
+    return emit(groups, args, group_by, f"Sweep of {len(seeds)} seeds per combination", seed=0)
 
 
 def _check_sweep_memory(configs, n_seeds: int) -> None:

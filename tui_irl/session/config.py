@@ -65,7 +65,8 @@ class Setting:
     ``tunable`` fields are the hyperparameters: each is an option of ``train``, ``sweep`` and
     ``serve`` (``--`` and the name with ``-`` for ``_``, and ``aliases``, in the option ``group``)
     and a key of a study protocol's condition. ``many``: ``sweep`` takes several values. ``column``
-    orders the field among the CSV export's configuration columns (None: not exported).
+    orders the field among the configuration columns of the CSV exports, which hold every field
+    (fields of one ``column`` number in the order they are declared).
     """
 
     help: str
@@ -78,7 +79,7 @@ class Setting:
     aliases: tuple[str, ...] = ()
     metavar: str | None = None
     many: bool = False
-    column: int | None = 100
+    column: int = 100
 
 
 def setting(default: Any, help: str, **declared: Any) -> Any:
@@ -96,7 +97,7 @@ class SessionConfig:
     algo: str = setting("q", "learning rule: q (Q-learning, off-policy) or sarsa (SARSA, on-policy)",
                         choices=ALGORITHMS, many=True, column=1)
     episodes: int = setting(100, "training episodes in the session's budget", bounds=Whole(1, MAX_COUNT),
-                            metavar="N", column=None)
+                            metavar="N", column=14)
     max_steps: int = setting(120, "steps before an episode times out (is truncated)", bounds=Whole(1, MAX_COUNT),
                              metavar="N", column=11)
     alpha: float = setting(0.001, "learning rate α", bounds=Number(0.0, 1.0, low_open=True),
@@ -118,18 +119,18 @@ class SessionConfig:
     layout: Layout = setting(Layout, "the warehouse grid: size, goal, hazards, shelves, start", tunable=False,
                              column=13)
     goal_reward: float = setting(10.0, "environment reward for reaching the goal", bounds=REWARD,
-                                 group="warehouse", metavar="R", column=None)
+                                 group="warehouse", metavar="R", column=15)
     hazard_reward: float = setting(-10.0, "environment reward for entering a hazard", bounds=REWARD,
-                                   group="warehouse", metavar="R", column=None)
+                                   group="warehouse", metavar="R", column=16)
     step_reward: float = setting(0.0, "environment reward for every other move", bounds=REWARD,
-                                 group="warehouse", metavar="R", column=None)
+                                 group="warehouse", metavar="R", column=17)
     cell_size: int = setting(100, "pixels per cell in the pygame window and in pictures",
                              bounds=Whole(MIN_CELL_SIZE, MAX_CELL_SIZE), group="warehouse", metavar="PX",
-                             column=None)
+                             column=18)
     preset: str | None = setting(None, "the preset the values started from, if any (for the record only)",
                                  nullable=True, tunable=False, column=5)
     name: str | None = setting(None, "a label for the session, also used in its log file name",
-                               pattern=NAME_PATTERN, nullable=True, tunable=False, column=None)
+                               pattern=NAME_PATTERN, nullable=True, tunable=False, column=19)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -227,8 +228,8 @@ def bounds() -> dict[str, Whole | Number]:
 
 
 def exported() -> tuple[str, ...]:
-    """The fields the CSV export writes, in its column order."""
-    fields = [(s.column, i, f.name) for i, (f, s) in enumerate(declared()) if s.column is not None]
+    """Every field, in the column order of the CSV exports (each of their rows holds them all)."""
+    fields = [(s.column, i, f.name) for i, (f, s) in enumerate(declared())]
     return tuple(name for _, _, name in sorted(fields))
 
 
