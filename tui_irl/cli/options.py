@@ -103,7 +103,7 @@ def host(value: str) -> str:
 
 
 PATH_OPTIONS = frozenset({"layout", "sessions_dir", "studies_dir", "log", "logs", "output", "figures", "snapshot",
-                          "folder", "protocol"})
+                          "folder", "protocol", "episodes_csv"})
 """The options and arguments (by ``dest``) that name a file or a folder: they take :func:`path`."""
 TEXT_TYPES: dict[str, Callable[[str], str]] = {**dict.fromkeys(PATH_OPTIONS, path), "host": host}
 """The type of a text option by its ``dest``; every other text option takes :func:`text`."""
