@@ -240,3 +240,13 @@ def test_the_atomic_write_takes_chunks_and_a_failing_one_leaves_nothing(tmp_path
     with pytest.raises(OSError):
         write_atomic(tmp_path / "b.csv", broken())
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv"]
+
+
+@pytest.mark.parametrize("option", ["-o", "--episodes-csv"])
+def test_a_sweep_refuses_a_file_it_would_not_replace_before_it_trains(tmp_path, option):
+    (tmp_path / "taken.csv").write_text("keep\n")
+    done = cli("sweep", "--seeds", "2", "--episodes", "3", "--no-progress", "--format", "csv", option, "taken.csv",
+               cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == ["tui-irl: error: taken.csv exists already; add --force to replace it"]
+    assert (tmp_path / "taken.csv").read_text() == "keep\n"  # and no "N runs: …" line: nothing was trained

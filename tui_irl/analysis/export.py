@@ -70,17 +70,7 @@ def write_atomic(path: Path, data: bytes | Iterable[bytes], *, force: bool = Fal
         UserError: if ``path`` exists and ``force`` is not set, or it cannot be written.
     """
     path = Path(path)
-    try:
-        mode = os.lstat(path).st_mode
-    except FileNotFoundError:
-        mode = None
-    except OSError as exc:
-        raise UserError(f"cannot write {path}: {describe(exc)}") from None
-    if mode is not None:
-        if not _stat.S_ISREG(mode):  # --force replaces files, never folders, FIFOs, devices or links
-            raise UserError(f"{path} exists and is {_kind(mode)}, not a file; tui-irl replaces only files")
-        if not force:
-            raise UserError(f"{path} exists already; add --force to replace it")
+    check_writable(path, force=force)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic.write_atomic(path, data, replace=force)
@@ -90,6 +80,24 @@ def write_atomic(path: Path, data: bytes | Iterable[bytes], *, force: bool = Fal
         raise UserError(f"cannot write {path}: a file is in the way of its folder") from None
     except OSError as exc:
         raise UserError(f"cannot write {path}: {describe(exc)}") from None
+
+
+def check_writable(path: Path, *, force: bool = False) -> None:
+    """Refuse ``path`` as :func:`write_atomic` would if it is there now (a command checks before its work).
+
+    Raises:
+        UserError: if ``path`` is not a file, or is one and ``force`` is not set.
+    """
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise UserError(f"cannot write {path}: {describe(exc)}") from None
+    if not _stat.S_ISREG(mode):  # --force replaces files, never folders, FIFOs, devices or links
+        raise UserError(f"{path} exists and is {_kind(mode)}, not a file; tui-irl replaces only files")
+    if not force:
+        raise UserError(f"{path} exists already; add --force to replace it")
 
 
 def _kind(mode: int) -> str:

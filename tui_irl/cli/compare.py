@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tui_irl.analysis.compare import branch_warnings, default_group_by, grouping_note, parse_group_by, run_from_log
 from tui_irl.analysis.compare import compare as make_groups
-from tui_irl.analysis.export import episodes_csv, to_csv, to_json, to_markdown, write_atomic
+from tui_irl.analysis.export import check_writable, episodes_csv, to_csv, to_json, to_markdown, write_atomic
 from tui_irl.analysis.figures import write_figures
 from tui_irl.app.term import comparison_table, console
 from tui_irl.base.errors import UserError
@@ -52,6 +52,9 @@ def check_outputs(args: argparse.Namespace) -> None:
         raise UserError("-o needs --format csv, json or md")
     if args.output and args.episodes_csv and _same_file(args.output, args.episodes_csv):
         raise UserError(f"-o and --episodes-csv name the same file, {shown(args.output)}")
+    for name in (args.output, args.episodes_csv):  # known now, not after a sweep's hours (checked again on writing)
+        if name:
+            check_writable(Path(name), force=args.force)
 
 
 def _same_file(a: str, b: str) -> bool:
