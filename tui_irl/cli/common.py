@@ -7,6 +7,7 @@ import os
 import secrets
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tui_irl.app.term import spinner
 from tui_irl.base.errors import UserError
@@ -17,6 +18,9 @@ from tui_irl.session.teachers import load_teacher_spec
 
 _AGENT_OPTIONS = (*tunable(), "name")
 """The configuration fields the options of ``train``, ``sweep`` and ``serve`` set (``--seed`` aside)."""
+
+if TYPE_CHECKING:  # the log reader loads only when a log is read
+    from tui_irl.session.log import SessionLog
 
 
 def layout_from_args(args: argparse.Namespace) -> Layout:
@@ -73,7 +77,12 @@ BIG_LOG_BYTES = 8 << 20
 """A log this large takes about a second or more to read: a terminal is told what is going on."""
 
 
-def load_log(path: str):
+def load_log(path: str) -> SessionLog:
+    """Read a log named on the command line, saying so on a terminal if it is large; warnings to stderr.
+
+    Raises:
+        LogFormatError: naming ``file:line`` and the field, for a log that cannot be read.
+    """
     # start-up time: `tui-irl train` opens its app without the log reader
     from tui_irl.session.log import read_log
 
@@ -81,7 +90,7 @@ def load_log(path: str):
         size = os.stat(path).st_size
     except OSError:
         size = 0  # read_log says what is wrong with it
-    with spinner(f"reading {path} ({size / 1e6:,.0f} MB)…", enabled=size >= BIG_LOG_BYTES):
+    with spinner(f"reading {shown(path)} ({size / 1e6:,.0f} MB)…", enabled=size >= BIG_LOG_BYTES):
         log = read_log(path)
     for warning in log.warnings:
         print(f"tui-irl: warning: {shown(warning)}", file=sys.stderr)
