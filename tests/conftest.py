@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -159,6 +160,12 @@ def tmux():
     def call(*args: str) -> str:
         done = subprocess.run([exe, "-L", socket, *args], capture_output=True, text=True, timeout=30)
         if args and args[0] == "new-session":
+            # Right after a kill-server on this socket the old server may still be going down and
+            # refuse the session ("server exited unexpectedly"): try again for a few seconds.
+            deadline = time.monotonic() + 10
+            while done.returncode != 0 and time.monotonic() < deadline:
+                time.sleep(0.1)
+                done = subprocess.run([exe, "-L", socket, *args], capture_output=True, text=True, timeout=30)
             assert done.returncode == 0, f"tmux could not start the session: {done.stderr.strip()}"
         return done.stdout if done.returncode == 0 else ""
 
