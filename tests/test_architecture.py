@@ -38,13 +38,13 @@ def _resolve(name: str) -> str | None:
     return name or None
 
 
-def imports(module: str) -> list[tuple[str, int, bool, str]]:
-    """(imported module, line, inside a function?, source line) for every tui_irl import of ``module``."""
+def imports(module: str) -> list[tuple[str, int, bool, str, int]]:
+    """(imported module, line, inside a function?, source line, last line) for every import of ``module``."""
     path = MODULES[module]
     source = path.read_text()
     lines = source.splitlines()
     tree = ast.parse(source, str(path))
-    found: list[tuple[str, int, bool, str]] = []
+    found: list[tuple[str, int, bool, str, int]] = []
 
     def visit(node: ast.AST, in_function: bool) -> None:
         for child in ast.iter_child_nodes(node):
@@ -59,7 +59,8 @@ def imports(module: str) -> list[tuple[str, int, bool, str]]:
                     names = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base for a in child.names]
                 for name in names:
                     target = _resolve(name) if name.startswith("tui_irl") else None
-                    found.append((target or name, child.lineno, in_function, lines[child.lineno - 1]))
+                    found.append((target or name, child.lineno, in_function, lines[child.lineno - 1],
+                                  child.end_lineno or child.lineno))
             visit(child, in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)))
 
     visit(tree, False)
@@ -75,7 +76,7 @@ def test_the_layers_are_folders_and_nothing_is_loose_at_the_top():
 
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_no_module_imports_a_higher_layer(module):
-    upward = [f"line {line}: {target}" for target, line, _, _ in imports(module)
+    upward = [f"line {line}: {target}" for target, line, *_ in imports(module)
               if target.startswith("tui_irl") and layer_of(target) > layer_of(module)]
     assert upward == [], f"{module} ({LAYERS[layer_of(module)] if layer_of(module) < len(LAYERS) else 'top'})"
 
@@ -109,24 +110,18 @@ def test_an_import_inside_a_function_says_why():
     silent = []
     for module, path in MODULES.items():
         lines = path.read_text().splitlines()
-        for _target, line, in_function, text in imports(module):
-            if in_function and not said_why(lines, line):
+        for _target, line, in_function, text, last in imports(module):
+            if in_function and not said_why(lines, line, last):
                 silent.append(f"{path.relative_to(PACKAGE.parent)}:{line}: {text.strip()}")
     assert silent == []
 
 
-def said_why(lines: list[str], line: int) -> bool:
-    """Whether the import on ``line`` (1-based), or the block of imports it opens or follows, has a comment."""
-    i = line - 1
-    if "#" in lines[i] or lines[i].rstrip().endswith("("):  # a parenthesised import: its first line or its names
-        return "#" in lines[i] or any("#" in lines[j] for j in range(i + 1, min(i + 20, len(lines)))
-                                      if not lines[j].strip().startswith(")")) or said_why_above(lines, i)
-    return said_why_above(lines, i)
-
-
-def said_why_above(lines: list[str], i: int) -> bool:
-    j = i - 1
-    while j >= 0 and lines[j].strip().startswith(("from ", "import ")):
+def said_why(lines: list[str], first: int, last: int) -> bool:
+    """Whether the import on lines ``first``..``last`` (1-based), or the imports just above it, has a comment."""
+    if any("#" in lines[k] for k in range(first - 1, last)):
+        return True
+    j = first - 2
+    while j >= 0 and lines[j].strip().startswith(("from ", "import ")):  # the block of imports it follows
         if "#" in lines[j]:
             return True
         j -= 1
