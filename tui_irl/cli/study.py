@@ -1,7 +1,7 @@
-"""``tui-irl study run|status|report``: running participants through a protocol, and its report.
+"""``tui-irl study run|status|report|export|serve``: participants through a protocol, and its report.
 
-:func:`add_study_parser` adds the subcommand to the command line's parser; :func:`study`
-runs it. The study model is :mod:`tui_irl.session.study`, the report
+Its options are declared in :mod:`tui_irl.cli.parser`; :func:`study` runs the action. The study
+model is :mod:`tui_irl.session.study`, the report
 :mod:`tui_irl.analysis.study_report`, the participant's screens :mod:`tui_irl.app.study`.
 """
 
